@@ -1,0 +1,1 @@
+//! Preprocessing stages (zeroing, causal Butterworth low-pass).

@@ -1,0 +1,16 @@
+//! GRAINS core: the real-time part of haptic proximity sensing in granular media.
+//!
+//! * [`spiral`] — the spiral trajectory of the paper (eq:path_xi … eq:T_equation).
+//! * [`kernel`] — the ESS + White covariance (eq:periodic_kernel, eq:noise_kernel).
+//! * [`gp`] — exact Gaussian-process regression: dense (faer Cholesky) and structured
+//!   (Bessel-feature Woodbury) engines, log marginal likelihood and hyperparameter fitting.
+//! * [`detector`] — the streaming z-score detector (eq:z_scores, eq:grains_eq) and the fixed
+//!   force-threshold baseline.
+//! * [`filter`] — composable preprocessing stages: zeroing and a causal Butterworth low-pass.
+//!
+//! No Python here: this crate builds and tests with plain `cargo`.
+
+pub mod error;
+pub mod filter;
+
+pub use error::{GrainsError, Result};

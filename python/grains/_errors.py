@@ -1,0 +1,31 @@
+"""The exceptions of GRAINS. Every error the package raises derives from :class:`GrainsError`."""
+
+from __future__ import annotations
+
+__all__ = [
+    "GrainsError",
+    "InvalidInputError",
+    "TimestampError",
+    "NumericalError",
+    "NotFittedError",
+]
+
+
+class GrainsError(Exception):
+    """Base class of every error raised by GRAINS."""
+
+
+class InvalidInputError(GrainsError, ValueError):
+    """A bad argument or bad data: a non-positive hyperparameter, NaN in the data, ..."""
+
+
+class TimestampError(InvalidInputError):
+    """Timestamps that go backwards, or a gap between samples larger than the tolerance."""
+
+
+class NumericalError(GrainsError, ArithmeticError):
+    """The kernel matrix could not be factored, or the likelihood is not finite."""
+
+
+class NotFittedError(GrainsError, AttributeError):
+    """A model was used before ``fit``."""

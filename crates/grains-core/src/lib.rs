@@ -12,5 +12,9 @@
 
 pub mod error;
 pub mod filter;
+pub mod gp;
+pub mod kernel;
+pub mod optimize;
+pub mod spiral;
 
 pub use error::{GrainsError, Result};

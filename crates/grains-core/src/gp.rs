@@ -1,0 +1,601 @@
+//! Exact Gaussian-process regression with the ESS + White kernel (eq:gpr_posterior).
+//!
+//! Two engines compute the same quantities:
+//! * [`Engine::Dense`] — the textbook algorithm (Rasmussen & Williams, Alg. 2.1) on faer's
+//!   Cholesky of the M×M matrix K + σ²I: O(M³) per fit. The reference.
+//! * [`Engine::Features`] — the ESS matrix is exactly Ψ Ψᵀ with 2J+1 Fourier–Bessel features
+//!   (see [`crate::kernel`]), so K = ΨΨᵀ + sI is solved by the Woodbury identity and the
+//!   determinant lemma on the (2J+1)×(2J+1) matrix A = sI + ΨᵀΨ, again with faer's Cholesky:
+//!   O(M·J²) per fit, for any inputs (not only an integer grid). J follows from the length
+//!   scale (33 at l = 0.3, 14 at l = 1, 8 at l = 3).
+//! * [`Engine::Auto`] picks Features when 2J+1 ≤ M/2, else Dense.
+//!
+//! Conventions follow scikit-learn's `GaussianProcessRegressor` so results can be compared
+//! directly: zero prior mean, `alpha` added to the training diagonal (default 1e-10),
+//! `normalize_y` (subtract the mean, divide by the standard deviation of y, and scale the
+//! predictions back), and a predictive standard deviation that includes the white-noise level.
+
+use crate::error::{check_finite, check_positive, check_same_len, GrainsError, Result};
+use crate::kernel::{BesselWeights, Bounds, Hyper};
+use crate::optimize::{self, Options};
+use faer::linalg::solvers::{Llt, Solve};
+use faer::{Mat, Side};
+use std::f64::consts::PI;
+
+/// Which algorithm solves the GP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Engine {
+    /// Features when they are cheaper (2J+1 ≤ M/2), else Dense.
+    #[default]
+    Auto,
+    /// The M×M Cholesky.
+    Dense,
+    /// The Fourier–Bessel features and the Woodbury identity.
+    Features,
+}
+
+/// Largest feature order J the Features engine accepts (l ≳ 0.07).
+pub const MAX_FEATURE_ORDER: usize = 400;
+/// Jitter escalations tried after a failed Cholesky before giving up.
+pub const MAX_JITTER_ATTEMPTS: usize = 6;
+/// scikit-learn's default `alpha`.
+pub const DEFAULT_ALPHA: f64 = 1e-10;
+
+/// Settings of a GP.
+#[derive(Debug, Clone, Copy)]
+pub struct GpConfig {
+    /// Initial (or, without optimisation, fixed) hyperparameters.
+    pub hyper: Hyper,
+    /// Bounds for the optimiser.
+    pub bounds: Bounds,
+    /// Added to the training diagonal (scikit-learn's `alpha`).
+    pub alpha: f64,
+    /// scikit-learn's `normalize_y`.
+    pub normalize_y: bool,
+    /// The algorithm.
+    pub engine: Engine,
+    /// Optimiser stopping rules.
+    pub options: Options,
+}
+
+impl GpConfig {
+    /// A configuration with the period bounded to ±10 % around the initial periodicity and
+    /// scikit-learn's other defaults.
+    pub fn new(hyper: Hyper) -> Result<Self> {
+        hyper.validate()?;
+        Ok(Self {
+            hyper,
+            bounds: Bounds::around_period(hyper.periodicity, 0.1)?,
+            alpha: DEFAULT_ALPHA,
+            normalize_y: false,
+            engine: Engine::Auto,
+            options: Options::default(),
+        })
+    }
+
+    /// Checks every setting.
+    pub fn validate(&self) -> Result<()> {
+        self.hyper.validate()?;
+        self.bounds.validate()?;
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return Err(GrainsError::InvalidArgument { name: "alpha", reason: format!("must be finite and >= 0, got {}", self.alpha) });
+        }
+        if self.options.max_iter == 0 {
+            return Err(GrainsError::InvalidArgument { name: "max_iter", reason: "must be >= 1".into() });
+        }
+        Ok(())
+    }
+}
+
+/// The factorisation a fitted model predicts from.
+#[derive(Debug, Clone)]
+enum Solver {
+    Dense {
+        /// Lower Cholesky factor of K + (σw² + alpha) I.
+        llt: Llt<f64>,
+        /// α = K⁻¹ y.
+        alpha: Vec<f64>,
+    },
+    Features {
+        weights: BesselWeights,
+        /// Cholesky of A = sI + ΨᵀΨ.
+        llt: Llt<f64>,
+        /// Ψᵀ α.
+        psi_alpha: Vec<f64>,
+        /// s = σw² + alpha.
+        s: f64,
+    },
+}
+
+/// A GP fitted to one window of data.
+#[derive(Debug, Clone)]
+pub struct FittedGp {
+    t: Vec<f64>,
+    y: Vec<f64>,
+    y_mean: f64,
+    y_std: f64,
+    hyper: Hyper,
+    alpha: f64,
+    solver: Solver,
+    lml: f64,
+    evaluations: usize,
+}
+
+/// Normalises y as scikit-learn does; returns (y', mean, std).
+fn normalize(y: &[f64], on: bool) -> (Vec<f64>, f64, f64) {
+    if !on {
+        return (y.to_vec(), 0.0, 1.0);
+    }
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+    // scikit-learn's _handle_zeros_in_scale: a zero scale becomes 1.
+    let std = if var.sqrt() < 10.0 * f64::EPSILON * mean.abs().max(1.0) { 1.0 } else { var.sqrt() };
+    (y.iter().map(|v| (v - mean) / std).collect(), mean, std)
+}
+
+/// Checks training inputs.
+fn check_data(t: &[f64], y: &[f64]) -> Result<()> {
+    check_same_len("t", t.len(), "y", y.len())?;
+    if t.len() < 2 {
+        return Err(GrainsError::InvalidArgument { name: "t", reason: format!("needs at least 2 training points, got {}", t.len()) });
+    }
+    check_finite("t", t)?;
+    check_finite("y", y)
+}
+
+/// Cholesky with bounded jitter escalation: first as given, then adding
+/// 1e-12·mean(diag)·100^k to the diagonal, k = 0..MAX_JITTER_ATTEMPTS.
+fn cholesky(mut a: Mat<f64>) -> Result<Llt<f64>> {
+    let n = a.nrows();
+    if let Some(bad) = (0..n).map(|i| a[(i, i)]).position(|v| !v.is_finite()) {
+        return Err(GrainsError::NonFinite { name: "kernel diagonal", index: bad, value: a[(bad, bad)] });
+    }
+    let scale = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n as f64;
+    let mut added = 0.0;
+    let mut last_pivot = 0;
+    for attempt in 0..=MAX_JITTER_ATTEMPTS {
+        match a.llt(Side::Lower) {
+            Ok(llt) => return Ok(llt),
+            Err(faer::linalg::solvers::LltError::NonPositivePivot { index }) => last_pivot = index,
+        }
+        if attempt == MAX_JITTER_ATTEMPTS {
+            break;
+        }
+        let jitter = 1e-12 * scale * 100f64.powi(attempt as i32);
+        for i in 0..n {
+            a[(i, i)] += jitter - added;
+        }
+        added = jitter;
+    }
+    Err(GrainsError::NotPositiveDefinite { pivot: last_pivot, attempts: MAX_JITTER_ATTEMPTS, jitter: added })
+}
+
+fn log_det(llt: &Llt<f64>) -> f64 {
+    let l = llt.L();
+    2.0 * (0..l.nrows()).map(|i| l[(i, i)].ln()).sum::<f64>()
+}
+
+fn col(v: &[f64]) -> Mat<f64> {
+    Mat::from_fn(v.len(), 1, |i, _| v[i])
+}
+
+/// What one likelihood evaluation produces.
+struct Evaluation {
+    lml: f64,
+    grad: [f64; 4],
+    solver: Solver,
+}
+
+/// Dense engine: LML, optional gradient, and the factorisation.
+fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> Result<Evaluation> {
+    let n = t.len();
+    // Alg. 2.1, line 2: L = cholesky(K + σ² I)
+    let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { h.noise_level + alpha } else { 0.0 });
+    let llt = cholesky(k)?;
+    // line 3: α = Lᵀ \ (L \ y)
+    let mut a = col(y);
+    llt.solve_in_place(a.as_mut());
+    let alpha_vec: Vec<f64> = (0..n).map(|i| a[(i, 0)]).collect();
+    // line 7: log p(y|X) = −½ yᵀα − Σ log L_ii − n/2 log 2π
+    let quad: f64 = y.iter().zip(&alpha_vec).map(|(a, b)| a * b).sum();
+    let lml = -0.5 * quad - 0.5 * log_det(&llt) - 0.5 * n as f64 * (2.0 * PI).ln();
+    let mut grad = [0.0; 4];
+    if want_grad {
+        // ∂/∂θ = ½ tr((ααᵀ − K⁻¹) ∂K/∂θ)  (R&W eq. 5.9)
+        let mut kinv = Mat::<f64>::identity(n, n);
+        llt.solve_in_place(kinv.as_mut());
+        for j in 0..n {
+            for i in 0..n {
+                let w = alpha_vec[i] * alpha_vec[j] - kinv[(i, j)];
+                let (_, dk) = h.ess_with_grad(t[i] - t[j]);
+                grad[0] += w * dk[0];
+                grad[1] += w * dk[1];
+                grad[2] += w * dk[2];
+                if i == j {
+                    grad[3] += w * h.noise_level;
+                }
+            }
+        }
+        grad = grad.map(|g| 0.5 * g);
+    }
+    Ok(Evaluation { lml, grad, solver: Solver::Dense { llt, alpha: alpha_vec } })
+}
+
+/// Fourier–Bessel features √(σp² w_n)·[1, cos(nωt), sin(nωt)] of the inputs, M × (2J+1).
+fn features(t: &[f64], h: &Hyper, w: &BesselWeights) -> Mat<f64> {
+    let order = w.order();
+    let d = 2 * order + 1;
+    let omega = 2.0 * PI / h.periodicity;
+    let amp: Vec<f64> = w.w.iter().map(|wn| (h.variance * wn).sqrt()).collect();
+    let mut psi = Mat::<f64>::zeros(t.len(), d);
+    for (i, &ti) in t.iter().enumerate() {
+        fill_feature_row(ti, omega, &amp, |c, v| psi[(i, c)] = v);
+    }
+    psi
+}
+
+/// Writes the features of one input through `put(column, value)`; cos(nφ), sin(nφ) by rotation.
+fn fill_feature_row(t: f64, omega: f64, amp: &[f64], mut put: impl FnMut(usize, f64)) {
+    put(0, amp[0]);
+    let (s1, c1) = (omega * t).sin_cos();
+    let (mut cn, mut sn) = (1.0, 0.0);
+    for (n, a) in amp.iter().enumerate().skip(1) {
+        // Every 8th order exactly, the rest by rotation (error grows only linearly in between).
+        if n % 8 == 0 {
+            (sn, cn) = (n as f64 * omega * t).sin_cos();
+        } else {
+            (cn, sn) = (cn * c1 - sn * s1, sn * c1 + cn * s1);
+        }
+        put(2 * n - 1, a * cn);
+        put(2 * n, a * sn);
+    }
+}
+
+/// Features engine: LML, optional gradient, and the factorisation.
+fn eval_features(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, weights: BesselWeights, want_grad: bool) -> Result<Evaluation> {
+    let m = t.len();
+    let psi = features(t, h, &weights);
+    let d = psi.ncols();
+    let s = h.noise_level + alpha;
+    // A = sI + ΨᵀΨ
+    let mut a = psi.transpose() * &psi;
+    for i in 0..d {
+        a[(i, i)] += s;
+    }
+    let llt = cholesky(a)?;
+    // α = K⁻¹y = (y − Ψ A⁻¹ Ψᵀ y)/s, computed through the residual r = y − Ψβ.
+    let ycol = col(y);
+    let mut beta = psi.transpose() * &ycol;
+    llt.solve_in_place(beta.as_mut());
+    let fit = &psi * &beta;
+    let alpha_vec: Vec<f64> = (0..m).map(|i| (y[i] - fit[(i, 0)]) / s).collect();
+    let quad: f64 = y.iter().zip(&alpha_vec).map(|(a, b)| a * b).sum();
+    // log|K| = (M − D) log s + log|A| (matrix determinant lemma)
+    let logdet = (m as f64 - d as f64) * s.ln() + log_det(&llt);
+    let lml = -0.5 * quad - 0.5 * logdet - 0.5 * m as f64 * (2.0 * PI).ln();
+    let acol = col(&alpha_vec);
+    let pa = psi.transpose() * &acol; // Ψᵀα
+    let psi_alpha: Vec<f64> = (0..d).map(|i| pa[(i, 0)]).collect();
+    let mut grad = [0.0; 4];
+    if want_grad {
+        let mut ainv = Mat::<f64>::identity(d, d);
+        llt.solve_in_place(ainv.as_mut());
+        // ΨᵀK⁻¹Ψ = I − sA⁻¹, so tr(K⁻¹ Ψ diag(g) Ψᵀ) = Σ g_c (1 − s A⁻¹_cc).
+        let g_of_col = |c: usize| weights.dlog_w_dlog_l[c.div_ceil(2)];
+        let (mut q_var, mut tr_var, mut q_len, mut tr_len) = (0.0, 0.0, 0.0, 0.0);
+        for c in 0..d {
+            let diag = 1.0 - s * ainv[(c, c)];
+            let a2 = psi_alpha[c] * psi_alpha[c];
+            q_var += a2;
+            tr_var += diag;
+            q_len += g_of_col(c) * a2;
+            tr_len += g_of_col(c) * diag;
+        }
+        grad[0] = 0.5 * (q_var - tr_var);
+        grad[1] = 0.5 * (q_len - tr_len);
+        // ∂K/∂ln T = X + Xᵀ, X = Ψ_t E Ψᵀ, Ψ_t = diag(t − t̄) Ψ; E[sin_n, cos_n] = nω,
+        // E[cos_n, sin_n] = −nω (from τ sin(nωτ) with τ = t_i − t_j).
+        let t_bar = t.iter().sum::<f64>() / m as f64;
+        let psi_t = Mat::from_fn(m, d, |i, c| (t[i] - t_bar) * psi[(i, c)]);
+        let gt = psi.transpose() * &psi_t; // ΨᵀΨ_t
+        let q = &ainv * &gt; // ΨᵀK⁻¹Ψ_t = A⁻¹ΨᵀΨ_t
+        let pta = psi_t.transpose() * &acol; // Ψ_tᵀα
+        let omega = 2.0 * PI / h.periodicity;
+        let (mut quad_t, mut tr_t) = (0.0, 0.0);
+        for n in 1..=weights.order() {
+            let (cn, sn) = (2 * n - 1, 2 * n);
+            let e = n as f64 * omega;
+            // Σ_pq at_p E_pq a_q and Σ_pq E_pq Q_qp with p over Ψ_t columns, q over Ψ columns.
+            quad_t += e * (pta[(sn, 0)] * psi_alpha[cn] - pta[(cn, 0)] * psi_alpha[sn]);
+            tr_t += e * (q[(cn, sn)] - q[(sn, cn)]);
+        }
+        grad[2] = 0.5 * (2.0 * quad_t - 2.0 * tr_t);
+        // ∂K/∂ln σw² = σw² I: ½ σw² (αᵀα − tr K⁻¹), tr K⁻¹ = (M − D)/s + tr A⁻¹.
+        let tr_ainv: f64 = (0..d).map(|c| ainv[(c, c)]).sum();
+        let aa: f64 = alpha_vec.iter().map(|v| v * v).sum();
+        grad[3] = 0.5 * h.noise_level * (aa - ((m as f64 - d as f64) / s + tr_ainv));
+    }
+    Ok(Evaluation { lml, grad, solver: Solver::Features { weights, llt, psi_alpha, s } })
+}
+
+/// The engine actually used for `m` training points at this length scale.
+fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>> {
+    match engine {
+        Engine::Dense => Ok(None),
+        Engine::Features => match BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER) {
+            Some(w) => Ok(Some(w)),
+            None => Err(GrainsError::InvalidArgument {
+                name: "length_scale",
+                reason: format!(
+                    "{} needs more than {MAX_FEATURE_ORDER} Fourier-Bessel terms; use engine='dense' or 'auto'",
+                    h.length_scale
+                ),
+            }),
+        },
+        Engine::Auto => Ok(BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER).filter(|w| 2 * (2 * w.order() + 1) <= m)),
+    }
+}
+
+fn evaluate(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, engine: Engine, want_grad: bool) -> Result<Evaluation> {
+    match resolve(engine, t.len(), h)? {
+        Some(w) => eval_features(t, y, h, alpha, w, want_grad),
+        None => eval_dense(t, y, h, alpha, want_grad),
+    }
+}
+
+/// The log marginal likelihood of (t, y) under `h` and, if asked, its gradient with respect to
+/// θ = ln [σp², l, T, σw²]. `y` is used as given (normalise it first for `normalize_y`).
+pub fn log_marginal_likelihood(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, engine: Engine, want_grad: bool) -> Result<(f64, Option<[f64; 4]>)> {
+    check_data(t, y)?;
+    h.validate()?;
+    let e = evaluate(t, y, h, alpha, engine, want_grad)?;
+    Ok((e.lml, want_grad.then_some(e.grad)))
+}
+
+impl FittedGp {
+    /// Fits on (t, y). With `optimize`, maximises the LML over θ within the bounds starting
+    /// from `config.hyper` (or `warm_start` if given), as scikit-learn's `fit` with one start.
+    pub fn fit(config: &GpConfig, t: &[f64], y: &[f64], optimize: bool, warm_start: Option<Hyper>) -> Result<Self> {
+        config.validate()?;
+        check_data(t, y)?;
+        let (yn, y_mean, y_std) = normalize(y, config.normalize_y);
+        let mut hyper = warm_start.unwrap_or(config.hyper);
+        hyper.validate()?;
+        let mut evaluations = 0;
+        if optimize {
+            let (lo, hi) = config.bounds.log();
+            let objective = |theta: &[f64; 4]| -> Result<(f64, [f64; 4])> {
+                let h = Hyper::from_theta(*theta)?;
+                let e = evaluate(t, &yn, &h, config.alpha, config.engine, true)?;
+                Ok((-e.lml, e.grad.map(|g| -g)))
+            };
+            let min = optimize::minimize(objective, hyper.theta(), lo, hi, config.options)?;
+            evaluations = min.evaluations;
+            if !min.f.is_finite() {
+                return Err(GrainsError::NonFiniteObjective { theta: min.x });
+            }
+            hyper = Hyper::from_theta(min.x)?;
+        }
+        let e = evaluate(t, &yn, &hyper, config.alpha, config.engine, false)?;
+        if !e.lml.is_finite() {
+            return Err(GrainsError::NonFiniteObjective { theta: hyper.theta() });
+        }
+        Ok(Self {
+            t: t.to_vec(),
+            y: yn,
+            y_mean,
+            y_std,
+            hyper,
+            alpha: config.alpha,
+            solver: e.solver,
+            lml: e.lml,
+            evaluations,
+        })
+    }
+
+    /// The fitted hyperparameters.
+    pub fn hyper(&self) -> Hyper {
+        self.hyper
+    }
+    /// The log marginal likelihood at the fitted hyperparameters (of the normalised y).
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        self.lml
+    }
+    /// LML evaluations the optimiser used (0 without optimisation).
+    pub fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+    /// Whether the Features engine was used.
+    pub fn uses_features(&self) -> bool {
+        matches!(self.solver, Solver::Features { .. })
+    }
+    /// Training inputs.
+    pub fn train_t(&self) -> &[f64] {
+        &self.t
+    }
+    /// The LML of the training data at other hyperparameters, with the same engine choice.
+    pub fn log_marginal_likelihood_at(&self, h: &Hyper, engine: Engine, want_grad: bool) -> Result<(f64, Option<[f64; 4]>)> {
+        log_marginal_likelihood(&self.t, &self.y, h, self.alpha, engine, want_grad)
+    }
+
+    /// Posterior mean and (if `std` is given) standard deviation at `t_star`, written into the
+    /// output slices (which must have `t_star`'s length).
+    pub fn predict_into(&self, t_star: &[f64], mean: &mut [f64], mut std: Option<&mut [f64]>) -> Result<()> {
+        check_finite("t_star", t_star)?;
+        check_same_len("t_star", t_star.len(), "mean", mean.len())?;
+        if let Some(s) = std.as_deref() {
+            check_same_len("t_star", t_star.len(), "std", s.len())?;
+        }
+        let h = &self.hyper;
+        let prior_var = h.variance + h.noise_level;
+        match &self.solver {
+            Solver::Dense { llt, alpha } => {
+                let n = self.t.len();
+                // K(t*, t), one column per test point.
+                let kt = Mat::from_fn(n, t_star.len(), |i, j| h.ess(t_star[j] - self.t[i]));
+                for (j, m) in mean.iter_mut().enumerate() {
+                    *m = (0..n).map(|i| kt[(i, j)] * alpha[i]).sum();
+                }
+                if let Some(out) = std.as_deref_mut() {
+                    // v = L \ k*, var = k** − vᵀv (clipped at 0, as scikit-learn).
+                    let mut v = kt;
+                    faer::linalg::triangular_solve::solve_lower_triangular_in_place(llt.L(), v.as_mut(), faer::Par::Seq);
+                    for (j, o) in out.iter_mut().enumerate() {
+                        let vv: f64 = (0..n).map(|i| v[(i, j)] * v[(i, j)]).sum();
+                        *o = (prior_var - vv).max(0.0);
+                    }
+                }
+            }
+            Solver::Features { weights, llt, psi_alpha, s } => {
+                let omega = 2.0 * PI / h.periodicity;
+                let amp: Vec<f64> = weights.w.iter().map(|wn| (h.variance * wn).sqrt()).collect();
+                let tail = h.variance * (1.0 - weights.w.iter().sum::<f64>()).max(0.0);
+                let d = psi_alpha.len();
+                let mut row = Mat::<f64>::zeros(d, 1);
+                for (j, m) in mean.iter_mut().enumerate() {
+                    fill_feature_row(t_star[j], omega, &amp, |c, v| row[(c, 0)] = v);
+                    *m = (0..d).map(|c| row[(c, 0)] * psi_alpha[c]).sum();
+                    if let Some(out) = std.as_deref_mut() {
+                        // var = k** − ψ*ᵀ(I − sA⁻¹)ψ* = σw² + tail + s‖L⁻¹ψ*‖²
+                        faer::linalg::triangular_solve::solve_lower_triangular_in_place(llt.L(), row.as_mut(), faer::Par::Seq);
+                        let vv: f64 = (0..d).map(|c| row[(c, 0)] * row[(c, 0)]).sum();
+                        out[j] = h.noise_level + tail + s * vv;
+                    }
+                }
+            }
+        }
+        for m in mean.iter_mut() {
+            *m = *m * self.y_std + self.y_mean;
+        }
+        if let Some(out) = std {
+            for o in out.iter_mut() {
+                *o = (*o * self.y_std * self.y_std).sqrt();
+            }
+        }
+        Ok(())
+    }
+
+    /// Posterior mean and standard deviation at `t_star`.
+    pub fn predict(&self, t_star: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let mut mean = vec![0.0; t_star.len()];
+        let mut std = vec![0.0; t_star.len()];
+        self.predict_into(t_star, &mut mean, Some(&mut std))?;
+        Ok((mean, std))
+    }
+}
+
+/// Checks a positive scalar hyperparameter (re-exported for the bindings' messages).
+pub fn check_hyperparameter(name: &'static str, v: f64) -> Result<()> {
+    check_positive(name, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A seeded generator for test data (SplitMix64).
+    pub(crate) struct Rng(u64);
+    impl Rng {
+        pub(crate) fn new(seed: u64) -> Self {
+            Self(seed)
+        }
+        pub(crate) fn uniform(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        pub(crate) fn normal(&mut self) -> f64 {
+            let (u, v) = (self.uniform().max(1e-300), self.uniform());
+            (-2.0 * u.ln()).sqrt() * (2.0 * PI * v).cos()
+        }
+    }
+
+    fn data(m: usize, period: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
+        let mut rng = Rng::new(seed);
+        let t: Vec<f64> = (1..=m).map(|i| i as f64).collect();
+        let y = t.iter().map(|ti| 3.0 + (2.0 * PI * ti / period).sin() + 0.4 * (4.0 * PI * ti / period).cos() + 0.1 * rng.normal()).collect();
+        (t, y)
+    }
+
+    #[test]
+    fn engines_agree_on_lml_gradient_and_prediction() {
+        for (m, l, seed) in [(60, 1.0, 1), (300, 0.3, 2), (500, 3.0, 3), (200, 0.7, 4)] {
+            let (t, y) = data(m, 37.3, seed);
+            let h = Hyper::new(1.7, l, 37.0, 0.02).unwrap();
+            let (ld, gd) = log_marginal_likelihood(&t, &y, &h, 1e-10, Engine::Dense, true).unwrap();
+            let (lf, gf) = log_marginal_likelihood(&t, &y, &h, 1e-10, Engine::Features, true).unwrap();
+            assert!((ld - lf).abs() < 1e-9 * ld.abs(), "m {m} l {l}: {ld} vs {lf}");
+            let (gd, gf) = (gd.unwrap(), gf.unwrap());
+            for i in 0..4 {
+                assert!((gd[i] - gf[i]).abs() < 1e-7 * (1.0 + gd[i].abs()), "m {m} l {l} θ{i}: {gd:?} vs {gf:?}");
+            }
+            let mut cfg = GpConfig::new(h).unwrap();
+            cfg.engine = Engine::Dense;
+            let dense = FittedGp::fit(&cfg, &t, &y, false, None).unwrap();
+            cfg.engine = Engine::Features;
+            let feat = FittedGp::fit(&cfg, &t, &y, false, None).unwrap();
+            let ts: Vec<f64> = (0..50).map(|i| m as f64 + 1.0 + i as f64 * 1.5).collect();
+            let (md, sd) = dense.predict(&ts).unwrap();
+            let (mf, sf) = feat.predict(&ts).unwrap();
+            for j in 0..ts.len() {
+                assert!((md[j] - mf[j]).abs() < 1e-8 * 3.0, "mean {j}");
+                assert!((sd[j] - sf[j]).abs() < 1e-9, "std {j}: {} vs {}", sd[j], sf[j]);
+            }
+        }
+    }
+
+    #[test]
+    fn lml_gradient_matches_finite_differences() {
+        let (t, y) = data(150, 23.0, 7);
+        let h = Hyper::new(0.9, 0.8, 23.5, 0.05).unwrap();
+        for engine in [Engine::Dense, Engine::Features] {
+            let (_, g) = log_marginal_likelihood(&t, &y, &h, 1e-10, engine, true).unwrap();
+            let g = g.unwrap();
+            for i in 0..4 {
+                let e = 1e-5;
+                let mut tp = h.theta();
+                let mut tm = h.theta();
+                tp[i] += e;
+                tm[i] -= e;
+                let fp = log_marginal_likelihood(&t, &y, &Hyper::from_theta(tp).unwrap(), 1e-10, engine, false).unwrap().0;
+                let fm = log_marginal_likelihood(&t, &y, &Hyper::from_theta(tm).unwrap(), 1e-10, engine, false).unwrap().0;
+                let fd = (fp - fm) / (2.0 * e);
+                assert!((fd - g[i]).abs() < 1e-5 * (1.0 + g[i].abs()), "{engine:?} θ{i}: fd {fd} vs {}", g[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn optimisation_increases_the_likelihood_and_respects_bounds() {
+        let (t, y) = data(400, 41.0, 11);
+        let h = Hyper::new(1.0, 1.0, 40.0, 0.1).unwrap();
+        let cfg = GpConfig { normalize_y: true, ..GpConfig::new(h).unwrap() };
+        let fixed = FittedGp::fit(&cfg, &t, &y, false, None).unwrap();
+        let tuned = FittedGp::fit(&cfg, &t, &y, true, None).unwrap();
+        assert!(tuned.log_marginal_likelihood() > fixed.log_marginal_likelihood());
+        assert!(cfg.bounds.contains(&tuned.hyper()));
+        assert!((tuned.hyper().periodicity - 41.0).abs() < 0.5, "{:?}", tuned.hyper());
+        // Warm start from the optimum stays there.
+        let again = FittedGp::fit(&cfg, &t, &y, true, Some(tuned.hyper())).unwrap();
+        assert!((again.log_marginal_likelihood() - tuned.log_marginal_likelihood()).abs() < 1e-8 * tuned.log_marginal_likelihood().abs());
+    }
+
+    #[test]
+    fn bad_data_is_an_error_not_a_panic() {
+        let h = Hyper::new(1.0, 1.0, 10.0, 0.1).unwrap();
+        let cfg = GpConfig::new(h).unwrap();
+        assert!(matches!(FittedGp::fit(&cfg, &[1.0, 2.0], &[1.0], false, None), Err(GrainsError::LengthMismatch { .. })));
+        assert!(matches!(FittedGp::fit(&cfg, &[1.0, 2.0], &[1.0, f64::NAN], false, None), Err(GrainsError::NonFinite { index: 1, .. })));
+        assert!(FittedGp::fit(&cfg, &[1.0], &[1.0], false, None).is_err());
+        // Duplicate inputs with no noise at all: singular, factored after jitter or a typed error.
+        let h0 = Hyper { noise_level: 1e-300, ..h };
+        let cfg0 = GpConfig { hyper: h0, alpha: 0.0, engine: Engine::Dense, ..cfg };
+        match FittedGp::fit(&cfg0, &[1.0, 1.0, 1.0], &[1.0, 1.0, 1.0], false, None) {
+            Ok(_) | Err(GrainsError::NotPositiveDefinite { .. }) => {}
+            Err(e) => panic!("unexpected {e}"),
+        }
+    }
+}

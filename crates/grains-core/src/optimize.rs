@@ -1,0 +1,178 @@
+//! A bounded quasi-Newton minimiser for the 4 log-hyperparameters.
+//!
+//! Projected BFGS with an active set: coordinates at a bound whose gradient pushes outwards are
+//! held, the inverse-Hessian model acts on the rest, and an Armijo backtracking line search
+//! projects every trial point into the box. In four dimensions this reaches the same optimum as
+//! scipy's L-BFGS-B (what scikit-learn uses) from the same start, and converges tighter.
+
+use crate::error::Result;
+
+/// Stopping rules.
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    /// Most iterations.
+    pub max_iter: usize,
+    /// Stop when the largest projected gradient component is below `gtol · max(1, |f|)`.
+    pub gtol: f64,
+    /// Stop when an accepted step changes f by less than `ftol · max(1, |f|)`.
+    pub ftol: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self { max_iter: 200, gtol: 1e-10, ftol: 1e-15 }
+    }
+}
+
+/// The result of a minimisation.
+#[derive(Debug, Clone, Copy)]
+pub struct Minimum {
+    /// Where the minimum was found.
+    pub x: [f64; 4],
+    /// The objective there.
+    pub f: f64,
+    /// Objective evaluations used.
+    pub evaluations: usize,
+    /// Iterations used.
+    pub iterations: usize,
+}
+
+fn project(x: [f64; 4], lo: &[f64; 4], hi: &[f64; 4]) -> [f64; 4] {
+    let mut y = x;
+    for i in 0..4 {
+        y[i] = y[i].clamp(lo[i], hi[i]);
+    }
+    y
+}
+
+fn dot(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Minimises `f` (returning value and gradient) over the box [lo, hi] from `x0`.
+///
+/// A non-finite value at a trial point counts as +∞ (the line search backs off); an error from
+/// `f` at the start point is returned.
+pub fn minimize<F>(mut f: F, x0: [f64; 4], lo: [f64; 4], hi: [f64; 4], opts: Options) -> Result<Minimum>
+where
+    F: FnMut(&[f64; 4]) -> Result<(f64, [f64; 4])>,
+{
+    let mut x = project(x0, &lo, &hi);
+    let (mut fx, mut g) = f(&x)?;
+    let mut evaluations = 1;
+    let mut h = identity();
+    let mut iterations = 0;
+    let mut first = true;
+    while iterations < opts.max_iter {
+        iterations += 1;
+        // Active set: at a bound with the gradient pointing out of the box.
+        let mut free = [true; 4];
+        for i in 0..4 {
+            let at_lo = x[i] <= lo[i] && g[i] > 0.0;
+            let at_hi = x[i] >= hi[i] && g[i] < 0.0;
+            free[i] = !(at_lo || at_hi || lo[i] == hi[i]);
+        }
+        let pg_max = (0..4).filter(|&i| free[i]).map(|i| g[i].abs()).fold(0.0, f64::max);
+        if pg_max <= opts.gtol * fx.abs().max(1.0) {
+            break;
+        }
+        let mut d = [0.0; 4];
+        for i in (0..4).filter(|&i| free[i]) {
+            d[i] = -(0..4).filter(|&j| free[j]).map(|j| h[i][j] * g[j]).sum::<f64>();
+        }
+        if dot(&d, &g) >= 0.0 {
+            h = identity();
+            for i in 0..4 {
+                d[i] = if free[i] { -g[i] } else { 0.0 };
+            }
+        }
+        let mut step = if first { (1.0 / pg_max).min(1.0) } else { 1.0 };
+        first = false;
+        let mut accepted = None;
+        for _ in 0..60 {
+            let mut trial = x;
+            for i in 0..4 {
+                trial[i] += step * d[i];
+            }
+            let trial = project(trial, &lo, &hi);
+            let s: [f64; 4] = std::array::from_fn(|i| trial[i] - x[i]);
+            if s.iter().all(|v| *v == 0.0) {
+                break;
+            }
+            evaluations += 1;
+            if let Ok((ft, gt)) = f(&trial) {
+                if ft.is_finite() && gt.iter().all(|v| v.is_finite()) && ft <= fx + 1e-4 * dot(&g, &s) {
+                    accepted = Some((trial, ft, gt, s));
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        let Some((xn, fnew, gn, s)) = accepted else { break };
+        let y: [f64; 4] = std::array::from_fn(|i| gn[i] - g[i]);
+        let sy = dot(&s, &y);
+        if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&y, &y).sqrt() {
+            bfgs_update(&mut h, &s, &y, sy);
+        }
+        let df = fx - fnew;
+        x = xn;
+        fx = fnew;
+        g = gn;
+        if df.abs() <= opts.ftol * fx.abs().max(1.0) {
+            break;
+        }
+    }
+    Ok(Minimum { x, f: fx, evaluations, iterations })
+}
+
+fn identity() -> [[f64; 4]; 4] {
+    std::array::from_fn(|i| std::array::from_fn(|j| if i == j { 1.0 } else { 0.0 }))
+}
+
+/// H ← (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ, ρ = 1/(yᵀs).
+fn bfgs_update(h: &mut [[f64; 4]; 4], s: &[f64; 4], y: &[f64; 4], sy: f64) {
+    let rho = 1.0 / sy;
+    let hy: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| h[i][j] * y[j]).sum());
+    let yhy = dot(y, &hy);
+    for i in 0..4 {
+        for j in 0..4 {
+            h[i][j] += -rho * (hy[i] * s[j] + s[i] * hy[j]) + (rho * rho * yhy + rho) * s[i] * s[j];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_the_minimum_of_a_rotated_quadratic_inside_the_box() {
+        let c = [0.3, -1.2, 2.0, 0.7];
+        let f = |x: &[f64; 4]| {
+            let d: [f64; 4] = std::array::from_fn(|i| x[i] - c[i]);
+            let v = d[0] * d[0] + 3.0 * d[1] * d[1] + d[0] * d[1] + 10.0 * d[2] * d[2] + 0.1 * d[3] * d[3];
+            let g = [2.0 * d[0] + d[1], 6.0 * d[1] + d[0], 20.0 * d[2], 0.2 * d[3]];
+            Ok((v, g))
+        };
+        let m = minimize(f, [0.0; 4], [-5.0; 4], [5.0; 4], Options::default()).unwrap();
+        for i in 0..4 {
+            assert!((m.x[i] - c[i]).abs() < 1e-8, "{:?}", m.x);
+        }
+        // With the box cutting the minimum off, the constrained optimum sits on the bound.
+        let m = minimize(f, [0.0; 4], [-5.0, -5.0, -5.0, 1.0], [5.0, 5.0, 1.5, 5.0], Options::default()).unwrap();
+        assert!((m.x[2] - 1.5).abs() < 1e-12 && (m.x[3] - 1.0).abs() < 1e-12, "{:?}", m.x);
+        assert!((m.x[0] - c[0]).abs() < 1e-7 && (m.x[1] - c[1]).abs() < 1e-7);
+    }
+
+    #[test]
+    fn rosenbrock_in_two_coordinates() {
+        let f = |x: &[f64; 4]| {
+            let (a, b) = (x[0], x[1]);
+            let v = (1.0 - a).powi(2) + 100.0 * (b - a * a).powi(2) + x[2] * x[2] + x[3] * x[3];
+            let g = [-2.0 * (1.0 - a) - 400.0 * a * (b - a * a), 200.0 * (b - a * a), 2.0 * x[2], 2.0 * x[3]];
+            Ok((v, g))
+        };
+        let m = minimize(f, [-1.2, 1.0, 0.5, -0.5], [-3.0; 4], [3.0; 4], Options::default()).unwrap();
+        assert!((m.x[0] - 1.0).abs() < 1e-6 && (m.x[1] - 1.0).abs() < 1e-6, "{m:?}");
+    }
+}

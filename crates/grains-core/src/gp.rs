@@ -491,7 +491,7 @@ pub fn check_hyperparameter(name: &'static str, v: f64) -> Result<()> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A seeded generator for test data (SplitMix64).
@@ -596,6 +596,41 @@ mod tests {
         match FittedGp::fit(&cfg0, &[1.0, 1.0, 1.0], &[1.0, 1.0, 1.0], false, None) {
             Ok(_) | Err(GrainsError::NotPositiveDefinite { .. }) => {}
             Err(e) => panic!("unexpected {e}"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod property_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// L·Lᵀ reconstructs the kernel matrix the Cholesky factored, for arbitrary inputs and
+        /// hyperparameters (tolerance scaled by size, as faer's own tests).
+        #[test]
+        fn cholesky_reconstructs_the_kernel_matrix(
+            n in 2usize..40,
+            variance in 1e-3f64..1e3,
+            length_scale in 0.1f64..10.0,
+            periodicity in 2.0f64..200.0,
+            noise in 1e-4f64..10.0,
+            seed in any::<u64>(),
+        ) {
+            let mut rng = tests::Rng::new(seed);
+            let t: Vec<f64> = (0..n).map(|_| rng.uniform() * 500.0).collect();
+            let h = Hyper::new(variance, length_scale, periodicity, noise).unwrap();
+            let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { noise } else { 0.0 });
+            let llt = cholesky(k.clone()).unwrap();
+            let l = llt.L();
+            let rebuilt = l * l.transpose();
+            let tol = f64::EPSILON * 8.0 * n as f64 * (variance + noise);
+            for i in 0..n {
+                for j in 0..n {
+                    prop_assert!((rebuilt[(i, j)] - k[(i, j)]).abs() <= tol, "({i},{j}): {} vs {}", rebuilt[(i, j)], k[(i, j)]);
+                }
+            }
         }
     }
 }

@@ -10,6 +10,7 @@
 //!
 //! No Python here: this crate builds and tests with plain `cargo`.
 
+pub mod detector;
 pub mod error;
 pub mod filter;
 pub mod gp;

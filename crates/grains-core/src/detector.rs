@@ -1,0 +1,557 @@
+//! The streaming proximity detector (eq:force_pattern, eq:z_scores, eq:grains_eq) and the fixed
+//! force-threshold baseline of Jia et al. 2022.
+//!
+//! # Schedule
+//! Samples are numbered 0, 1, … as they are pushed. Once samples 0..M−1 have arrived, a GP is
+//! fitted on them as inputs t = 1..M and predicts inputs M+1..M+M*, which score samples
+//! M..M+M*−1. Every `stride` samples after that it is refitted on the latest M samples (again
+//! as inputs 1..M) and its predictions take over from the next sample. With stride = M* (the
+//! default) this is the paper's sliding window.
+//!
+//! # Decisions
+//! z = (f − μ*)/σ* (eq:z_scores) with f = √(fx² + fy²) (eq:force_pattern); an alarm when
+//! z ≥ z̄ (eq:grains_eq, one-sided: jamming raises the force), latched until [`reset`].
+//! A hard force limit that does not depend on the GP is checked on every sample as well.
+//!
+//! The per-sample path does not allocate; the push that completes a window refits
+//! synchronously (see the crate's benchmarks for its cost).
+//!
+//! [`reset`]: ProximityDetector::reset
+
+use crate::error::{check_positive, GrainsError, Result};
+use crate::gp::{FittedGp, GpConfig};
+use crate::kernel::Hyper;
+
+/// What the detector says about one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum State {
+    /// No prediction covers this sample yet (the first window is filling).
+    WarmingUp,
+    /// The sample is within the normal force pattern.
+    Clear,
+    /// An object is near: stop (latched until reset).
+    Proximity,
+}
+
+impl State {
+    /// The name used in the Python API.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            State::WarmingUp => "warming_up",
+            State::Clear => "clear",
+            State::Proximity => "proximity",
+        }
+    }
+}
+
+/// Why an alarm was raised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlarmReason {
+    /// z ≥ z̄.
+    ZScore,
+    /// The force magnitude reached the hard force limit (or the baseline's threshold).
+    ForceLimit,
+}
+
+impl AlarmReason {
+    /// The name used in the Python API.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            AlarmReason::ZScore => "z_score",
+            AlarmReason::ForceLimit => "force_limit",
+        }
+    }
+}
+
+/// The decision for one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// Warming up, clear or proximity.
+    pub state: State,
+    /// The sample's index in the stream.
+    pub index: usize,
+    /// |f| = √(fx² + fy²), N.
+    pub force_n: f64,
+    /// z-score (NaN where no prediction covers the sample).
+    pub z: f64,
+    /// Predicted mean μ* (NaN where none).
+    pub mean: f64,
+    /// Predicted standard deviation σ* (NaN where none).
+    pub std: f64,
+    /// The sample at which the (latched) alarm was raised, and why.
+    pub alarm: Option<(usize, AlarmReason)>,
+}
+
+/// Validates timestamps and force values at the boundary.
+#[derive(Debug, Clone)]
+struct StreamCheck {
+    max_gap_s: Option<f64>,
+    last_t: Option<f64>,
+    index: usize,
+}
+
+impl StreamCheck {
+    fn new(max_gap_s: Option<f64>) -> Result<Self> {
+        if let Some(g) = max_gap_s {
+            check_positive("max_gap_s", g)?;
+        }
+        Ok(Self { max_gap_s, last_t: None, index: 0 })
+    }
+
+    /// Checks a sample without changing any state; returns |f|.
+    fn check(&self, t_s: f64, fx: f64, fy: f64) -> Result<f64> {
+        let index = self.index;
+        for (name, value) in [("t_s", t_s), ("fx", fx), ("fy", fy)] {
+            if !value.is_finite() {
+                return Err(GrainsError::NonFinite { name, index, value });
+            }
+        }
+        if let Some(previous_s) = self.last_t {
+            if t_s <= previous_s {
+                return Err(GrainsError::TimeNotIncreasing { index, t_s, previous_s });
+            }
+            if let Some(max_gap_s) = self.max_gap_s {
+                if t_s - previous_s > max_gap_s {
+                    return Err(GrainsError::SampleGap { index, gap_s: t_s - previous_s, max_gap_s });
+                }
+            }
+        }
+        Ok(fx.hypot(fy)) // eq:force_pattern
+    }
+
+    fn accept(&mut self, t_s: f64) {
+        self.last_t = Some(t_s);
+        self.index += 1;
+    }
+}
+
+/// Settings of a [`ProximityDetector`].
+#[derive(Debug, Clone, Copy)]
+pub struct DetectorConfig {
+    /// z̄ of eq:grains_eq.
+    pub threshold: f64,
+    /// M, the training window.
+    pub window: usize,
+    /// M*, the prediction horizon.
+    pub horizon: usize,
+    /// Samples between refits (≤ horizon).
+    pub stride: usize,
+    /// Re-optimise the hyperparameters at every refit (warm-started), or keep them fixed.
+    pub optimize: bool,
+    /// The GP: initial/fixed hyperparameters (periodicity in samples), bounds, engine.
+    pub gp: GpConfig,
+    /// Largest accepted time between samples, s (None: no check).
+    pub max_gap_s: Option<f64>,
+    /// Hard force limit, N, independent of the GP (None: off).
+    pub force_limit_n: Option<f64>,
+}
+
+/// Default window M.
+pub const DEFAULT_WINDOW: usize = 2000;
+/// Default horizon M*.
+pub const DEFAULT_HORIZON: usize = 1000;
+/// Default largest time between samples, s (six samples at 62.5 Hz).
+pub const DEFAULT_MAX_GAP_S: f64 = 0.1;
+/// Default hard force limit, N (the Robotiq FT 300's range).
+pub const DEFAULT_FORCE_LIMIT_N: f64 = 300.0;
+
+impl DetectorConfig {
+    /// The paper's settings: M = 2000, M* = 1000, stride M*, optimisation on.
+    pub fn new(threshold: f64, hyper: Hyper) -> Result<Self> {
+        Ok(Self {
+            threshold,
+            window: DEFAULT_WINDOW,
+            horizon: DEFAULT_HORIZON,
+            stride: DEFAULT_HORIZON,
+            optimize: true,
+            gp: GpConfig::new(hyper)?,
+            max_gap_s: Some(DEFAULT_MAX_GAP_S),
+            force_limit_n: Some(DEFAULT_FORCE_LIMIT_N),
+        })
+    }
+
+    /// Checks every setting.
+    pub fn validate(&self) -> Result<()> {
+        if !self.threshold.is_finite() {
+            return Err(GrainsError::InvalidArgument { name: "threshold", reason: format!("must be finite, got {}", self.threshold) });
+        }
+        if self.window < 2 {
+            return Err(GrainsError::InvalidArgument { name: "window", reason: format!("must be >= 2 samples, got {}", self.window) });
+        }
+        if self.horizon < 1 {
+            return Err(GrainsError::InvalidArgument { name: "horizon", reason: "must be >= 1 sample".into() });
+        }
+        if self.stride < 1 || self.stride > self.horizon {
+            return Err(GrainsError::InvalidArgument {
+                name: "stride",
+                reason: format!(
+                    "must be in 1..=horizon ({}), got {}: a longer stride leaves samples with no prediction",
+                    self.horizon, self.stride
+                ),
+            });
+        }
+        if let Some(g) = self.max_gap_s {
+            check_positive("max_gap_s", g)?;
+        }
+        if let Some(f) = self.force_limit_n {
+            check_positive("force_limit_n", f)?;
+        }
+        self.gp.validate()
+    }
+}
+
+/// Predictions of the current model for samples `first..first + mean.len()`.
+#[derive(Debug, Clone)]
+struct Horizon {
+    first: usize,
+    mean: Vec<f64>,
+    std: Vec<f64>,
+}
+
+/// What the last refit found.
+#[derive(Debug, Clone, Copy)]
+pub struct FitInfo {
+    /// The sample index whose arrival triggered the refit (the last training sample + 1).
+    pub at_sample: usize,
+    /// Hyperparameters of the model.
+    pub hyper: Hyper,
+    /// Its log marginal likelihood.
+    pub log_marginal_likelihood: f64,
+    /// LML evaluations the optimiser used.
+    pub evaluations: usize,
+}
+
+/// The GRAINS streaming detector.
+#[derive(Debug, Clone)]
+pub struct ProximityDetector {
+    cfg: DetectorConfig,
+    check: StreamCheck,
+    ring: Vec<f64>,
+    hyper: Hyper,
+    horizon: Option<Horizon>,
+    alarm: Option<(usize, AlarmReason)>,
+    refit_pending: bool,
+    last_fit: Option<FitInfo>,
+    refits: usize,
+    train_t: Vec<f64>,
+    test_t: Vec<f64>,
+    train_y: Vec<f64>,
+}
+
+impl ProximityDetector {
+    /// A detector with the given settings.
+    pub fn new(cfg: DetectorConfig) -> Result<Self> {
+        cfg.validate()?;
+        Ok(Self {
+            check: StreamCheck::new(cfg.max_gap_s)?,
+            ring: vec![0.0; cfg.window],
+            hyper: cfg.gp.hyper,
+            horizon: None,
+            alarm: None,
+            refit_pending: false,
+            last_fit: None,
+            refits: 0,
+            train_t: (1..=cfg.window).map(|i| i as f64).collect(),
+            test_t: (1..=cfg.horizon).map(|i| (cfg.window + i) as f64).collect(),
+            train_y: vec![0.0; cfg.window],
+            cfg,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &DetectorConfig {
+        &self.cfg
+    }
+    /// Samples accepted so far.
+    pub fn samples_seen(&self) -> usize {
+        self.check.index
+    }
+    /// The latched alarm, if any.
+    pub fn alarm(&self) -> Option<(usize, AlarmReason)> {
+        self.alarm
+    }
+    /// Refits done since the last reset.
+    pub fn refits(&self) -> usize {
+        self.refits
+    }
+    /// What the last refit found.
+    pub fn last_fit(&self) -> Option<FitInfo> {
+        self.last_fit
+    }
+
+    /// Forgets every sample, model and alarm (the settings stay).
+    pub fn reset(&mut self) {
+        self.check = StreamCheck { max_gap_s: self.cfg.max_gap_s, last_t: None, index: 0 };
+        self.hyper = self.cfg.gp.hyper;
+        self.horizon = None;
+        self.alarm = None;
+        self.refit_pending = false;
+        self.last_fit = None;
+        self.refits = 0;
+    }
+
+    /// Scores one sample (time in s, horizontal force in N). A rejected sample (non-finite,
+    /// time not increasing, gap too long) is a typed error and changes nothing. If the refit
+    /// this sample triggers fails, the sample is kept, the previous predictions stay in use, the
+    /// refit is retried on the next sample and the error is returned.
+    pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
+        let force = self.check.check(t_s, fx, fy)?;
+        let index = self.check.index;
+        let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
+        if let Some(h) = &self.horizon {
+            if index >= h.first && index < h.first + h.mean.len() {
+                let k = index - h.first;
+                (mean, std) = (h.mean[k], h.std[k]);
+                z = (force - mean) / std; // eq:z_scores
+            }
+        }
+        if z.is_nan() && index >= self.cfg.window {
+            return Err(GrainsError::ModelExpired { index });
+        }
+        if self.alarm.is_none() {
+            if z >= self.cfg.threshold {
+                self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
+            } else if self.cfg.force_limit_n.is_some_and(|lim| force >= lim) {
+                self.alarm = Some((index, AlarmReason::ForceLimit));
+            }
+        }
+        let state = if self.alarm.is_some() {
+            State::Proximity
+        } else if z.is_nan() {
+            State::WarmingUp
+        } else {
+            State::Clear
+        };
+        let decision = Decision { state, index, force_n: force, z, mean, std, alarm: self.alarm };
+        self.ring[index % self.cfg.window] = force;
+        self.check.accept(t_s);
+        let n = index + 1;
+        if n >= self.cfg.window && ((n - self.cfg.window) % self.cfg.stride == 0 || self.refit_pending) {
+            if let Err(e) = self.refit(n) {
+                self.refit_pending = true;
+                return Err(e);
+            }
+        }
+        Ok(decision)
+    }
+
+    /// Fits on samples n−M..n−1 as inputs 1..M and predicts samples n..n+M*−1.
+    fn refit(&mut self, n: usize) -> Result<()> {
+        let m = self.cfg.window;
+        for k in 0..m {
+            self.train_y[k] = self.ring[(n - m + k) % m];
+        }
+        let warm = self.cfg.optimize.then_some(self.hyper);
+        let gp = FittedGp::fit(&self.cfg.gp, &self.train_t, &self.train_y, self.cfg.optimize, warm)?;
+        let mut h = self.horizon.take().unwrap_or_else(|| Horizon { first: n, mean: vec![0.0; self.cfg.horizon], std: vec![0.0; self.cfg.horizon] });
+        let result = gp.predict_into(&self.test_t, &mut h.mean, Some(&mut h.std));
+        if let Err(e) = result {
+            return Err(e);
+        }
+        h.first = n;
+        self.horizon = Some(h);
+        self.hyper = gp.hyper();
+        self.refit_pending = false;
+        self.refits += 1;
+        self.last_fit = Some(FitInfo {
+            at_sample: n,
+            hyper: gp.hyper(),
+            log_marginal_likelihood: gp.log_marginal_likelihood(),
+            evaluations: gp.evaluations(),
+        });
+        Ok(())
+    }
+}
+
+/// The result of replaying a stream.
+#[derive(Debug, Clone, Default)]
+pub struct RunResult {
+    /// |f| per sample.
+    pub force_n: Vec<f64>,
+    /// z per sample (NaN where no prediction exists).
+    pub z: Vec<f64>,
+    /// μ* per sample (NaN where none).
+    pub mean: Vec<f64>,
+    /// σ* per sample (NaN where none).
+    pub std: Vec<f64>,
+    /// The first alarm sample and why, if any.
+    pub stop: Option<(usize, AlarmReason)>,
+}
+
+/// Anything that scores a stream one sample at a time.
+pub trait Detector {
+    /// Scores one sample.
+    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision>;
+    /// Forgets the stream.
+    fn reset(&mut self);
+
+    /// Replays whole arrays from a reset detector; every sample is scored (the alarm latches
+    /// but scoring goes on, so the trace is complete). The detector is left after the last
+    /// sample.
+    fn run(&mut self, t_s: &[f64], fx: &[f64], fy: &[f64]) -> Result<RunResult> {
+        crate::error::check_same_len("t_s", t_s.len(), "fx", fx.len())?;
+        crate::error::check_same_len("t_s", t_s.len(), "fy", fy.len())?;
+        self.reset();
+        let n = t_s.len();
+        let mut out = RunResult { force_n: Vec::with_capacity(n), z: Vec::with_capacity(n), mean: Vec::with_capacity(n), std: Vec::with_capacity(n), stop: None };
+        for i in 0..n {
+            let d = self.push(t_s[i], fx[i], fy[i])?;
+            out.force_n.push(d.force_n);
+            out.z.push(d.z);
+            out.mean.push(d.mean);
+            out.std.push(d.std);
+            out.stop = d.alarm;
+        }
+        Ok(out)
+    }
+}
+
+impl Detector for ProximityDetector {
+    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
+        ProximityDetector::push(self, t_s, fx, fy)
+    }
+    fn reset(&mut self) {
+        ProximityDetector::reset(self)
+    }
+}
+
+/// The baseline: stop when |f| reaches a fixed threshold (Jia et al. 2022; the paper uses 15 N).
+#[derive(Debug, Clone)]
+pub struct ForceThresholdDetector {
+    threshold_n: f64,
+    check: StreamCheck,
+    alarm: Option<(usize, AlarmReason)>,
+}
+
+impl ForceThresholdDetector {
+    /// A baseline detector with threshold `threshold_n` (N) and the given gap tolerance.
+    pub fn new(threshold_n: f64, max_gap_s: Option<f64>) -> Result<Self> {
+        check_positive("threshold_n", threshold_n)?;
+        Ok(Self { threshold_n, check: StreamCheck::new(max_gap_s)?, alarm: None })
+    }
+
+    /// The threshold, N.
+    pub fn threshold_n(&self) -> f64 {
+        self.threshold_n
+    }
+
+    /// Scores one sample: proximity once |f| ≥ threshold (latched).
+    pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
+        let force = self.check.check(t_s, fx, fy)?;
+        let index = self.check.index;
+        if self.alarm.is_none() && force >= self.threshold_n {
+            self.alarm = Some((index, AlarmReason::ForceLimit));
+        }
+        self.check.accept(t_s);
+        let state = if self.alarm.is_some() { State::Proximity } else { State::Clear };
+        Ok(Decision { state, index, force_n: force, z: f64::NAN, mean: f64::NAN, std: f64::NAN, alarm: self.alarm })
+    }
+
+    /// Forgets the stream.
+    pub fn reset(&mut self) {
+        self.check = StreamCheck { max_gap_s: self.check.max_gap_s, last_t: None, index: 0 };
+        self.alarm = None;
+    }
+}
+
+impl Detector for ForceThresholdDetector {
+    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
+        ForceThresholdDetector::push(self, t_s, fx, fy)
+    }
+    fn reset(&mut self) {
+        ForceThresholdDetector::reset(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gp::tests::Rng;
+    use std::f64::consts::PI;
+
+    /// A periodic force stream (period `p` samples) with noise, and a ramp from `ramp_at`.
+    pub(crate) fn stream(n: usize, p: f64, ramp_at: usize, slope: f64, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut rng = Rng::new(seed);
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / 62.5).collect();
+        let mut fx = Vec::with_capacity(n);
+        let mut fy = Vec::with_capacity(n);
+        for i in 0..n {
+            let phase = 2.0 * PI * i as f64 / p;
+            let mag = 2.0 + 0.5 * phase.sin() + 0.2 * (2.0 * phase).cos() + 0.05 * rng.normal() + if i >= ramp_at { slope * (i - ramp_at) as f64 } else { 0.0 };
+            // The force turns with the probe: direction changes, magnitude carries the pattern.
+            fx.push(mag * phase.cos());
+            fy.push(mag * phase.sin());
+        }
+        (t, fx, fy)
+    }
+
+    fn cfg(optimize: bool) -> DetectorConfig {
+        let mut c = DetectorConfig::new(4.0, Hyper::new(0.3, 1.0, 80.0, 0.01).unwrap()).unwrap();
+        c.window = 400;
+        c.horizon = 200;
+        c.stride = 200;
+        c.optimize = optimize;
+        c
+    }
+
+    #[test]
+    fn alarms_after_the_ramp_and_not_before() {
+        for optimize in [false, true] {
+            let (t, fx, fy) = stream(1500, 80.0, 1000, 0.01, 5);
+            let mut d = ProximityDetector::new(cfg(optimize)).unwrap();
+            let r = d.run(&t, &fx, &fy).unwrap();
+            let (stop, reason) = r.stop.expect("an alarm");
+            assert_eq!(reason, AlarmReason::ZScore);
+            assert!(stop >= 1000, "optimize {optimize}: false alarm at {stop}");
+            assert!(stop < 1000 + 60, "optimize {optimize}: late alarm at {stop}");
+            assert!(r.z[..400].iter().all(|z| z.is_nan()) && r.z[400..].iter().all(|z| z.is_finite()));
+        }
+    }
+
+    #[test]
+    fn push_by_push_equals_run() {
+        let (t, fx, fy) = stream(1100, 80.0, 900, 0.02, 9);
+        let mut a = ProximityDetector::new(cfg(true)).unwrap();
+        let r = a.run(&t, &fx, &fy).unwrap();
+        let mut b = ProximityDetector::new(cfg(true)).unwrap();
+        for i in 0..t.len() {
+            let d = b.push(t[i], fx[i], fy[i]).unwrap();
+            assert!(d.z.to_bits() == r.z[i].to_bits() && d.std.to_bits() == r.std[i].to_bits(), "sample {i}");
+        }
+        assert_eq!(b.alarm(), r.stop);
+    }
+
+    #[test]
+    fn rejected_samples_change_nothing() {
+        let mut d = ProximityDetector::new(cfg(false)).unwrap();
+        d.push(0.0, 1.0, 0.0).unwrap();
+        d.push(0.016, 1.0, 0.0).unwrap();
+        assert!(matches!(d.push(0.010, 1.0, 0.0), Err(GrainsError::TimeNotIncreasing { index: 2, .. })));
+        assert!(matches!(d.push(0.032, f64::NAN, 0.0), Err(GrainsError::NonFinite { name: "fx", .. })));
+        assert!(matches!(d.push(0.5, 1.0, 0.0), Err(GrainsError::SampleGap { .. })));
+        assert_eq!(d.samples_seen(), 2);
+        assert!(d.push(0.032, 1.0, 0.0).is_ok());
+    }
+
+    #[test]
+    fn bad_settings_are_errors() {
+        let mut c = cfg(true);
+        c.window = 1;
+        assert!(ProximityDetector::new(c).is_err());
+        let mut c = cfg(true);
+        c.stride = c.horizon + 1;
+        assert!(ProximityDetector::new(c).is_err());
+        assert!(ForceThresholdDetector::new(-1.0, None).is_err());
+    }
+
+    #[test]
+    fn baseline_stops_at_the_threshold() {
+        let mut b = ForceThresholdDetector::new(15.0, None).unwrap();
+        let t = [0.0, 0.016, 0.032, 0.048];
+        let fx = [3.0, 9.0, 12.0, 1.0];
+        let fy = [4.0, 12.0, 9.0, 1.0];
+        let r = b.run(&t, &fx, &fy).unwrap();
+        assert_eq!(r.stop, Some((1, AlarmReason::ForceLimit)));
+        assert_eq!(r.force_n, vec![5.0, 15.0, 15.0, 2f64.sqrt()]);
+    }
+}

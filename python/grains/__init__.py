@@ -1,4 +1,19 @@
-"""GRAINS: feel a buried object through sand before touching it."""
+"""GRAINS: feel a buried object through sand before touching it.
+
+A probe dragged along a spiral through granules pushes a wedge of moving grains ahead of it;
+when the wedge meets a buried object the grains jam and the force pattern changes. GRAINS
+learns the normal (periodic) force pattern online with a Gaussian process, scores every new
+force sample with a z-score, and raises a proximity alarm when the score crosses a calibrated
+threshold.
+
+Main names:
+
+* :class:`SpiralTrajectory` — the search path and its force period ``period_samples``.
+* :class:`ProximityDetector` — the streaming detector (``push`` one sample, ``run`` arrays).
+* :class:`ForceThresholdDetector` — the fixed-force baseline.
+* :class:`GaussianProcess` — the GP itself, scikit-learn style.
+* :class:`GrainsError` — the base of every error raised here.
+"""
 
 from __future__ import annotations
 
@@ -9,12 +24,26 @@ from grains._errors import (
     NumericalError,
     TimestampError,
 )
+from grains._grains import (
+    Decision,
+    ForceThresholdDetector,
+    ProximityDetector,
+    RunResult,
+    SpiralTrajectory,
+)
+from grains.gp import GaussianProcess
 
 __all__ = [
+    "Decision",
+    "ForceThresholdDetector",
+    "GaussianProcess",
     "GrainsError",
     "InvalidInputError",
     "NotFittedError",
     "NumericalError",
+    "ProximityDetector",
+    "RunResult",
+    "SpiralTrajectory",
     "TimestampError",
 ]
 __version__ = "0.1.0"

@@ -1,0 +1,54 @@
+//! numpy ↔ core conversions and shape checks, in one place.
+
+use crate::errors::invalid_input;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+/// Any 1-D array-like of numbers as a contiguous float64 vector (copied; the core owns its
+/// data so that the GIL can be released while it works).
+pub fn vec_1d(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    if let Ok(a) = obj.extract::<PyReadonlyArray1<'_, f64>>() {
+        return Ok(a.as_array().to_vec());
+    }
+    let py = obj.py();
+    let np = py.import("numpy")?;
+    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|e| invalid_input(format!("`{name}`: expected a 1-D array of numbers ({e})")))?;
+    let ndim: usize = arr.getattr("ndim")?.extract()?;
+    if ndim != 1 {
+        return Err(invalid_input(format!("`{name}`: expected a 1-D float64 array, got {ndim}-D")));
+    }
+    let a: PyReadonlyArray1<'_, f64> = arr.extract()?;
+    Ok(a.as_array().to_vec())
+}
+
+/// A point (x, y) from any length-2 sequence.
+pub fn point(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 2]> {
+    let v = vec_1d(obj, name)?;
+    match v.as_slice() {
+        [x, y] => Ok([*x, *y]),
+        _ => Err(invalid_input(format!("`{name}`: expected a point (x, y), got {} values", v.len()))),
+    }
+}
+
+/// A (low, high) bounds pair.
+pub fn pair(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(f64, f64)> {
+    let v = vec_1d(obj, name)?;
+    match v.as_slice() {
+        [lo, hi] => Ok((*lo, *hi)),
+        _ => Err(invalid_input(format!("`{name}`: expected a (low, high) pair, got {} values", v.len()))),
+    }
+}
+
+/// A 1-D float64 numpy array that takes ownership of `v`.
+pub fn array_1d<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, v)
+}
+
+/// An (N, 2) float64 numpy array of points.
+pub fn points_2d<'py>(py: Python<'py>, pts: &[[f64; 2]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = pts.iter().flat_map(|p| [p[0], p[1]]).collect();
+    let a = PyArray1::from_vec(py, flat);
+    let shaped = a.reshape([pts.len(), 2])?;
+    debug_assert_eq!(shaped.shape(), [pts.len(), 2]);
+    Ok(shaped)
+}

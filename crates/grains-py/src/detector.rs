@@ -1,0 +1,307 @@
+//! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
+
+use crate::conv::{array_1d, pair, vec_1d};
+use crate::errors::IntoPy;
+use crate::gp::engine as parse_engine;
+use grains_core::detector::{self, Decision, Detector, DetectorConfig, ForceThresholdDetector, ProximityDetector, RunResult};
+use grains_core::gp::{self as core_gp, GpConfig};
+use grains_core::kernel::{Bounds, Hyper};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// The decision for one sample: ``state`` is ``"warming_up"``, ``"clear"`` or ``"proximity"``.
+///
+/// ``z``, ``mean`` and ``std`` are the z-score and the GP's predicted mean and standard
+/// deviation of the force magnitude ``force_n`` (NaN while warming up, and always for the
+/// force-threshold baseline). ``alarm_index`` is the sample where the latched alarm was raised
+/// and ``alarm_reason`` is ``"z_score"`` or ``"force_limit"``.
+#[pyclass(name = "Decision", module = "grains._grains", frozen)]
+pub struct PyDecision {
+    inner: Decision,
+}
+
+#[pymethods]
+impl PyDecision {
+    /// "warming_up", "clear" or "proximity".
+    #[getter]
+    fn state(&self) -> &'static str {
+        self.inner.state.as_str()
+    }
+    /// Index of the sample in the stream.
+    #[getter]
+    fn index(&self) -> usize {
+        self.inner.index
+    }
+    /// Force magnitude √(fx² + fy²), N.
+    #[getter]
+    fn force_n(&self) -> f64 {
+        self.inner.force_n
+    }
+    /// z-score (NaN where no prediction covers the sample).
+    #[getter]
+    fn z(&self) -> f64 {
+        self.inner.z
+    }
+    /// Predicted mean force, N (NaN where none).
+    #[getter]
+    fn mean(&self) -> f64 {
+        self.inner.mean
+    }
+    /// Predicted standard deviation, N (NaN where none).
+    #[getter]
+    fn std(&self) -> f64 {
+        self.inner.std
+    }
+    /// The sample index of the latched alarm, or None.
+    #[getter]
+    fn alarm_index(&self) -> Option<usize> {
+        self.inner.alarm.map(|a| a.0)
+    }
+    /// "z_score" or "force_limit", or None.
+    #[getter]
+    fn alarm_reason(&self) -> Option<&'static str> {
+        self.inner.alarm.map(|a| a.1.as_str())
+    }
+    fn __repr__(&self) -> String {
+        let d = &self.inner;
+        format!("Decision(state={:?}, index={}, force_n={:.4}, z={:.3}, mean={:.4}, std={:.4})", d.state.as_str(), d.index, d.force_n, d.z, d.mean, d.std)
+    }
+}
+
+/// The result of replaying a stream: per-sample arrays and the stop sample.
+#[pyclass(name = "RunResult", module = "grains._grains", frozen)]
+pub struct PyRunResult {
+    #[pyo3(get)]
+    force_n: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    z: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    mean: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    std: Py<PyArray1<f64>>,
+    /// First alarm sample, or None.
+    #[pyo3(get)]
+    stop_index: Option<usize>,
+    /// "z_score" or "force_limit", or None.
+    #[pyo3(get)]
+    stop_reason: Option<&'static str>,
+}
+
+#[pymethods]
+impl PyRunResult {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!("RunResult(samples={}, stop_index={:?}, stop_reason={:?})", self.z.bind(py).len().unwrap_or(0), self.stop_index, self.stop_reason)
+    }
+}
+
+fn run_result(py: Python<'_>, r: RunResult) -> PyRunResult {
+    PyRunResult {
+        force_n: array_1d(py, r.force_n).unbind(),
+        z: array_1d(py, r.z).unbind(),
+        mean: array_1d(py, r.mean).unbind(),
+        std: array_1d(py, r.std).unbind(),
+        stop_index: r.stop.map(|s| s.0),
+        stop_reason: r.stop.map(|s| s.1.as_str()),
+    }
+}
+
+fn run_any<D: Detector + Send>(py: Python<'_>, det: &mut D, t_s: &Bound<'_, PyAny>, fx: &Bound<'_, PyAny>, fy: &Bound<'_, PyAny>) -> PyResult<PyRunResult> {
+    let (t, x, y) = (vec_1d(t_s, "t_s")?, vec_1d(fx, "fx")?, vec_1d(fy, "fy")?);
+    let r = py.detach(|| det.run(&t, &x, &y)).py()?;
+    Ok(run_result(py, r))
+}
+
+/// GRAINS: the streaming z-score proximity detector (eq:z_scores, eq:grains_eq).
+///
+/// Push one F/T sample at a time (time in s, horizontal force in N). After ``window`` (M)
+/// samples a Gaussian process with the ESS + White kernel is fitted on them as inputs 1..M
+/// and predicts the next ``horizon`` (M*) samples; every ``stride`` samples (default M*) it is
+/// refitted on the latest M. A sample whose z-score reaches ``threshold`` (z̄) raises a
+/// proximity alarm, latched until :meth:`reset`; so does a force magnitude at or above
+/// ``force_limit_n`` (a hard limit independent of the GP; None turns it off).
+///
+/// ``periodicity`` is the trajectory's period T in samples (``SpiralTrajectory.period_samples``);
+/// the optimiser keeps it within ``periodicity_bounds`` (default ±10 %). ``variance``,
+/// ``length_scale`` and ``noise_level`` are the initial hyperparameters, or the fixed ones with
+/// ``optimize=False``. Timestamps must increase, with no gap above ``max_gap_s`` (None: no
+/// check). No preprocessing is applied: zero and low-pass the forces first if needed
+/// (:mod:`grains.preprocess`).
+#[pyclass(name = "ProximityDetector", module = "grains._grains")]
+pub struct PyProximityDetector {
+    inner: ProximityDetector,
+}
+
+#[pymethods]
+impl PyProximityDetector {
+    #[new]
+    #[pyo3(signature = (
+        *, threshold, periodicity, window = detector::DEFAULT_WINDOW, horizon = detector::DEFAULT_HORIZON,
+        stride = None, optimize = true, variance = 1.0, length_scale = 1.0, noise_level = 0.1,
+        periodicity_bounds = None, variance_bounds = None, length_scale_bounds = None, noise_level_bounds = None,
+        normalize_y = false, engine = "auto", alpha = core_gp::DEFAULT_ALPHA,
+        max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        threshold: f64,
+        periodicity: f64,
+        window: usize,
+        horizon: usize,
+        stride: Option<usize>,
+        optimize: bool,
+        variance: f64,
+        length_scale: f64,
+        noise_level: f64,
+        periodicity_bounds: Option<Bound<'_, PyAny>>,
+        variance_bounds: Option<Bound<'_, PyAny>>,
+        length_scale_bounds: Option<Bound<'_, PyAny>>,
+        noise_level_bounds: Option<Bound<'_, PyAny>>,
+        normalize_y: bool,
+        engine: &str,
+        alpha: f64,
+        max_gap_s: Option<f64>,
+        force_limit_n: Option<f64>,
+    ) -> PyResult<Self> {
+        let hyper = Hyper::new(variance, length_scale, periodicity, noise_level).py()?;
+        let mut bounds = Bounds::around_period(periodicity, 0.1).py()?;
+        for (i, (b, name)) in [
+            (variance_bounds, "variance_bounds"),
+            (length_scale_bounds, "length_scale_bounds"),
+            (periodicity_bounds, "periodicity_bounds"),
+            (noise_level_bounds, "noise_level_bounds"),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if let Some(b) = b {
+                (bounds.lower[i], bounds.upper[i]) = pair(&b, name)?;
+            }
+        }
+        let gp = GpConfig { hyper, bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..GpConfig::new(hyper).py()? };
+        let cfg = DetectorConfig { threshold, window, horizon, stride: stride.unwrap_or(horizon), optimize, gp, max_gap_s, force_limit_n };
+        Ok(Self { inner: ProximityDetector::new(cfg).py()? })
+    }
+
+    /// Scores one sample; returns a :class:`Decision`. Bad samples raise and change nothing.
+    fn push(&mut self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+        let inner = &mut self.inner;
+        let d = py.detach(|| inner.push(t_s, fx, fy)).py()?;
+        Ok(PyDecision { inner: d })
+    }
+
+    /// Replays whole arrays from a reset detector and returns a :class:`RunResult` with z,
+    /// mean and std per sample (NaN where no prediction exists) and the stop index.
+    fn run(&mut self, py: Python<'_>, t_s: &Bound<'_, PyAny>, fx: &Bound<'_, PyAny>, fy: &Bound<'_, PyAny>) -> PyResult<PyRunResult> {
+        run_any(py, &mut self.inner, t_s, fx, fy)
+    }
+
+    /// Forgets every sample, model and alarm; the settings stay.
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+
+    /// z̄.
+    #[getter]
+    fn threshold(&self) -> f64 {
+        self.inner.config().threshold
+    }
+    /// M.
+    #[getter]
+    fn window(&self) -> usize {
+        self.inner.config().window
+    }
+    /// M*.
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.inner.config().horizon
+    }
+    /// Samples between refits.
+    #[getter]
+    fn stride(&self) -> usize {
+        self.inner.config().stride
+    }
+    /// Whether refits re-optimise the hyperparameters.
+    #[getter]
+    fn optimize(&self) -> bool {
+        self.inner.config().optimize
+    }
+    /// Samples accepted since the last reset.
+    #[getter]
+    fn samples_seen(&self) -> usize {
+        self.inner.samples_seen()
+    }
+    /// Refits since the last reset.
+    #[getter]
+    fn refits(&self) -> usize {
+        self.inner.refits()
+    }
+    /// Sample index of the latched alarm, or None.
+    #[getter]
+    fn alarm_index(&self) -> Option<usize> {
+        self.inner.alarm().map(|a| a.0)
+    }
+    /// The last refit: a dict with ``at_sample``, ``variance``, ``length_scale``,
+    /// ``periodicity``, ``noise_level``, ``log_marginal_likelihood``, ``evaluations``; or None.
+    #[getter]
+    fn last_fit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(f) = self.inner.last_fit() else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("at_sample", f.at_sample)?;
+        for (k, v) in grains_core::kernel::NAMES.iter().zip(f.hyper.to_array()) {
+            d.set_item(*k, v)?;
+        }
+        d.set_item("log_marginal_likelihood", f.log_marginal_likelihood)?;
+        d.set_item("evaluations", f.evaluations)?;
+        Ok(Some(d))
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!(
+            "ProximityDetector(threshold={}, periodicity={}, window={}, horizon={}, stride={}, optimize={})",
+            c.threshold,
+            c.gp.hyper.periodicity,
+            c.window,
+            c.horizon,
+            c.stride,
+            if c.optimize { "True" } else { "False" }
+        )
+    }
+}
+
+/// The baseline of Jia et al. 2022: stop when the force magnitude reaches ``threshold_n``
+/// (the paper uses 15 N). Same ``push`` / ``run`` / ``reset`` as :class:`ProximityDetector`.
+#[pyclass(name = "ForceThresholdDetector", module = "grains._grains")]
+pub struct PyForceThresholdDetector {
+    inner: ForceThresholdDetector,
+}
+
+#[pymethods]
+impl PyForceThresholdDetector {
+    #[new]
+    #[pyo3(signature = (*, threshold_n = 15.0, max_gap_s = Some(detector::DEFAULT_MAX_GAP_S)))]
+    fn new(threshold_n: f64, max_gap_s: Option<f64>) -> PyResult<Self> {
+        Ok(Self { inner: ForceThresholdDetector::new(threshold_n, max_gap_s).py()? })
+    }
+    /// Scores one sample.
+    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    }
+    /// Replays whole arrays from a reset detector.
+    fn run(&mut self, py: Python<'_>, t_s: &Bound<'_, PyAny>, fx: &Bound<'_, PyAny>, fy: &Bound<'_, PyAny>) -> PyResult<PyRunResult> {
+        run_any(py, &mut self.inner, t_s, fx, fy)
+    }
+    /// Forgets the stream.
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+    /// The threshold, N.
+    #[getter]
+    fn threshold_n(&self) -> f64 {
+        self.inner.threshold_n()
+    }
+    fn __repr__(&self) -> String {
+        format!("ForceThresholdDetector(threshold_n={})", self.inner.threshold_n())
+    }
+}

@@ -1,0 +1,186 @@
+"""``GaussianProcess``: exact GP regression with the ESS + White kernel, scikit-learn style.
+
+The model is the same as scikit-learn's::
+
+    GaussianProcessRegressor(
+        ConstantKernel(variance) * ExpSineSquared(length_scale, periodicity)
+        + WhiteKernel(noise_level), alpha=alpha, normalize_y=normalize_y)
+
+so results can be compared number for number, but it is solved in Rust: by a Cholesky of the
+full matrix (``engine="dense"``), or by an exact Fourier-Bessel factorisation of the periodic
+kernel (``engine="features"``), which costs O(M J^2) instead of O(M^3). ``"auto"`` picks the
+cheaper one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from grains import _grains
+from grains._errors import InvalidInputError, NotFittedError
+
+__all__ = ["GaussianProcess"]
+
+Bounds = tuple[float, float]
+_DEFAULT_BOUNDS: Bounds = (1e-5, 1e5)
+
+
+def _bounds(value: Sequence[float] | None, default: Bounds, name: str) -> Bounds:
+    if value is None:
+        return default
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a (low, high) pair, got {value!r}") from exc
+    return lo, hi
+
+
+class GaussianProcess:
+    """Exact Gaussian-process regression, kernel ``variance * ESS(length_scale, periodicity) +
+    White(noise_level)``, zero prior mean (eq:def_GP).
+
+    Parameters follow scikit-learn's estimator rules: keyword-only, stored by ``__init__``,
+    checked by :meth:`fit`. ``periodicity_bounds`` defaults to ±10 % around ``periodicity``
+    (scikit-learn's wide default lets the optimiser jump to 2T or T/3); the other bounds
+    default to scikit-learn's ``(1e-5, 1e5)``. ``alpha`` is added to the training diagonal as
+    in scikit-learn. ``engine`` is ``"auto"``, ``"dense"`` or ``"features"``.
+
+    Fitted attributes: ``theta_`` (log of [variance, length_scale, periodicity, noise_level],
+    scikit-learn's order), ``hyperparameters_`` (a dict in natural units),
+    ``log_marginal_likelihood_value_``, ``n_evaluations_``, ``engine_``.
+    """
+
+    def __init__(
+        self,
+        *,
+        periodicity: float,
+        variance: float = 1.0,
+        length_scale: float = 1.0,
+        noise_level: float = 1.0,
+        periodicity_bounds: Sequence[float] | None = None,
+        variance_bounds: Sequence[float] | None = None,
+        length_scale_bounds: Sequence[float] | None = None,
+        noise_level_bounds: Sequence[float] | None = None,
+        alpha: float = _grains.DEFAULT_ALPHA,
+        normalize_y: bool = False,
+        engine: str = "auto",
+        max_iter: int = 200,
+    ) -> None:
+        self.periodicity = periodicity
+        self.variance = variance
+        self.length_scale = length_scale
+        self.noise_level = noise_level
+        self.periodicity_bounds = periodicity_bounds
+        self.variance_bounds = variance_bounds
+        self.length_scale_bounds = length_scale_bounds
+        self.noise_level_bounds = noise_level_bounds
+        self.alpha = alpha
+        self.normalize_y = normalize_y
+        self.engine = engine
+        self.max_iter = max_iter
+
+    _PARAMS = (
+        "periodicity",
+        "variance",
+        "length_scale",
+        "noise_level",
+        "periodicity_bounds",
+        "variance_bounds",
+        "length_scale_bounds",
+        "noise_level_bounds",
+        "alpha",
+        "normalize_y",
+        "engine",
+        "max_iter",
+    )
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor's parameters, as scikit-learn's ``get_params``."""
+        return {name: getattr(self, name) for name in self._PARAMS}
+
+    def set_params(self, **params: Any) -> GaussianProcess:
+        """Sets constructor parameters; returns self."""
+        for name, value in params.items():
+            if name not in self._PARAMS:
+                raise InvalidInputError(f"unknown parameter {name!r}; valid: {', '.join(self._PARAMS)}")
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={getattr(self, k)!r}" for k in self._PARAMS)
+        return f"GaussianProcess({args})"
+
+    def _bounds(self) -> tuple[list[float], list[float]]:
+        lower, upper = _grains.default_bounds(float(self.periodicity))
+        named = [
+            ("variance_bounds", self.variance_bounds),
+            ("length_scale_bounds", self.length_scale_bounds),
+            ("periodicity_bounds", self.periodicity_bounds),
+            ("noise_level_bounds", self.noise_level_bounds),
+        ]
+        for i, (name, value) in enumerate(named):
+            if value is not None:
+                lower[i], upper[i] = _bounds(value, _DEFAULT_BOUNDS, name)
+        return list(lower), list(upper)
+
+    def fit(self, t: ArrayLike, y: ArrayLike, optimize: bool = True) -> GaussianProcess:
+        """Fits on inputs ``t`` (1-D) and targets ``y``; with ``optimize`` the hyperparameters
+        maximise the log marginal likelihood within the bounds, starting from the constructor's
+        values (one start, as scikit-learn with ``n_restarts_optimizer=0``). Returns self."""
+        lower, upper = self._bounds()
+        hyper = [float(self.variance), float(self.length_scale), float(self.periodicity), float(self.noise_level)]
+        self._model = _grains.FittedGp.fit(
+            t,
+            y,
+            hyper=hyper,
+            lower=lower,
+            upper=upper,
+            alpha=float(self.alpha),
+            normalize_y=bool(self.normalize_y),
+            engine=str(self.engine),
+            optimize=bool(optimize),
+            max_iter=int(self.max_iter),
+        )
+        h = self._model.hyper
+        self.theta_: NDArray[np.float64] = np.log(np.asarray(h, dtype=np.float64))
+        self.hyperparameters_ = dict(zip(("variance", "length_scale", "periodicity", "noise_level"), h, strict=True))
+        self.log_marginal_likelihood_value_: float = self._model.log_marginal_likelihood_value
+        self.n_evaluations_: int = self._model.evaluations
+        self.engine_: str = self._model.engine_used
+        return self
+
+    def _fitted(self) -> Any:
+        model = getattr(self, "_model", None)
+        if model is None:
+            raise NotFittedError("this GaussianProcess is not fitted yet; call fit(t, y) first")
+        return model
+
+    def predict(
+        self, t_star: ArrayLike, return_std: bool = False
+    ) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Posterior mean at ``t_star``, and with ``return_std`` the standard deviation, which
+        includes the white-noise level (as scikit-learn's)."""
+        return self._fitted().predict(t_star, return_std=return_std)
+
+    def log_marginal_likelihood(
+        self, theta: ArrayLike | None = None, eval_gradient: bool = False
+    ) -> float | tuple[float, NDArray[np.float64]]:
+        """The log marginal likelihood of the training data at ``theta`` (log hyperparameters in
+        scikit-learn's order), and with ``eval_gradient`` its gradient with respect to theta.
+        Without ``theta``: the fitted value."""
+        model = self._fitted()
+        if theta is None:
+            if eval_gradient:
+                theta = self.theta_
+            else:
+                return self.log_marginal_likelihood_value_
+        th = np.asarray(theta, dtype=np.float64)
+        if th.shape != (4,):
+            raise InvalidInputError(
+                f"theta must hold 4 log-hyperparameters [variance, length_scale, periodicity, noise_level], got shape {th.shape}"
+            )
+        return model.log_marginal_likelihood([float(v) for v in th], eval_gradient=eval_gradient)

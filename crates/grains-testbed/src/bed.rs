@@ -1,0 +1,1003 @@
+//! Pouring, settling and probing a bed.
+
+use rapier3d::prelude::*;
+use rapier3d::utils::OrthonormalBasis;
+
+use crate::material::{GrainShape, Material};
+use crate::object::{ObjectShape, ObjectSpec, PlacedObject};
+use crate::rng::SplitMix64;
+use crate::TestbedError;
+
+/// The F/T sensor's rate (paper: fs = 62.5 Hz).
+pub const SAMPLE_RATE_HZ: f64 = 62.5;
+/// Probe diameter (paper, *Prototype*: a 1 cm rod).
+pub const PROBE_DIAMETER_M: f64 = 0.01;
+/// Probe length (paper: 14 cm).
+pub const PROBE_LENGTH_M: f64 = 0.14;
+
+/// Solid fraction of a settled random packing of frictional grains, used to choose how many
+/// grains reach the fill height (random loose packing ≈ 0.55–0.60).
+const PACKING_FRACTION: f64 = 0.58;
+
+/// The engine settings (DESIGN.md, "The test bed": the measured figures behind each one).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimSettings {
+    /// Physics step, s: 4 ms = exactly 4 steps per 62.5 Hz sample.
+    pub dt_s: f64,
+    /// Solver substeps per step.
+    pub substeps: usize,
+    /// Contact natural frequency, Hz. Rapier's default 30 Hz lets mm grains sink into each
+    /// other (54 % overlap in a 10-grain column); 500 Hz brings it under 1 %.
+    pub contact_hz: f64,
+    /// Natural frequency of contacts with fixed bodies (walls, floor, frozen grains), Hz.
+    pub static_contact_hz: f64,
+    /// Most settling steps; settling stops earlier once 99.5 % of the grains are slower than
+    /// `settle_speed_m_s`.
+    pub max_settle_steps: usize,
+    /// Speed below which the bed counts as settled, m/s.
+    pub settle_speed_m_s: f64,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings {
+            dt_s: 0.004,
+            substeps: 4,
+            contact_hz: 500.0,
+            static_contact_hz: 1000.0,
+            max_settle_steps: 300,
+            settle_speed_m_s: 0.01,
+        }
+    }
+}
+
+/// What a bed is: material, box, fill, seed and buried objects.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BedSpec {
+    /// The granular material.
+    pub material: Material,
+    /// Inner size of the box (x, y, z), m; z is the wall height.
+    pub size_m: [f64; 3],
+    /// Height of granules to pour, m (the settled surface lands near it).
+    pub fill_height_m: f64,
+    /// Seed of grain sizes, placement and orientation.
+    pub seed: u64,
+    /// Buried objects; their depths are below the nominal surface `fill_height_m` (the
+    /// settled surface lands within a few mm of it: see [`SettledBed::surface_height_m`]).
+    pub objects: Vec<ObjectSpec>,
+    /// Engine settings.
+    pub sim: SimSettings,
+}
+
+impl BedSpec {
+    /// Checks sizes, fill, material and objects.
+    pub fn validate(&self) -> Result<(), TestbedError> {
+        self.material.validate()?;
+        let bad = |what: String| Err(TestbedError::InvalidBed { what });
+        let d = self.material.grain_length(self.material.grain_diameter_m);
+        if !self.size_m.iter().all(|s| s.is_finite() && *s > 0.0) {
+            return bad(format!("size_m = {:?} must be finite and > 0", self.size_m));
+        }
+        if self.size_m[0] < 8.0 * d || self.size_m[1] < 8.0 * d {
+            return bad(format!(
+                "size_m = {:?} is too small: x and y must hold at least 8 grains ({:.3} m)",
+                self.size_m,
+                8.0 * d
+            ));
+        }
+        if self.size_m[0] * self.size_m[1] > 0.5 {
+            return bad(format!(
+                "size_m = {:?} has an area over 0.5 m^2: far beyond what one core can settle",
+                self.size_m
+            ));
+        }
+        if !(self.fill_height_m.is_finite()
+            && self.fill_height_m >= 3.0 * d
+            && self.fill_height_m <= self.size_m[2])
+        {
+            return bad(format!(
+                "fill_height_m = {} must be between 3 grains ({:.3} m) and the wall height {} m",
+                self.fill_height_m,
+                3.0 * d,
+                self.size_m[2]
+            ));
+        }
+        let s = &self.sim;
+        if !(s.dt_s > 0.0
+            && s.dt_s <= 0.02
+            && s.substeps >= 1
+            && s.contact_hz > 0.0
+            && s.static_contact_hz > 0.0)
+        {
+            return bad("sim settings must be positive (dt_s <= 0.02)".into());
+        }
+        for (i, o) in self.objects.iter().enumerate() {
+            o.shape.validate(i, self.size_m, self.fill_height_m)?;
+            if let Some(rho) = o.density_kg_m3 {
+                if !(rho.is_finite() && rho > 0.0) {
+                    return Err(TestbedError::InvalidObject {
+                        index: i,
+                        what: format!("density_kg_m3 = {rho} must be > 0"),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Physics steps per F/T sample (4 at dt = 4 ms).
+    pub fn steps_per_sample(&self) -> usize {
+        ((1.0 / SAMPLE_RATE_HZ) / self.sim.dt_s).round().max(1.0) as usize
+    }
+}
+
+/// One grain at rest: where it is and how big.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grain {
+    /// Centre, m (f32: Rapier's precision).
+    pub position: [f32; 3],
+    /// Orientation as a unit quaternion (x, y, z, w).
+    pub rotation: [f32; 4],
+    /// Sphere diameter, m.
+    pub diameter: f32,
+}
+
+/// A poured and settled bed: the starting state of every probe run on it.
+#[derive(Clone, Debug)]
+pub struct SettledBed {
+    /// The spec it was made from.
+    pub spec: BedSpec,
+    /// The settled grains.
+    pub grains: Vec<Grain>,
+    /// Height of the settled surface, m: the median over 2-grain-wide columns of the top of
+    /// the highest grain, away from the walls.
+    pub surface_height_m: f64,
+    /// Objects resolved against the nominal surface `fill_height_m` (where they stood while
+    /// the grains settled around them).
+    pub objects: Vec<PlacedObject>,
+    /// Steps the settling took.
+    pub settle_steps: usize,
+    /// 99.5th percentile of grain speed when settling stopped, m/s.
+    pub final_max_speed_m_s: f64,
+}
+
+/// Rapier's state, bundled.
+struct World {
+    w: PhysicsWorld,
+}
+
+fn v3(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32, y as f32, z as f32)
+}
+
+impl World {
+    fn new(spec: &BedSpec) -> World {
+        let mut w = PhysicsWorld::new();
+        w.gravity = Vector::new(0.0, 0.0, -9.81);
+        let p = &mut w.integration_parameters;
+        p.dt = spec.sim.dt_s as Real;
+        p.num_solver_iterations = spec.sim.substeps;
+        p.length_unit = spec.material.grain_diameter_m as Real;
+        p.contact_softness.natural_frequency = spec.sim.contact_hz as Real;
+        p.static_contact_softness.natural_frequency = spec.sim.static_contact_hz as Real;
+        // One Coulomb cone per contact point: the per-point tangent impulses are then written
+        // back, which the virtual F/T sensor reads (the simplified model keeps only one per
+        // manifold and does not report it).
+        p.friction_model = FrictionModel::Coulomb;
+        World { w }
+    }
+
+    /// The floor and four walls, fixed.
+    fn add_box(&mut self, spec: &BedSpec, wall_height: f64) {
+        let [lx, ly, _] = spec.size_m;
+        let lz = wall_height;
+        let t = 0.01; // wall half-thickness
+        let fr = 0.5 as Real;
+        let parts = [
+            (
+                [lx / 2.0, ly / 2.0, -t],
+                [lx / 2.0 + 2.0 * t, ly / 2.0 + 2.0 * t, t],
+            ),
+            ([-t, ly / 2.0, lz / 2.0], [t, ly / 2.0 + 2.0 * t, lz / 2.0]),
+            (
+                [lx + t, ly / 2.0, lz / 2.0],
+                [t, ly / 2.0 + 2.0 * t, lz / 2.0],
+            ),
+            ([lx / 2.0, -t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
+            (
+                [lx / 2.0, ly + t, lz / 2.0],
+                [lx / 2.0 + 2.0 * t, t, lz / 2.0],
+            ),
+        ];
+        let body = self.w.insert_body(RigidBodyBuilder::fixed());
+        for (c, h) in parts {
+            let col = ColliderBuilder::cuboid(h[0] as Real, h[1] as Real, h[2] as Real)
+                .translation(v3(c[0], c[1], c[2]))
+                .friction(fr);
+            self.w.insert_collider(col, Some(body));
+        }
+    }
+
+    /// The buried objects; returns their bodies (in order).
+    fn add_objects(&mut self, objects: &[PlacedObject]) -> Vec<RigidBodyHandle> {
+        let mut out = Vec::new();
+        for o in objects {
+            let c = o.spec.shape.center_xy();
+            let zc = 0.5 * (o.z_bottom_m + o.z_top_m);
+            let half_h = 0.5 * (o.z_top_m - o.z_bottom_m);
+            let rb = match o.spec.density_kg_m3 {
+                None => RigidBodyBuilder::fixed(),
+                Some(_) => RigidBodyBuilder::dynamic().can_sleep(false),
+            };
+            let (rb, col) = match &o.spec.shape {
+                ObjectShape::Cylinder { radius_m, .. } => (
+                    rb.translation(v3(c[0], c[1], zc)),
+                    ColliderBuilder::cylinder(half_h as Real, *radius_m as Real)
+                        .rotation(Vector::X * std::f32::consts::FRAC_PI_2),
+                ),
+                ObjectShape::Box {
+                    size_m, yaw_rad, ..
+                } => (
+                    rb.translation(v3(c[0], c[1], zc))
+                        .rotation(Vector::Z * (*yaw_rad as Real)),
+                    ColliderBuilder::cuboid(
+                        (size_m[0] / 2.0) as Real,
+                        (size_m[1] / 2.0) as Real,
+                        (size_m[2] / 2.0) as Real,
+                    ),
+                ),
+                ObjectShape::Sphere { radius_m, .. } => (
+                    rb.translation(v3(c[0], c[1], zc)),
+                    ColliderBuilder::ball(*radius_m as Real),
+                ),
+            };
+            let col = col
+                .friction(0.5)
+                .density(o.spec.density_kg_m3.unwrap_or(1000.0) as Real);
+            let (h, _) = self.w.insert(rb, col);
+            out.push(h);
+        }
+        out
+    }
+
+    fn grain_collider(material: &Material, d: f32) -> ColliderBuilder {
+        let r = d / 2.0;
+        let col = match material.shape {
+            GrainShape::Sphere => ColliderBuilder::ball(r),
+            GrainShape::Clump { aspect } => {
+                let s = ((aspect as f32) - 1.0) * d / 2.0;
+                ColliderBuilder::compound(vec![
+                    (
+                        Pose::from_translation(Vector::new(-s, 0.0, 0.0)),
+                        SharedShape::ball(r),
+                    ),
+                    (
+                        Pose::from_translation(Vector::new(s, 0.0, 0.0)),
+                        SharedShape::ball(r),
+                    ),
+                ])
+            }
+        };
+        col.density(material.density_kg_m3 as Real)
+            .friction(material.friction as Real)
+            .restitution(material.restitution as Real)
+    }
+
+    fn add_grain(&mut self, material: &Material, g: &Grain, dynamic: bool) -> RigidBodyHandle {
+        let rot = Rotation::from_xyzw(g.rotation[0], g.rotation[1], g.rotation[2], g.rotation[3]);
+        let pose = Pose::from_parts(Vector::from(g.position), rot);
+        let rb = if dynamic {
+            RigidBodyBuilder::dynamic()
+        } else {
+            RigidBodyBuilder::fixed()
+        }
+        .pose(pose)
+        .angular_damping(material.angular_damping as Real);
+        let (h, _) = self
+            .w
+            .insert(rb, Self::grain_collider(material, g.diameter));
+        h
+    }
+}
+
+fn grain_of(rb: &RigidBody, d: f32) -> Grain {
+    let p = rb.translation();
+    let q = rb.rotation();
+    Grain {
+        position: [p.x, p.y, p.z],
+        rotation: [q.x, q.y, q.z, q.w],
+        diameter: d,
+    }
+}
+
+/// Median over columns of the highest grain top, away from the walls.
+fn surface_height(grains: &[Grain], size: [f64; 3], d: f64) -> f64 {
+    let cell = 2.0 * d;
+    let margin = 2.0 * d;
+    let nx = (((size[0] - 2.0 * margin) / cell).floor() as usize).max(1);
+    let ny = (((size[1] - 2.0 * margin) / cell).floor() as usize).max(1);
+    let mut top = vec![f64::NEG_INFINITY; nx * ny];
+    for g in grains {
+        let x = (g.position[0] as f64 - margin) / cell;
+        let y = (g.position[1] as f64 - margin) / cell;
+        if x < 0.0 || y < 0.0 {
+            continue;
+        }
+        let (i, j) = (x as usize, y as usize);
+        if i >= nx || j >= ny {
+            continue;
+        }
+        let t = g.position[2] as f64 + g.diameter as f64 / 2.0;
+        if t > top[j * nx + i] {
+            top[j * nx + i] = t;
+        }
+    }
+    let mut v: Vec<f64> = top.into_iter().filter(|t| t.is_finite()).collect();
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+impl SettledBed {
+    /// A bed from grains settled earlier (a cache): the surface and the objects are resolved
+    /// again from them. The caller vouches that `grains` came from [`SettledBed::settle`] of
+    /// this `spec`.
+    pub fn from_grains(
+        spec: &BedSpec,
+        grains: Vec<Grain>,
+        settle_steps: usize,
+        final_max_speed_m_s: f64,
+    ) -> Result<SettledBed, TestbedError> {
+        spec.validate()?;
+        let ok = grains.iter().all(|g| {
+            g.position.iter().chain(&g.rotation).all(|v| v.is_finite()) && g.diameter > 0.0
+        });
+        if grains.is_empty() || !ok {
+            return Err(TestbedError::InvalidBed {
+                what: "cached grains are empty or not finite; delete the cache".into(),
+            });
+        }
+        let surface = surface_height(&grains, spec.size_m, spec.material.grain_diameter_m);
+        let objects = spec
+            .objects
+            .iter()
+            .map(|o| PlacedObject::new(o.clone(), spec.fill_height_m))
+            .collect();
+        Ok(SettledBed {
+            spec: spec.clone(),
+            grains,
+            surface_height_m: surface,
+            objects,
+            settle_steps,
+            final_max_speed_m_s,
+        })
+    }
+
+    /// Pours the grains on a jittered lattice (no overlaps), then lets them fall and settle
+    /// under gravity with every grain dynamic, until all are slower than
+    /// `sim.settle_speed_m_s` or `sim.max_settle_steps` ran out. Deterministic for a spec.
+    pub fn settle(spec: &BedSpec) -> Result<SettledBed, TestbedError> {
+        spec.validate()?;
+        let m = &spec.material;
+        let mut rng = SplitMix64::new(spec.seed, 1);
+        let [lx, ly, lz] = spec.size_m;
+        let d0 = m.grain_diameter_m;
+        let dmax = d0 * (1.0 + m.diameter_spread);
+        let pitch = m.grain_length(dmax) * 1.02;
+
+        // How many grains make the fill: solid fraction x (box volume - objects).
+        let provisional: Vec<PlacedObject> = spec
+            .objects
+            .iter()
+            .map(|o| PlacedObject::new(o.clone(), spec.fill_height_m))
+            .collect();
+        let objects_volume: f64 = provisional
+            .iter()
+            .map(|o| {
+                let (zb, zt) = (o.z_bottom_m.max(0.0), o.z_top_m.min(spec.fill_height_m));
+                let full = o.z_top_m - o.z_bottom_m;
+                if full <= 0.0 || zt <= zb {
+                    0.0
+                } else {
+                    o.spec.shape.volume(spec.fill_height_m) * (zt - zb) / full
+                }
+            })
+            .sum();
+        let mean_v = m.grain_volume(d0) * (1.0 + m.diameter_spread.powi(2)); // E[d^3] ≈ d0^3 (1 + s^2)
+        let n_target = ((PACKING_FRACTION * (lx * ly * spec.fill_height_m - objects_volume))
+            / mean_v)
+            .round() as usize;
+
+        // Lattice sites, layer by layer, alternate layers shifted by half a pitch.
+        let nx = ((lx - pitch) / pitch).floor() as usize + 1;
+        let ny = ((ly - pitch) / pitch).floor() as usize + 1;
+        let mut grains = Vec::with_capacity(n_target);
+        let mut layer = 0usize;
+        'fill: loop {
+            let z = pitch / 2.0 + layer as f64 * pitch;
+            if z + pitch / 2.0 > 4.0 * lz {
+                // The pour would overflow far above the wall: the fill cannot be reached.
+                return Err(TestbedError::InvalidBed {
+                    what: format!(
+                        "cannot pour {n_target} grains into size_m = {:?}; lower fill_height_m",
+                        spec.size_m
+                    ),
+                });
+            }
+            let shift = if layer % 2 == 1 { pitch / 2.0 } else { 0.0 };
+            for j in 0..ny {
+                for i in 0..nx {
+                    let mut x = pitch / 2.0 + i as f64 * pitch + shift;
+                    let mut y = pitch / 2.0 + j as f64 * pitch + shift;
+                    if x > lx - pitch / 2.0 || y > ly - pitch / 2.0 {
+                        continue;
+                    }
+                    x += rng.range(-0.01, 0.01) * pitch;
+                    y += rng.range(-0.01, 0.01) * pitch;
+                    // Keep out of the objects (as placed for a surface at the fill height).
+                    let clear = provisional.iter().all(|o| {
+                        let c = o.spec.shape.center_xy();
+                        o.horizontal_distance([x, y], c, z - pitch, z + pitch)
+                            .is_none_or(|dist| dist > pitch)
+                    });
+                    let d = d0 * (1.0 + m.diameter_spread * rng.range(-1.0, 1.0));
+                    // Random orientation (uniform quaternion, Shoemake 1992).
+                    let (u1, u2, u3) = (rng.uniform(), rng.uniform(), rng.uniform());
+                    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+                    let tau = 2.0 * std::f64::consts::PI;
+                    let q = [
+                        (a * (tau * u2).sin()) as f32,
+                        (a * (tau * u2).cos()) as f32,
+                        (b * (tau * u3).sin()) as f32,
+                        (b * (tau * u3).cos()) as f32,
+                    ];
+                    if !clear {
+                        continue;
+                    }
+                    grains.push(Grain {
+                        position: [x as f32, y as f32, z as f32],
+                        rotation: q,
+                        diameter: d as f32,
+                    });
+                    if grains.len() >= n_target {
+                        break 'fill;
+                    }
+                }
+            }
+            layer += 1;
+        }
+
+        // Settle with everything dynamic.
+        // While pouring, the walls reach above the highest grain (the loose pour stands
+        // higher than the settled fill).
+        let pour_top = grains
+            .iter()
+            .map(|g| g.position[2] as f64)
+            .fold(0.0, f64::max)
+            + pitch;
+        let mut world = World::new(spec);
+        world.add_box(spec, lz.max(pour_top));
+        world.add_objects(&provisional);
+        let handles: Vec<RigidBodyHandle> =
+            grains.iter().map(|g| world.add_grain(m, g, true)).collect();
+        let mut steps = 0;
+        let mut vmax = f64::INFINITY;
+        let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.dt_s)
+            as usize
+            + 10;
+        while steps < spec.sim.max_settle_steps {
+            world.w.step();
+            steps += 1;
+            if steps >= min_steps && steps % 10 == 0 {
+                // The 99.5th percentile of speed: a few surface grains rocking in their
+                // pockets must not hold up the whole bed.
+                let mut v: Vec<f64> = handles
+                    .iter()
+                    .map(|h| world.w.bodies[*h].linvel().length() as f64)
+                    .collect();
+                v.sort_by(|a, b| a.total_cmp(b));
+                vmax = v[(v.len() * 995 / 1000).min(v.len() - 1)];
+                if vmax < spec.sim.settle_speed_m_s {
+                    break;
+                }
+            }
+        }
+        if !vmax.is_finite() {
+            vmax = handles
+                .iter()
+                .map(|h| world.w.bodies[*h].linvel().length() as f64)
+                .fold(0.0, f64::max);
+        }
+        let settled: Vec<Grain> = handles
+            .iter()
+            .zip(&grains)
+            .map(|(h, g)| grain_of(&world.w.bodies[*h], g.diameter))
+            .collect();
+        let surface = surface_height(&settled, spec.size_m, d0);
+        let objects = spec
+            .objects
+            .iter()
+            .map(|o| PlacedObject::new(o.clone(), spec.fill_height_m))
+            .collect();
+        Ok(SettledBed {
+            spec: spec.clone(),
+            grains: settled,
+            surface_height_m: surface,
+            objects,
+            settle_steps: steps,
+            final_max_speed_m_s: vmax,
+        })
+    }
+}
+
+/// Options of one probe run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOptions {
+    /// Depth of the probe tip below the settled surface, m.
+    pub depth_m: f64,
+    /// Where the probe goes in, (x, y), m.
+    pub start_xy_m: [f64; 2],
+    /// Standard deviation of the Gaussian sensor noise on fx and fy, N (0: none).
+    pub noise_std_n: f64,
+    /// Constant zero offset added to (fx, fy), N.
+    pub zero_offset_n: [f64; 2],
+    /// Seed of the sensor noise.
+    pub noise_seed: u64,
+    /// Reach of the dynamic region ahead of the probe, m. `None`: 2 x depth + 3 grains,
+    /// beyond the passive failure wedge's reach (≈ 1.7–1.9 depths).
+    pub active_radius_m: Option<f64>,
+    /// Reach of the dynamic region behind the probe and to its sides at the probe, m.
+    /// `None`: depth / 2 + 3 grains (the wake the grains flow back into).
+    pub active_behind_m: Option<f64>,
+    /// Speed of insertion, m/s.
+    pub insert_speed_m_s: f64,
+    /// Rest after insertion before the first sample, s.
+    pub rest_s: f64,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            depth_m: 0.04,
+            start_xy_m: [0.0, 0.0],
+            noise_std_n: 0.0,
+            zero_offset_n: [0.0, 0.0],
+            noise_seed: 0,
+            active_radius_m: None,
+            active_behind_m: None,
+            insert_speed_m_s: 0.1,
+            rest_s: 0.1,
+        }
+    }
+}
+
+/// One F/T sample and the ground truth at it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleReading {
+    /// Horizontal force the grains and objects exert on the probe, (fx, fy), N, with sensor
+    /// noise and offset.
+    pub force_n: [f64; 2],
+    /// Vertical force on the probe, N (no noise).
+    pub force_z_n: f64,
+    /// Horizontal gap between the probe surface and the nearest object surface, m
+    /// (+inf without an object at the probe's depths).
+    pub gap_m: f64,
+    /// Whether the probe touches an object (gap <= 0).
+    pub touching: bool,
+    /// Dynamic grains during this sample.
+    pub dynamic_grains: usize,
+}
+
+/// A probe going through a bed. Built fresh from a [`SettledBed`], so runs do not disturb each
+/// other.
+pub struct ProbeRun {
+    spec: BedSpec,
+    world: World,
+    grains: Vec<RigidBodyHandle>,
+    is_dynamic: Vec<bool>,
+    initial: Vec<[f32; 3]>,
+    objects: Vec<PlacedObject>,
+    object_bodies: Vec<RigidBodyHandle>,
+    probe: RigidBodyHandle,
+    probe_collider: ColliderHandle,
+    xy: [f64; 2],
+    tip_z: f64,
+    surface: f64,
+    opts: RunOptions,
+    active_radius: f64,
+    active_behind: f64,
+    heading: Option<[f64; 2]>,
+    /// Grains inside the region at the last update (the rest of the dynamic ones are still
+    /// moving outside it).
+    pub n_inside: usize,
+    rng: SplitMix64,
+    steps: u64,
+    samples: u64,
+    n_dynamic: usize,
+    max_dynamic: usize,
+    settle_grain_d: f64,
+}
+
+impl ProbeRun {
+    /// A fresh world from `bed`, the probe pushed in at `opts.start_xy_m` to `opts.depth_m`.
+    pub fn new(bed: &SettledBed, opts: RunOptions) -> Result<ProbeRun, TestbedError> {
+        let spec = bed.spec.clone();
+        let r_p = PROBE_DIAMETER_M / 2.0;
+        let d = spec.material.grain_diameter_m;
+        if !(opts.depth_m.is_finite() && opts.depth_m > 0.0) {
+            return Err(TestbedError::InvalidDepth {
+                depth_m: opts.depth_m,
+                what: "it must be finite and > 0".into(),
+            });
+        }
+        if opts.depth_m > bed.surface_height_m - 1.5 * d {
+            return Err(TestbedError::InvalidDepth {
+                depth_m: opts.depth_m,
+                what: format!(
+                    "the settled bed is only {:.4} m deep and the tip must stay 1.5 grains \
+                     ({:.4} m) above the floor; use a shallower probe or a higher fill_height_m",
+                    bed.surface_height_m,
+                    1.5 * d
+                ),
+            });
+        }
+        if opts.depth_m > PROBE_LENGTH_M - 0.01 {
+            return Err(TestbedError::InvalidDepth {
+                depth_m: opts.depth_m,
+                what: format!("the probe is only {PROBE_LENGTH_M} m long"),
+            });
+        }
+        if !(opts.noise_std_n.is_finite() && opts.noise_std_n >= 0.0)
+            || !opts.zero_offset_n.iter().all(|v| v.is_finite())
+        {
+            return Err(TestbedError::InvalidOption {
+                what: "noise_std_n must be >= 0 and zero_offset_n finite".into(),
+            });
+        }
+        if !(opts.insert_speed_m_s.is_finite()
+            && opts.insert_speed_m_s > 0.0
+            && opts.rest_s.is_finite()
+            && opts.rest_s >= 0.0)
+        {
+            return Err(TestbedError::InvalidOption {
+                what: "insert_speed_m_s must be > 0 and rest_s >= 0".into(),
+            });
+        }
+        let active_radius = opts.active_radius_m.unwrap_or(2.0 * opts.depth_m + 3.0 * d);
+        if !(active_radius.is_finite() && active_radius > r_p + 2.0 * d) {
+            return Err(TestbedError::InvalidOption {
+                what: format!(
+                    "active_radius_m must exceed the probe radius plus two grains ({:.4} m)",
+                    r_p + 2.0 * d
+                ),
+            });
+        }
+        let active_behind = opts.active_behind_m.unwrap_or(opts.depth_m / 2.0 + 3.0 * d);
+        if !(active_behind.is_finite()
+            && active_behind > r_p + 2.0 * d
+            && active_behind <= active_radius)
+        {
+            return Err(TestbedError::InvalidOption {
+                what: format!(
+                    "active_behind_m must exceed the probe radius plus two grains ({:.4} m) and not exceed active_radius_m",
+                    r_p + 2.0 * d
+                ),
+            });
+        }
+        check_point(&spec, 0, opts.start_xy_m)?;
+
+        let mut world = World::new(&spec);
+        world.add_box(&spec, spec.size_m[2]);
+        let object_bodies = world.add_objects(&bed.objects);
+        let grains: Vec<RigidBodyHandle> = bed
+            .grains
+            .iter()
+            .map(|g| world.add_grain(&spec.material, g, false))
+            .collect();
+        let tip_z = bed.surface_height_m - opts.depth_m;
+        let start_tip = bed.surface_height_m + 0.005;
+        let [x0, y0] = opts.start_xy_m;
+        let probe_body = RigidBodyBuilder::kinematic_position_based().translation(v3(
+            x0,
+            y0,
+            start_tip + PROBE_LENGTH_M / 2.0,
+        ));
+        let probe_col = ColliderBuilder::cylinder((PROBE_LENGTH_M / 2.0) as Real, r_p as Real)
+            .rotation(Vector::X * std::f32::consts::FRAC_PI_2)
+            .friction(0.4);
+        let (probe, probe_collider) = world.w.insert(probe_body, probe_col);
+        let initial = bed.grains.iter().map(|g| g.position).collect();
+        let n = grains.len();
+        let mut run = ProbeRun {
+            spec,
+            world,
+            grains,
+            is_dynamic: vec![false; n],
+            initial,
+            objects: bed.objects.clone(),
+            object_bodies,
+            probe,
+            probe_collider,
+            xy: opts.start_xy_m,
+            tip_z: start_tip,
+            surface: bed.surface_height_m,
+            rng: SplitMix64::new(opts.noise_seed, 2),
+            opts,
+            active_radius,
+            active_behind,
+            heading: None,
+            n_inside: 0,
+            steps: 0,
+            samples: 0,
+            n_dynamic: 0,
+            max_dynamic: 0,
+            settle_grain_d: d,
+        };
+        // Push the probe in, then let the grains come to rest around it.
+        let dt = run.spec.sim.dt_s;
+        let insert_steps = ((start_tip - tip_z) / (run.opts.insert_speed_m_s * dt)).ceil() as usize;
+        for k in 1..=insert_steps {
+            let z = start_tip + (tip_z - start_tip) * k as f64 / insert_steps as f64;
+            run.tip_z = z;
+            run.update_region();
+            run.move_probe([x0, y0], z);
+            run.world.w.step();
+            run.steps += 1;
+        }
+        run.tip_z = tip_z;
+        let rest_steps = (run.opts.rest_s / dt).round() as usize;
+        for _ in 0..rest_steps {
+            run.move_probe([x0, y0], tip_z);
+            run.world.w.step();
+            run.steps += 1;
+        }
+        Ok(run)
+    }
+
+    fn move_probe(&mut self, xy: [f64; 2], tip_z: f64) {
+        let c = v3(xy[0], xy[1], tip_z + PROBE_LENGTH_M / 2.0);
+        self.world.w.bodies[self.probe].set_next_kinematic_translation(c);
+    }
+
+    /// Makes the grains of the region around the probe dynamic and freezes (turns fixed) the
+    /// resting grains outside it.
+    ///
+    /// The region, in plan: a disc that reaches `active_radius` ahead of the probe (along the
+    /// heading of the last sample) and `active_behind` behind it, i.e. of radius
+    /// (ahead + behind) / 2 centred (ahead - behind) / 2 in front of the probe; a full disc
+    /// of radius `active_behind` while the heading is unknown (insertion). In depth: above a
+    /// cone that starts 2 grains below the tip at the probe and rises to the surface at
+    /// `active_radius` (the passive failure wedge rises at 45° - φ/2 ≈ 28°; the cone is
+    /// shallower, so it holds the wedge). A grain leaves the region only once it is a further
+    /// 2 grains outside and slower than 2 cm/s, so moving grains are never stopped in flight.
+    fn update_region(&mut self) {
+        let d = self.settle_grain_d;
+        let r_act = self.active_radius;
+        let core = PROBE_DIAMETER_M / 2.0 + 2.0 * d;
+        let bottom_depth = (self.surface - self.tip_z) + 2.0 * d; // below the surface
+        let margin = 2.0 * d;
+        let (px, py) = (self.xy[0], self.xy[1]);
+        let (cx, cy, rad) = match self.heading {
+            Some(u) => {
+                let s = 0.5 * (r_act - self.active_behind);
+                (
+                    px + u[0] * s,
+                    py + u[1] * s,
+                    0.5 * (r_act + self.active_behind),
+                )
+            }
+            None => (px, py, self.active_behind),
+        };
+        // Depth below the surface the region reaches at plan distance r from the probe.
+        let depth_at = |r: f64| -> f64 {
+            if r <= core {
+                bottom_depth
+            } else {
+                bottom_depth * (1.0 - (r - core) / (r_act - core)).max(0.0)
+            }
+        };
+        let mut n_dyn = 0;
+        self.n_inside = 0;
+        for (i, h) in self.grains.iter().enumerate() {
+            let rb = &self.world.w.bodies[*h];
+            let p = rb.translation();
+            let (gx, gy) = (p.x as f64, p.y as f64);
+            let r = (gx - px).hypot(gy - py);
+            let rc = (gx - cx).hypot(gy - cy);
+            let depth = self.surface - p.z as f64;
+            let inside = (rc < rad || r < core) && depth < depth_at(r) + d;
+            if inside {
+                if !self.is_dynamic[i] {
+                    self.world.w.bodies[*h].set_body_type(RigidBodyType::Dynamic, true);
+                    self.is_dynamic[i] = true;
+                }
+                n_dyn += 1;
+                self.n_inside += 1;
+            } else if self.is_dynamic[i] {
+                let far = (rc > rad + margin && r > core + margin)
+                    || depth > depth_at((r - margin).max(0.0)) + d + margin;
+                if far && (rb.linvel().length() as f64) < 0.02 {
+                    self.world.w.bodies[*h].set_body_type(RigidBodyType::Fixed, false);
+                    self.is_dynamic[i] = false;
+                } else {
+                    n_dyn += 1;
+                }
+            }
+        }
+        self.n_dynamic = n_dyn;
+        self.max_dynamic = self.max_dynamic.max(n_dyn);
+    }
+
+    /// Sum of the impulses the contacts of the probe applied to it during the last step, N·s.
+    fn probe_impulse(&self) -> Vector {
+        let mut total = Vector::ZERO;
+        for pair in self
+            .world
+            .w
+            .narrow_phase
+            .contact_pairs_with(self.probe_collider)
+        {
+            // Each contact's impulses act on collider1's body; collider2's body gets the
+            // opposite.
+            let sign = if pair.collider1 == self.probe_collider {
+                1.0
+            } else {
+                -1.0
+            };
+            for m in pair.solver_manifolds() {
+                // Rapier's constraint basis (contact_with_coulomb_friction.rs): dir1 = -normal,
+                // tangents [t1, dir1 x t1] with t1 = dir1.orthonormal_vector().
+                let dir1 = -m.data.normal;
+                let t1 = dir1.orthonormal_vector();
+                let t2 = dir1.cross(t1);
+                for sc in &m.data.solver_contacts {
+                    let id = (sc.contact_id[0] & 0x7fff_ffff) as usize;
+                    if let Some(pt) = m.points.get(id) {
+                        let data = &pt.data;
+                        let j = dir1 * data.impulse
+                            + t1 * data.tangent_impulse.x
+                            + t2 * data.tangent_impulse.y;
+                        total += j * sign;
+                    }
+                }
+            }
+        }
+        total
+    }
+
+    /// Moves the probe one sample (4 physics steps at dt = 4 ms) in a straight line to `xy`
+    /// and returns the F/T reading and the ground truth at the end of the sample.
+    pub fn advance(&mut self, xy: [f64; 2]) -> Result<SampleReading, TestbedError> {
+        check_point(&self.spec, (self.samples + 1) as usize, xy)?;
+        let (dx, dy) = (xy[0] - self.xy[0], xy[1] - self.xy[1]);
+        let len = dx.hypot(dy);
+        if len > 1e-9 {
+            self.heading = Some([dx / len, dy / len]);
+        }
+        self.update_region();
+        let n = self.spec.steps_per_sample();
+        let from = self.xy;
+        let mut impulse = Vector::ZERO;
+        for k in 1..=n {
+            let f = k as f64 / n as f64;
+            let p = [
+                from[0] + (xy[0] - from[0]) * f,
+                from[1] + (xy[1] - from[1]) * f,
+            ];
+            self.move_probe(p, self.tip_z);
+            self.world.w.step();
+            self.steps += 1;
+            impulse += self.probe_impulse();
+        }
+        self.xy = xy;
+        self.samples += 1;
+        let t = n as f64 * self.spec.sim.dt_s;
+        let mut fx = impulse.x as f64 / t + self.opts.zero_offset_n[0];
+        let mut fy = impulse.y as f64 / t + self.opts.zero_offset_n[1];
+        if self.opts.noise_std_n > 0.0 {
+            fx += self.opts.noise_std_n * self.rng.normal();
+            fy += self.opts.noise_std_n * self.rng.normal();
+        }
+        let gap = self.gap();
+        Ok(SampleReading {
+            force_n: [fx, fy],
+            force_z_n: impulse.z as f64 / t,
+            gap_m: gap,
+            touching: gap <= 0.0,
+            dynamic_grains: self.n_dynamic,
+        })
+    }
+
+    /// Horizontal gap between the probe surface and the nearest object, m (+inf if none is at
+    /// the probe's depths).
+    pub fn gap(&self) -> f64 {
+        let r_p = PROBE_DIAMETER_M / 2.0;
+        let (lo, hi) = (self.tip_z, self.tip_z + PROBE_LENGTH_M);
+        let mut best = f64::INFINITY;
+        for (o, h) in self.objects.iter().zip(&self.object_bodies) {
+            // Dynamic objects: their current position (tilt is ignored).
+            let p = self.world.w.bodies[*h].translation();
+            let dz = p.z as f64 - 0.5 * (o.z_bottom_m + o.z_top_m);
+            let moved = PlacedObject {
+                spec: o.spec.clone(),
+                z_bottom_m: o.z_bottom_m + dz,
+                z_top_m: o.z_top_m + dz,
+            };
+            if let Some(dist) = moved.horizontal_distance(self.xy, [p.x as f64, p.y as f64], lo, hi)
+            {
+                best = best.min(dist - r_p);
+            }
+        }
+        best
+    }
+
+    /// Current centre of every grain, m, in the order of [`SettledBed::grains`].
+    pub fn grain_positions(&self) -> Vec<[f32; 3]> {
+        self.grains
+            .iter()
+            .map(|h| {
+                let p = self.world.w.bodies[*h].translation();
+                [p.x, p.y, p.z]
+            })
+            .collect()
+    }
+
+    /// Grain centres at the start of the run (the settled bed).
+    pub fn initial_positions(&self) -> &[[f32; 3]] {
+        &self.initial
+    }
+
+    /// Probe position (x, y) and tip height z, m.
+    pub fn probe_position(&self) -> [f64; 3] {
+        [self.xy[0], self.xy[1], self.tip_z]
+    }
+
+    /// Physics steps so far (insertion included).
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Samples so far.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// Dynamic grains now, and the most there were at once.
+    pub fn dynamic_grains(&self) -> (usize, usize) {
+        (self.n_dynamic, self.max_dynamic)
+    }
+
+    /// Radius of the dynamic region, m.
+    pub fn active_radius_m(&self) -> f64 {
+        self.active_radius
+    }
+
+    /// The settled surface height, m.
+    pub fn surface_height_m(&self) -> f64 {
+        self.surface
+    }
+}
+
+fn check_point(spec: &BedSpec, index: usize, xy: [f64; 2]) -> Result<(), TestbedError> {
+    let r_p = PROBE_DIAMETER_M / 2.0;
+    let bad = |what: String| {
+        Err(TestbedError::InvalidPath {
+            index,
+            x: xy[0],
+            y: xy[1],
+            what,
+        })
+    };
+    if !(xy[0].is_finite() && xy[1].is_finite()) {
+        return bad("not finite (NaN or Inf)".into());
+    }
+    if xy[0] < r_p || xy[1] < r_p || xy[0] > spec.size_m[0] - r_p || xy[1] > spec.size_m[1] - r_p {
+        return bad(format!(
+            "the probe (radius {r_p} m) must stay inside the bed x in [0, {}], y in [0, {}] m",
+            spec.size_m[0], spec.size_m[1]
+        ));
+    }
+    Ok(())
+}

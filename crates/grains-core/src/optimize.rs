@@ -2,8 +2,11 @@
 //!
 //! Projected BFGS with an active set: coordinates at a bound whose gradient pushes outwards are
 //! held, the inverse-Hessian model acts on the rest, and an Armijo backtracking line search
-//! projects every trial point into the box. In four dimensions this reaches the same optimum as
-//! scipy's L-BFGS-B (what scikit-learn uses) from the same start, and converges tighter.
+//! projects every trial point into the box. A few Newton steps on a finite-difference Hessian
+//! (from analytic gradients) then polish the optimum: the LML of the ESS kernel has a flat valley
+//! between the variance and the length scale beside a steep period direction, where quasi-Newton
+//! steps alone stall. In four dimensions this reaches the same optimum as scipy's L-BFGS-B (what
+//! scikit-learn uses) from the same start, and converges tighter.
 
 use crate::error::Result;
 
@@ -122,7 +125,135 @@ where
             break;
         }
     }
+    // Newton polish.
+    for _ in 0..8 {
+        let free: [bool; 4] = std::array::from_fn(|i| {
+            !((x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0) || lo[i] == hi[i])
+        });
+        let pg_max = (0..4).filter(|&i| free[i]).map(|i| g[i].abs()).fold(0.0, f64::max);
+        if pg_max <= opts.gtol * fx.abs().max(1.0) {
+            break;
+        }
+        // Forward differences of the gradient, symmetrised.
+        let mut hess = [[0.0; 4]; 4];
+        let mut ok = true;
+        for j in (0..4).filter(|&j| free[j]) {
+            let step = 1e-6 * (1.0 + x[j].abs());
+            let mut xp = x;
+            xp[j] = if x[j] + step <= hi[j] { x[j] + step } else { x[j] - step };
+            let hj = xp[j] - x[j];
+            evaluations += 1;
+            match f(&xp) {
+                Ok((_, gp)) if gp.iter().all(|v| v.is_finite()) => {
+                    for i in 0..4 {
+                        hess[i][j] = (gp[i] - g[i]) / hj;
+                    }
+                }
+                _ => ok = false,
+            }
+        }
+        if !ok {
+            break;
+        }
+        for i in 0..4 {
+            for j in 0..i {
+                let m = 0.5 * (hess[i][j] + hess[j][i]);
+                hess[i][j] = m;
+                hess[j][i] = m;
+            }
+        }
+        let Some(d) = newton_direction(&hess, &g, &free) else { break };
+        let mut step = 1.0;
+        let mut accepted = None;
+        for _ in 0..30 {
+            let trial = project(std::array::from_fn(|i| x[i] + step * d[i]), &lo, &hi);
+            let s: [f64; 4] = std::array::from_fn(|i| trial[i] - x[i]);
+            evaluations += 1;
+            // Near the optimum f changes by less than its rounding noise (≈ 1e-11 relative for
+            // an LML at M = 500), while the gradient stays accurate: a Newton step is taken when
+            // it shrinks the projected gradient without raising f beyond that noise.
+            if let Ok((ft, gt)) = f(&trial) {
+                let noise = 1e-10 * fx.abs().max(1.0);
+                let sufficient = ft <= fx + 1e-4 * dot(&g, &s);
+                let flatter = ft <= fx + noise && projected_norm(&trial, &gt, &lo, &hi) < projected_norm(&x, &g, &lo, &hi);
+                if ft.is_finite() && gt.iter().all(|v| v.is_finite()) && (sufficient || flatter) {
+                    accepted = Some((trial, ft, gt));
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        let Some((xn, fnew, gn)) = accepted else { break };
+        iterations += 1;
+        (x, fx, g) = (xn, fnew, gn);
+    }
     Ok(Minimum { x, f: fx, evaluations, iterations })
+}
+
+/// The largest gradient component not blocked by a bound.
+fn projected_norm(x: &[f64; 4], g: &[f64; 4], lo: &[f64; 4], hi: &[f64; 4]) -> f64 {
+    (0..4)
+        .filter(|&i| !((x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0) || lo[i] == hi[i]))
+        .map(|i| g[i].abs())
+        .fold(0.0, f64::max)
+}
+
+/// Solves H d = −g on the free coordinates (Cholesky of H + λI, λ raised until it succeeds).
+fn newton_direction(h: &[[f64; 4]; 4], g: &[f64; 4], free: &[bool; 4]) -> Option<[f64; 4]> {
+    let idx: Vec<usize> = (0..4).filter(|&i| free[i]).collect();
+    let n = idx.len();
+    if n == 0 {
+        return None;
+    }
+    let scale = idx.iter().map(|&i| h[i][i].abs()).fold(0.0, f64::max).max(1e-300);
+    let mut lambda = 0.0;
+    for _ in 0..20 {
+        // Cholesky of the free block.
+        let mut l = [[0.0; 4]; 4];
+        let mut ok = true;
+        'outer: for a in 0..n {
+            for b in 0..=a {
+                let mut v = h[idx[a]][idx[b]] + if a == b { lambda } else { 0.0 };
+                for k in 0..b {
+                    v -= l[a][k] * l[b][k];
+                }
+                if a == b {
+                    if v <= 0.0 || !v.is_finite() {
+                        ok = false;
+                        break 'outer;
+                    }
+                    l[a][a] = v.sqrt();
+                } else {
+                    l[a][b] = v / l[b][b];
+                }
+            }
+        }
+        if ok {
+            let mut z = [0.0; 4];
+            for a in 0..n {
+                let mut v = -g[idx[a]];
+                for k in 0..a {
+                    v -= l[a][k] * z[k];
+                }
+                z[a] = v / l[a][a];
+            }
+            let mut w = [0.0; 4];
+            for a in (0..n).rev() {
+                let mut v = z[a];
+                for k in a + 1..n {
+                    v -= l[k][a] * w[k];
+                }
+                w[a] = v / l[a][a];
+            }
+            let mut d = [0.0; 4];
+            for (a, &i) in idx.iter().enumerate() {
+                d[i] = w[a];
+            }
+            return Some(d);
+        }
+        lambda = if lambda == 0.0 { 1e-10 * scale } else { lambda * 10.0 };
+    }
+    None
 }
 
 fn identity() -> [[f64; 4]; 4] {

@@ -151,6 +151,21 @@ fn testbed_constants<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
+/// Checks a bed spec without settling it (raises InvalidInputError).
+#[pyfunction]
+#[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects))]
+fn testbed_validate(
+    py: Python<'_>,
+    material: &Bound<'_, PyDict>,
+    size_m: [f64; 3],
+    fill_height_m: f64,
+    seed: u64,
+    objects: &Bound<'_, PyList>,
+) -> PyResult<()> {
+    let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
+    spec.validate().map_err(|e| to_pyerr(py, e))
+}
+
 /// A poured and settled granular bed (private; see ``grains.testbed.GranularBed``).
 #[pyclass(name = "SettledBed", module = "grains._grains", frozen)]
 pub struct PySettledBed {
@@ -448,5 +463,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(testbed_material_names, m)?)?;
     m.add_function(wrap_pyfunction!(testbed_material, m)?)?;
     m.add_function(wrap_pyfunction!(testbed_constants, m)?)?;
+    m.add_function(wrap_pyfunction!(testbed_validate, m)?)?;
     Ok(())
 }

@@ -1,0 +1,459 @@
+"""The granular bed and its probe runs."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from grains import _grains
+from grains._errors import InvalidInputError
+from grains.testbed._log import ProbeLog
+from grains.testbed._objects import (
+    MATERIALS,
+    BuriedBox,
+    BuriedCylinder,
+    BuriedObject,
+    BuriedSphere,
+    Material,
+)
+
+__all__ = ["GranularBed", "DEFAULT_SIZE_M", "DEFAULT_FILL_HEIGHT_M", "SAMPLE_RATE_HZ", "PROBE_RADIUS_M"]
+
+_C = _grains.testbed_constants()
+#: The F/T sample rate of the bed, Hz (62.5: four 4 ms physics steps a sample).
+SAMPLE_RATE_HZ: float = _C["sample_rate_hz"]
+#: Probe radius, m (a 1 cm rod, 14 cm long).
+PROBE_RADIUS_M: float = _C["probe_diameter_m"] / 2
+
+#: Default box (x, y, z), m: room for the calibration's 20 cm spiral advance (24 cm of
+#: footprint with CR = 2 cm) along x with 3 cm to the end walls, and for the ±2 cm circles
+#: plus the failure wedge's reach across y. z is the wall height.
+DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
+#: Default fill height, m: the probe's 4 cm plus 2.5 cm of grains below the tip.
+DEFAULT_FILL_HEIGHT_M = 0.065
+
+# Bump when the settling or the grain model changes: old cached beds are then ignored.
+_CACHE_VERSION = 1
+_MEMORY_CACHE: dict[str, Any] = {}
+
+
+class _Detector(Protocol):
+    def push(self, t_s: float, fx: float, fy: float) -> Any: ...
+
+
+def _default_cache_dir() -> Path:
+    env = os.environ.get("GRAINS_CACHE_DIR")
+    if env:
+        return Path(env) / "testbed"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "grains" / "testbed"
+
+
+class _Progress:
+    """tqdm if it is installed, else a plain line on stderr every 2 s."""
+
+    def __init__(self, total: int, enabled: bool, desc: str) -> None:
+        self.total, self.enabled, self.desc = total, enabled, desc
+        self.t0 = time.monotonic()
+        self.last = 0.0
+        self.bar = None
+        if enabled:
+            try:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=total, desc=desc, unit="sample", file=sys.stderr)
+            except ImportError:
+                pass
+
+    def update(self, k: int, extra: str = "") -> None:
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.update(1)
+            return
+        now = time.monotonic()
+        if now - self.last < 2.0 and k < self.total:
+            return
+        self.last = now
+        el = now - self.t0
+        eta = el / max(k, 1) * (self.total - k)
+        sys.stderr.write(
+            f"\r{self.desc}: {k}/{self.total} samples ({100 * k / self.total:.0f} %), "
+            f"{el:.0f} s elapsed, ETA {eta:.0f} s {extra}   "
+        )
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        elif self.enabled:
+            sys.stderr.write("\n")
+
+
+class GranularBed:
+    """A box of granules poured and settled under gravity, with buried objects: the test bed.
+
+    The physics is Rapier's (rapier3d, pinned): grains are rigid spheres (or two-sphere
+    clumps), the probe a kinematic 1 cm × 14 cm cylinder moved along a path, and the force
+    it reports is the sum of the contact impulses (normal and friction) on it over each
+    16 ms sample, divided by 16 ms. Nothing is computed from the distance to the object; the
+    gap is only reported as ground truth.
+
+    Parameters
+    ----------
+    material : str or Material, default "sand"
+        A key of :data:`MATERIALS` or a :class:`Material`.
+    size_m : (float, float, float), default ``DEFAULT_SIZE_M`` = (0.30, 0.14, 0.09)
+        Inner size of the box: x and y from the corner (0, 0), z the wall height, m.
+    fill_height_m : float, default 0.065
+        Height of granules poured, m. The settled surface lands within a few mm of it
+        (``surface_height_m_``); probe depths are below the settled surface, object depths
+        below this nominal one.
+    seed : int, default 0
+        Seeds the grain sizes, the pour and the orientations. Same seed, same bed, bit for bit.
+    objects : sequence of BuriedCylinder, BuriedBox, BuriedSphere
+        Buried objects.
+    cache : bool, default True
+        Keep settled beds in memory and on disk (``$GRAINS_CACHE_DIR/testbed`` or
+        ``~/.cache/grains/testbed``), keyed by every setting above: settling takes tens of
+        seconds, and a cached bed is the same grains bit for bit.
+
+    Raises
+    ------
+    InvalidInputError (a ValueError)
+        An unknown material, a bad size or fill, an object outside the bed or below the floor.
+
+    Notes
+    -----
+    Speed: only the grains near the probe are simulated (``run_probe``'s ``active_radius_m``);
+    the others are frozen in place as fixed bodies and turned dynamic as the probe comes.
+    """
+
+    def __init__(
+        self,
+        *,
+        material: str | Material = "sand",
+        size_m: Sequence[float] = DEFAULT_SIZE_M,
+        fill_height_m: float = DEFAULT_FILL_HEIGHT_M,
+        seed: int = 0,
+        objects: Iterable[BuriedObject] = (),
+        cache: bool = True,
+    ) -> None:
+        if isinstance(material, Material):
+            self.material = material
+        elif isinstance(material, str) and material in MATERIALS:
+            self.material = MATERIALS[material]
+        else:
+            raise InvalidInputError(
+                f"unknown material {material!r}; choose one of {', '.join(map(repr, MATERIALS))} or pass a Material"
+            )
+        try:
+            sx, sy, sz = (float(s) for s in size_m)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"size_m must be (x, y, z) in metres, got {size_m!r}") from None
+        self.size_m = (sx, sy, sz)
+        self.fill_height_m = float(fill_height_m)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise InvalidInputError(f"seed must be an integer >= 0, got {seed!r}")
+        self.seed = int(seed)
+        self.objects = tuple(objects)
+        for i, o in enumerate(self.objects):
+            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
+                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
+        self.cache = bool(cache)
+        _grains.testbed_validate(**self._spec_kwargs())
+        self._settled: Any = None
+
+    def _spec_kwargs(self) -> dict[str, Any]:
+        return {
+            "material": self.material._spec(),
+            "size_m": self.size_m,
+            "fill_height_m": self.fill_height_m,
+            "seed": self.seed,
+            "objects": [o._spec() for o in self.objects],
+        }
+
+    def _key(self) -> str:
+        blob = json.dumps({"v": _CACHE_VERSION, "c": _C, **self._spec_kwargs()}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+    def __repr__(self) -> str:
+        return (
+            f"GranularBed(material={self.material.name!r}, size_m={self.size_m}, "
+            f"fill_height_m={self.fill_height_m}, seed={self.seed}, objects={list(self.objects)})"
+        )
+
+    # -- settling ---------------------------------------------------------------------------
+
+    def settle(self) -> GranularBed:
+        """Pours and settles the bed now (else the first ``run_probe`` does). Returns self."""
+        if self._settled is not None:
+            return self
+        key = self._key()
+        if self.cache and key in _MEMORY_CACHE:
+            self._settled = _MEMORY_CACHE[key]
+            return self
+        path = _default_cache_dir() / f"bed-{key}.npz"
+        bed = None
+        if self.cache and path.exists():
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    bed = _grains.SettledBed.from_grains(
+                        **self._spec_kwargs(),
+                        positions=z["positions"],
+                        rotations=z["rotations"],
+                        diameters=z["diameters"],
+                        settle_steps=int(z["settle_steps"]),
+                        final_max_speed_m_s=float(z["final_max_speed_m_s"]),
+                    )
+            except (OSError, ValueError, KeyError):
+                bed = None  # a damaged cache file: settle again
+        if bed is None:
+            t0 = time.monotonic()
+            bed = _grains.SettledBed.settle(**self._spec_kwargs())
+            self.settle_wall_s_ = time.monotonic() - t0
+            if self.cache:
+                p, r, d = bed.grains()
+                try:
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
+                    np.savez(
+                        tmp,
+                        positions=p,
+                        rotations=r,
+                        diameters=d,
+                        settle_steps=bed.settle_steps,
+                        final_max_speed_m_s=bed.final_max_speed_m_s,
+                    )
+                    os.replace(tmp, path)
+                except OSError:
+                    pass  # an unwritable cache only costs time
+        if self.cache:
+            _MEMORY_CACHE[key] = bed
+        self._settled = bed
+        return self
+
+    @property
+    def surface_height_m_(self) -> float:
+        """Height of the settled surface, m (settles the bed if needed)."""
+        return self.settle()._settled.surface_height_m
+
+    @property
+    def n_grains_(self) -> int:
+        """Number of grains (settles the bed if needed)."""
+        return self.settle()._settled.n_grains
+
+    def grains_(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Settled grains: centres (N, 3), quaternions (N, 4) as (x, y, z, w), diameters (N,)."""
+        return self.settle()._settled.grains()
+
+    # -- probing ----------------------------------------------------------------------------
+
+    def start_run(
+        self,
+        start_xy_m: Sequence[float],
+        *,
+        depth_m: float = 0.04,
+        noise_std_n: float = 0.0,
+        zero_offset_n: Sequence[float] = (0.0, 0.0),
+        noise_seed: int = 0,
+        active_radius_m: float | None = None,
+        active_behind_m: float | None = None,
+    ) -> Any:
+        """A low-level run (``grains._grains.ProbeRun``): the probe pushed in at ``start_xy_m``;
+        ``run.advance(x, y)`` moves it one sample and returns ``(fx, fy, fz, gap_m, touching,
+        dynamic_grains)``. ``run_probe`` is built on it."""
+        self.settle()
+        x, y = (float(c) for c in start_xy_m)
+        return _grains.ProbeRun(
+            self._settled,
+            depth_m=float(depth_m),
+            start_xy_m=(x, y),
+            noise_std_n=float(noise_std_n),
+            zero_offset_n=tuple(float(v) for v in zero_offset_n),
+            noise_seed=int(noise_seed),
+            active_radius_m=active_radius_m,
+            active_behind_m=active_behind_m,
+        )
+
+    def run_probe(
+        self,
+        path_xy: np.ndarray | Sequence[Sequence[float]],
+        *,
+        depth_m: float = 0.04,
+        detector: _Detector | None = None,
+        stop_on_alarm: bool = True,
+        stop_on_contact: bool = True,
+        noise_std_n: float = 0.0,
+        zero_offset_n: Sequence[float] = (0.0, 0.0),
+        noise_seed: int = 0,
+        active_radius_m: float | None = None,
+        active_behind_m: float | None = None,
+        progress: bool | None = None,
+    ) -> ProbeLog:
+        """Pushes the probe in at ``path_xy[0]`` and drags it along the path, one row a sample.
+
+        Parameters
+        ----------
+        path_xy : (N, 2) array
+            Probe positions at 62.5 Hz, m, e.g. ``SpiralTrajectory.sample_positions``.
+        depth_m : float, default 0.04
+            Tip depth below the settled surface, m.
+        detector : object with ``push(t_s, fx, fy)``, optional
+            Gets every sample; its result's ``.state == "proximity"`` is an alarm (e.g.
+            :class:`grains.ProximityDetector`, :class:`grains.ForceThresholdDetector`).
+        stop_on_alarm : bool, default True
+            Stop the probe at the alarm sample, as the arm would.
+        stop_on_contact : bool, default True
+            End the run at the first sample the probe touches an object (a real probe
+            would break or shove it; the bed's fixed objects do not push back on the
+            kinematic probe).
+        noise_std_n, zero_offset_n, noise_seed
+            Gaussian sensor noise (σ per axis, N), a constant offset (N), and its seed.
+        active_radius_m, active_behind_m : float, optional
+            Reach of the simulated region ahead of / behind the probe (defaults: 2·depth +
+            3 grains, depth/2 + 3 grains). Grains outside are frozen.
+        progress : bool, optional
+            Progress on stderr (tqdm if installed). Default: when stderr is a terminal.
+
+        Returns
+        -------
+        ProbeLog
+            Rows up to and including the stop (or contact) sample.
+
+        Raises
+        ------
+        InvalidInputError (a ValueError)
+            A path with NaN/Inf or outside the bed, a probe deeper than the bed, bad options.
+        KeyboardInterrupt
+            Ctrl-C is honoured between samples.
+        """
+        path = np.asarray(path_xy, dtype=np.float64)
+        if path.ndim != 2 or path.shape[1] != 2 or path.shape[0] < 1:
+            raise InvalidInputError(f"path_xy must be an (N, 2) array with N >= 1, got shape {path.shape}")
+        bad = ~np.isfinite(path).all(axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise InvalidInputError(f"path_xy[{i}] = {path[i].tolist()} is not finite (NaN or Inf)")
+        lo = PROBE_RADIUS_M
+        outside = (path < lo).any(axis=1) | (path[:, 0] > self.size_m[0] - lo) | (path[:, 1] > self.size_m[1] - lo)
+        if outside.any():
+            i = int(np.argmax(outside))
+            raise InvalidInputError(
+                f"path_xy[{i}] = {path[i].tolist()} puts the probe outside the bed "
+                f"x in [0, {self.size_m[0]}], y in [0, {self.size_m[1]}] m"
+            )
+        if detector is not None and not callable(getattr(detector, "push", None)):
+            raise InvalidInputError("detector must have a push(t_s, fx, fy) method")
+        t_wall0 = time.monotonic()
+        run = self.start_run(
+            path[0],
+            depth_m=depth_m,
+            noise_std_n=noise_std_n,
+            zero_offset_n=zero_offset_n,
+            noise_seed=noise_seed,
+            active_radius_m=active_radius_m,
+            active_behind_m=active_behind_m,
+        )
+        t_insert = time.monotonic() - t_wall0
+        n = len(path)
+        force = np.zeros((n, 2))
+        fz = np.zeros(n)
+        gap = np.full(n, np.inf)
+        dyn = np.zeros(n, dtype=np.int64)
+        states = [""] * n
+        contact_index = stop_index = None
+        if progress is None:
+            progress = sys.stderr.isatty()
+        bar = _Progress(n, bool(progress), f"grains.testbed {self.material.name}")
+        t_run0 = time.monotonic()
+        k_end = n
+        try:
+            for k in range(n):
+                fx, fy, fzk, g, touching, nd = run.advance(path[k, 0], path[k, 1])
+                force[k] = (fx, fy)
+                fz[k], gap[k], dyn[k] = fzk, g, nd
+                if detector is not None:
+                    decision = detector.push(k / SAMPLE_RATE_HZ, fx, fy)
+                    state = str(getattr(decision, "state", ""))
+                    states[k] = state
+                    if state == "proximity" and stop_index is None:
+                        stop_index = k
+                if touching and contact_index is None:
+                    contact_index = k
+                bar.update(k + 1)
+                if (stop_on_alarm and stop_index is not None) or (stop_on_contact and contact_index is not None):
+                    k_end = k + 1
+                    break
+        finally:
+            bar.close()
+        wall = time.monotonic() - t_run0
+        sl = slice(0, k_end)
+        sensing = None
+        if stop_index is not None and np.isfinite(gap[stop_index]):
+            sensing = float(gap[stop_index] + PROBE_RADIUS_M)
+        meta = {
+            "material": self.material._spec(),
+            "size_m": list(self.size_m),
+            "fill_height_m": self.fill_height_m,
+            "surface_height_m": run.surface_height_m,
+            "seed": self.seed,
+            "objects": [o._spec() for o in self.objects],
+            "depth_m": float(depth_m),
+            "noise_std_n": float(noise_std_n),
+            "zero_offset_n": [float(v) for v in zero_offset_n],
+            "noise_seed": int(noise_seed),
+            "active_radius_m": run.active_radius_m,
+            "probe_radius_m": PROBE_RADIUS_M,
+            "sample_rate_hz": SAMPLE_RATE_HZ,
+            "n_grains": self.n_grains_,
+            "max_dynamic_grains": run.max_dynamic_grains,
+            "physics_steps": run.steps,
+            "insert_wall_s": t_insert,
+            "run_wall_s": wall,
+            "planned_path_xy_m": path.tolist() if n <= 20000 else None,
+            "detector": type(detector).__name__ if detector is not None else None,
+        }
+        return ProbeLog(
+            t_s=np.arange(k_end) / SAMPLE_RATE_HZ,
+            xy_m=path[sl].copy(),
+            force_n=force[sl],
+            force_z_n=fz[sl],
+            gap_m=gap[sl],
+            state=np.array(states[:k_end], dtype=str),
+            dynamic_grains=dyn[sl],
+            contact_index=contact_index,
+            stop_index=stop_index,
+            sensing_range_m=sensing,
+            collided=contact_index is not None,
+            meta=meta,
+        )
+
+    def plot(self, log: ProbeLog | None = None, path: str | os.PathLike[str] | None = None, **kw: Any) -> Any:
+        """Top view of this bed (and of ``log``'s run); see :func:`plot_top_view`."""
+        from grains.testbed._plot import plot_top_view
+
+        return plot_top_view(log, bed=self, path=path, **kw)
+
+
+def spiral_towards(
+    start_xy_m: Sequence[float], end_xy_m: Sequence[float], *, duration_s: float | None = None, **spiral_kw: Any
+) -> np.ndarray:
+    """Spiral path positions from ``start_xy_m`` towards ``end_xy_m`` (``grains.SpiralTrajectory``
+    with ``spiral_kw``, defaults CR 0.02, AV 0.01, MV 0.2), cut to ``duration_s``."""
+    import grains
+
+    kw = {"circle_radius_m": 0.02, "advance_m": 0.01, "speed_fraction": 0.2, **spiral_kw}
+    p = np.asarray(grains.SpiralTrajectory(**kw).sample_positions(tuple(start_xy_m), tuple(end_xy_m)))
+    if duration_s is not None:
+        p = p[: max(1, int(math.ceil(duration_s * SAMPLE_RATE_HZ)))]
+    return p

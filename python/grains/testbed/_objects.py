@@ -1,0 +1,168 @@
+"""Buried objects and material presets of the test bed."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from types import MappingProxyType
+from typing import Any
+
+from grains import _grains
+from grains._errors import InvalidInputError
+
+__all__ = ["BuriedBox", "BuriedCylinder", "BuriedSphere", "MATERIALS", "Material"]
+
+
+def _xy(name: str, v: Any) -> tuple[float, float]:
+    try:
+        x, y = (float(c) for c in v)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a pair (x, y) in metres, got {v!r}") from None
+    return (x, y)
+
+
+@dataclass(frozen=True)
+class BuriedCylinder:
+    """A vertical cylinder buried in the bed (the paper's wooden cylinder).
+
+    Parameters
+    ----------
+    center_xy_m : (float, float)
+        Axis position in bed coordinates, m.
+    radius_m : float
+        Radius, m.
+    top_depth_m : float
+        Depth of the top face below the nominal surface (the bed's ``fill_height_m``), m.
+    height_m : float or None
+        Height, m. ``None`` (default): it stands on the floor.
+    density_kg_m3 : float or None
+        ``None`` (default): fixed in place. A number: a dynamic body of that density.
+    """
+
+    center_xy_m: tuple[float, float]
+    radius_m: float
+    top_depth_m: float
+    height_m: float | None = None
+    density_kg_m3: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_xy_m", _xy("center_xy_m", self.center_xy_m))
+
+    def _spec(self) -> dict[str, Any]:
+        return {"kind": "cylinder", **asdict(self)}
+
+    def distance_m(self, xy: tuple[float, float]) -> float:
+        """Plan distance from the point ``xy`` to the cylinder's surface (negative inside)."""
+        return math.hypot(xy[0] - self.center_xy_m[0], xy[1] - self.center_xy_m[1]) - self.radius_m
+
+
+@dataclass(frozen=True)
+class BuriedBox:
+    """A box with vertical sides, turned by ``yaw_rad`` about the vertical.
+
+    ``size_m`` is (x, y, z) before the turn; ``top_depth_m`` as for :class:`BuriedCylinder`.
+    """
+
+    center_xy_m: tuple[float, float]
+    size_m: tuple[float, float, float]
+    top_depth_m: float
+    yaw_rad: float = 0.0
+    density_kg_m3: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_xy_m", _xy("center_xy_m", self.center_xy_m))
+        try:
+            sx, sy, sz = (float(c) for c in self.size_m)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"size_m must be (x, y, z) in metres, got {self.size_m!r}") from None
+        object.__setattr__(self, "size_m", (sx, sy, sz))
+
+    def _spec(self) -> dict[str, Any]:
+        return {"kind": "box", **asdict(self)}
+
+    def distance_m(self, xy: tuple[float, float]) -> float:
+        """Plan distance from ``xy`` to the box's sides (negative inside)."""
+        dx, dy = xy[0] - self.center_xy_m[0], xy[1] - self.center_xy_m[1]
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        qx, qy = abs(lx) - self.size_m[0] / 2, abs(ly) - self.size_m[1] / 2
+        return math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
+
+
+@dataclass(frozen=True)
+class BuriedSphere:
+    """A sphere; ``top_depth_m`` is the depth of its top point."""
+
+    center_xy_m: tuple[float, float]
+    radius_m: float
+    top_depth_m: float
+    density_kg_m3: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_xy_m", _xy("center_xy_m", self.center_xy_m))
+
+    def _spec(self) -> dict[str, Any]:
+        return {"kind": "sphere", **asdict(self)}
+
+    def distance_m(self, xy: tuple[float, float]) -> float:
+        """Plan distance from ``xy`` to the sphere's widest section (negative inside)."""
+        return math.hypot(xy[0] - self.center_xy_m[0], xy[1] - self.center_xy_m[1]) - self.radius_m
+
+
+BuriedObject = BuriedCylinder | BuriedBox | BuriedSphere
+
+
+def object_from_spec(d: Mapping[str, Any]) -> BuriedObject:
+    """The object described by ``obj._spec()`` (used by :meth:`ProbeLog.load`)."""
+    d = dict(d)
+    kind = d.pop("kind")
+    cls = {"cylinder": BuriedCylinder, "box": BuriedBox, "sphere": BuriedSphere}[kind]
+    return cls(**d)
+
+
+@dataclass(frozen=True)
+class Material:
+    """A granular material of the test bed (see :data:`MATERIALS`).
+
+    Attributes
+    ----------
+    name : str
+    grain_diameter_m : float
+        Mean simulated grain width (sphere diameter), m.
+    diameter_spread : float
+        Relative half-width of the uniform size spread.
+    density_kg_m3 : float
+        Solid density of a grain.
+    friction : float
+        Coulomb friction coefficient.
+    restitution : float
+    angular_damping : float
+        1/s; stands in for rolling resistance, which Rapier lacks.
+    clump_aspect : float or None
+        ``None``: spheres. A number: two-sphere clumps of that length/width (cassia seeds).
+    coarse_grain_factor : float
+        Simulated size over real size (sand: 5; 1 = true size).
+    """
+
+    name: str
+    grain_diameter_m: float
+    diameter_spread: float
+    density_kg_m3: float
+    friction: float
+    restitution: float
+    angular_damping: float
+    clump_aspect: float | None
+    coarse_grain_factor: float
+
+    def _spec(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+#: The presets for the paper's four granules, by name: ``"sand"`` (coarse-grained ×5: 5 mm
+#: grains for real 0.5–1.6 mm silica), ``"cat_litter"`` (×1.6: 5.5 mm), ``"cassia_seed"``
+#: (×1.6: two-sphere clumps 4 mm wide, 5.6 mm long; smooth), ``"soybean"`` (true size
+#: 6.5 mm; smooth). The values are those of ``crates/grains-testbed/src/material.rs``.
+MATERIALS: Mapping[str, Material] = MappingProxyType(
+    {name: Material(**_grains.testbed_material(name)) for name in _grains.testbed_material_names()}
+)

@@ -32,8 +32,10 @@ from grains._grains import (
     SpiralTrajectory,
 )
 from grains.gp import GaussianProcess
+from grains.preprocess import ButterworthLowPass, Zeroing
 
 __all__ = [
+    "ButterworthLowPass",
     "Decision",
     "ForceThresholdDetector",
     "GaussianProcess",
@@ -45,5 +47,6 @@ __all__ = [
     "RunResult",
     "SpiralTrajectory",
     "TimestampError",
+    "Zeroing",
 ]
 __version__ = "0.1.0"

@@ -229,6 +229,7 @@ pub struct ProximityDetector {
     ring: Vec<f64>,
     hyper: Hyper,
     horizon: Option<Horizon>,
+    spare: Horizon,
     alarm: Option<(usize, AlarmReason)>,
     refit_pending: bool,
     last_fit: Option<FitInfo>,
@@ -247,6 +248,7 @@ impl ProximityDetector {
             ring: vec![0.0; cfg.window],
             hyper: cfg.gp.hyper,
             horizon: None,
+            spare: Horizon { first: 0, mean: vec![0.0; cfg.horizon], std: vec![0.0; cfg.horizon] },
             alarm: None,
             refit_pending: false,
             last_fit: None,
@@ -343,13 +345,14 @@ impl ProximityDetector {
         }
         let warm = self.cfg.optimize.then_some(self.hyper);
         let gp = FittedGp::fit(&self.cfg.gp, &self.train_t, &self.train_y, self.cfg.optimize, warm)?;
-        let mut h = self.horizon.take().unwrap_or_else(|| Horizon { first: n, mean: vec![0.0; self.cfg.horizon], std: vec![0.0; self.cfg.horizon] });
-        let result = gp.predict_into(&self.test_t, &mut h.mean, Some(&mut h.std));
-        if let Err(e) = result {
-            return Err(e);
+        // Predict into the spare buffer so that a failure leaves the current model in use.
+        let spare = &mut self.spare;
+        gp.predict_into(&self.test_t, &mut spare.mean, Some(&mut spare.std))?;
+        spare.first = n;
+        match &mut self.horizon {
+            Some(h) => std::mem::swap(h, spare),
+            None => self.horizon = Some(spare.clone()),
         }
-        h.first = n;
-        self.horizon = Some(h);
         self.hyper = gp.hyper();
         self.refit_pending = false;
         self.refits += 1;

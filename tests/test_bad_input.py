@@ -1,0 +1,103 @@
+"""Bad input is a typed error (GrainsError, and ValueError for bad arguments/data), never a
+crash, and a rejected sample changes nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import grains
+
+
+def gp(**kw):
+    args = dict(periodicity=10.0, variance=1.0, length_scale=1.0, noise_level=0.1)
+    args.update(kw)
+    return grains.GaussianProcess(**args)
+
+
+T = np.arange(1, 31, dtype=float)
+Y = np.sin(T)
+
+
+@pytest.mark.parametrize(
+    ("t", "y"),
+    [
+        (T, np.where(T == 5, np.nan, Y)),
+        (np.where(T == 5, np.inf, T), Y),
+        (T, Y[:-1]),
+        (T[:1], Y[:1]),
+        (T.reshape(5, 6), Y),
+    ],
+    ids=["nan-y", "inf-t", "mismatched", "one-point", "2-d"],
+)
+def test_gp_bad_data(t, y):
+    with pytest.raises(grains.InvalidInputError) as info:
+        gp().fit(t, y)
+    assert isinstance(info.value, ValueError) and isinstance(info.value, grains.GrainsError)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(variance=0.0), dict(length_scale=-1.0), dict(noise_level=-1e-3), dict(periodicity=0.0), dict(variance=np.nan),
+     dict(length_scale_bounds=(1.0, 0.1)), dict(noise_level_bounds=(0.0, 1.0)), dict(engine="magic"), dict(alpha=-1.0)],
+)
+def test_gp_bad_hyperparameters(kw):
+    with pytest.raises(ValueError):
+        gp(**kw).fit(T, Y)
+
+
+def test_gp_bad_theta():
+    g = gp().fit(T, Y, optimize=False)
+    with pytest.raises(ValueError):
+        g.log_marginal_likelihood([0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        g.predict([np.nan])
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(window=1), dict(window=0), dict(horizon=0), dict(stride=0), dict(stride=300), dict(threshold=np.nan),
+     dict(periodicity=-5.0), dict(variance=0.0), dict(max_gap_s=0.0), dict(periodicity_bounds=(1.0,))],
+)
+def test_detector_bad_settings(kw):
+    args = dict(threshold=3.0, periodicity=50.0, window=400, horizon=200)
+    args.update(kw)
+    with pytest.raises(ValueError):
+        grains.ProximityDetector(**args)
+
+
+def test_detector_bad_samples_change_nothing():
+    d = grains.ProximityDetector(threshold=3.0, periodicity=50.0, window=10, horizon=5)
+    d.push(0.0, 1.0, 0.0)
+    d.push(0.016, 1.0, 0.0)
+    with pytest.raises(grains.TimestampError, match="backwards"):
+        d.push(0.010, 1.0, 0.0)
+    with pytest.raises(grains.TimestampError, match="gap"):
+        d.push(1.0, 1.0, 0.0)
+    with pytest.raises(grains.InvalidInputError, match="fy"):
+        d.push(0.032, 1.0, np.nan)
+    with pytest.raises(ValueError):
+        d.push(np.inf, 1.0, 0.0)
+    assert d.samples_seen == 2
+    assert d.push(0.032, 1.0, 0.0).index == 2
+
+
+def test_detector_run_bad_arrays():
+    d = grains.ProximityDetector(threshold=3.0, periodicity=50.0, window=10, horizon=5)
+    t = np.arange(20) / 62.5
+    with pytest.raises(ValueError, match="length"):
+        d.run(t, np.ones(20), np.ones(19))
+    with pytest.raises(grains.TimestampError):
+        d.run(t[::-1], np.ones(20), np.ones(20))
+    with pytest.raises(ValueError, match="1-D"):
+        d.run(t.reshape(4, 5), np.ones(20), np.ones(20))
+    with pytest.raises(ValueError):
+        d.run(["a"] * 20, np.ones(20), np.ones(20))
+
+
+def test_baseline_bad_input():
+    with pytest.raises(ValueError):
+        grains.ForceThresholdDetector(threshold_n=0.0)
+    b = grains.ForceThresholdDetector()
+    with pytest.raises(ValueError):
+        b.push(0.0, np.nan, 0.0)

@@ -1,0 +1,119 @@
+"""The streaming detector and the force-threshold baseline on generated streams.
+
+These streams are synthetic (a periodic pattern plus an injected ramp): they test the
+detector's logic, not the physics (that is the test bed's job).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import grains
+
+FS = 62.5
+
+
+def stream(n=1600, period=80.0, ramp_at=1100, slope=0.01, seed=0, noise=0.05):
+    rng = np.random.default_rng(seed)
+    i = np.arange(n)
+    phase = 2 * np.pi * i / period
+    mag = 2.0 + 0.5 * np.sin(phase) + 0.2 * np.cos(2 * phase) + noise * rng.standard_normal(n)
+    mag = mag + np.where(i >= ramp_at, slope * (i - ramp_at), 0.0)
+    return i / FS, mag * np.cos(phase), mag * np.sin(phase)
+
+
+def detector(**kw):
+    args = dict(threshold=4.0, periodicity=80.0, window=400, horizon=200, variance=0.3, length_scale=1.0, noise_level=0.01)
+    args.update(kw)
+    return grains.ProximityDetector(**args)
+
+
+@pytest.mark.parametrize("optimize", [True, False])
+def test_no_alarm_before_the_ramp_and_an_alarm_soon_after(optimize):
+    t, fx, fy = stream()
+    r = detector(optimize=optimize).run(t, fx, fy)
+    assert r.stop_index is not None and r.stop_reason == "z_score"
+    assert 1100 <= r.stop_index < 1100 + 60, r.stop_index
+    assert np.all(np.isnan(r.z[:400])) and np.all(np.isfinite(r.z[400:]))
+    # Before the ramp the stream is normal: z stays modest.
+    assert np.max(r.z[400:1100]) < 4.0
+
+
+def test_no_alarm_without_a_ramp():
+    t, fx, fy = stream(n=2000, ramp_at=10**9, seed=3)
+    r = detector().run(t, fx, fy)
+    assert r.stop_index is None
+    assert np.sqrt(np.mean(r.z[400:] ** 2)) < 2.0
+
+
+def test_push_by_push_equals_run():
+    t, fx, fy = stream(n=1300, ramp_at=1000, seed=5)
+    r = detector().run(t, fx, fy)
+    d = detector()
+    states = []
+    for i in range(len(t)):
+        dec = d.push(t[i], fx[i], fy[i])
+        states.append(dec.state)
+        np.testing.assert_equal([dec.z, dec.mean, dec.std], [r.z[i], r.mean[i], r.std[i]])
+        assert dec.force_n == pytest.approx(np.hypot(fx[i], fy[i]), rel=1e-15)
+    assert d.alarm_index == r.stop_index
+    assert states[0] == "warming_up" and states[500] == "clear" and states[-1] == "proximity"
+
+
+def test_alarm_is_latched_until_reset():
+    t, fx, fy = stream(n=1300, ramp_at=1000)
+    d = detector()
+    r = d.run(t, fx, fy)
+    assert r.stop_index is not None
+    last = d.push(t[-1] + 1 / FS, 0.0, 0.0)  # back to a small force: still latched
+    assert last.state == "proximity" and last.alarm_index == r.stop_index
+    d.reset()
+    assert d.samples_seen == 0 and d.alarm_index is None
+    assert d.push(0.0, 1.0, 0.0).state == "warming_up"
+
+
+def test_refit_schedule_and_fit_info():
+    t, fx, fy = stream(n=1000, ramp_at=10**9)
+    d = detector(stride=100)
+    d.run(t, fx, fy)
+    # Fits after samples 400, 500, ..., 1000.
+    assert d.refits == 7
+    info = d.last_fit
+    assert info["at_sample"] == 1000
+    assert 72.0 <= info["periodicity"] <= 88.0
+    assert info["evaluations"] > 0
+
+
+def test_fixed_hyperparameters_without_optimisation():
+    t, fx, fy = stream(n=800, ramp_at=10**9)
+    d = detector(optimize=False)
+    d.run(t, fx, fy)
+    assert d.last_fit["evaluations"] == 0
+    assert d.last_fit["length_scale"] == 1.0 and d.last_fit["periodicity"] == 80.0
+
+
+def test_hard_force_limit_is_independent_of_the_gp():
+    d = detector(force_limit_n=5.0)
+    dec = d.push(0.0, 3.0, 4.0)
+    assert dec.state == "proximity" and dec.alarm_reason == "force_limit"
+
+
+def test_baseline_detector():
+    b = grains.ForceThresholdDetector()
+    assert b.threshold_n == 15.0
+    t, fx, fy = stream(n=300, ramp_at=100, slope=0.2)
+    r = b.run(t, fx, fy)
+    mag = np.hypot(fx, fy)
+    assert r.stop_index == int(np.argmax(mag >= 15.0))
+    assert np.all(np.isnan(r.z))
+    assert b.push(t[-1] + 0.016, 1.0, 1.0).state == "proximity"
+    b.reset()
+    assert b.push(0.0, 1.0, 1.0).state == "clear"
+
+
+def test_detector_repr_and_settings():
+    d = detector(stride=50)
+    assert "ProximityDetector(threshold=4" in repr(d)
+    assert (d.window, d.horizon, d.stride, d.optimize) == (400, 200, 50, True)
+    assert grains.ProximityDetector(threshold=3.9, periodicity=438.6).stride == 1000

@@ -5,7 +5,18 @@ from typing import Any, Literal, Self, final
 import numpy as np
 import numpy.typing as npt
 
-__all__: list[str]
+__all__ = [
+    "ButterworthLowPass",
+    "DEFAULT_ALPHA",
+    "Decision",
+    "FittedGp",
+    "ForceThresholdDetector",
+    "ProximityDetector",
+    "RunResult",
+    "SpiralTrajectory",
+    "Zeroing",
+    "default_bounds",
+]
 DEFAULT_ALPHA: float
 
 def default_bounds(periodicity: float) -> tuple[list[float], list[float]]: ...

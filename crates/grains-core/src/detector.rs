@@ -154,6 +154,11 @@ pub const DEFAULT_HORIZON: usize = 1000;
 pub const DEFAULT_MAX_GAP_S: f64 = 0.1;
 /// Default hard force limit, N (the Robotiq FT 300's range).
 pub const DEFAULT_FORCE_LIMIT_N: f64 = 300.0;
+/// Default lower bound of the length scale in the detector. Below it the ESS kernel correlates
+/// nothing but exact period multiples (e^{-2/l²} < e^{-50}): it models noise, not a pattern, and
+/// its Fourier–Bessel expansion needs hundreds of terms, so a refit on a window the kernel
+/// cannot explain (a jam already in progress) would take seconds instead of milliseconds.
+pub const DEFAULT_MIN_LENGTH_SCALE: f64 = 0.2;
 
 impl DetectorConfig {
     /// The paper's settings: M = 2000, M* = 1000, stride M*, optimisation on.
@@ -164,7 +169,11 @@ impl DetectorConfig {
             horizon: DEFAULT_HORIZON,
             stride: DEFAULT_HORIZON,
             optimize: true,
-            gp: GpConfig::new(hyper)?,
+            gp: {
+                let mut gp = GpConfig::new(hyper)?;
+                gp.bounds.lower[crate::kernel::LENGTH_SCALE] = DEFAULT_MIN_LENGTH_SCALE;
+                gp
+            },
             max_gap_s: Some(DEFAULT_MAX_GAP_S),
             force_limit_n: Some(DEFAULT_FORCE_LIMIT_N),
         })

@@ -5,7 +5,8 @@ use crate::errors::IntoPy;
 use crate::gp::engine as parse_engine;
 use grains_core::detector::{self, Decision, Detector, DetectorConfig, ForceThresholdDetector, ProximityDetector, RunResult};
 use grains_core::gp::{self as core_gp, GpConfig};
-use grains_core::kernel::{Bounds, Hyper};
+
+use grains_core::kernel::Hyper;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -124,7 +125,9 @@ fn run_any<D: Detector + Send>(py: Python<'_>, det: &mut D, t_s: &Bound<'_, PyAn
 /// ``periodicity`` is the trajectory's period T in samples (``SpiralTrajectory.period_samples``);
 /// the optimiser keeps it within ``periodicity_bounds`` (default ±10 %). ``variance``,
 /// ``length_scale`` and ``noise_level`` are the initial hyperparameters, or the fixed ones with
-/// ``optimize=False``. Timestamps must increase, with no gap above ``max_gap_s`` (None: no
+/// ``optimize=False``; the length scale is bounded below by 0.2 unless ``length_scale_bounds``
+/// says otherwise (smaller ones model noise, not a pattern, and make refits slow). Timestamps
+/// must increase, with no gap above ``max_gap_s`` (None: no
 /// check). No preprocessing is applied: zero and low-pass the forces first if needed
 /// (:mod:`grains.preprocess`).
 #[pyclass(name = "ProximityDetector", module = "grains._grains")]
@@ -164,7 +167,8 @@ impl PyProximityDetector {
         force_limit_n: Option<f64>,
     ) -> PyResult<Self> {
         let hyper = Hyper::new(variance, length_scale, periodicity, noise_level).py()?;
-        let mut bounds = Bounds::around_period(periodicity, 0.1).py()?;
+        let defaults = DetectorConfig::new(threshold, hyper).py()?;
+        let mut bounds = defaults.gp.bounds;
         for (i, (b, name)) in [
             (variance_bounds, "variance_bounds"),
             (length_scale_bounds, "length_scale_bounds"),
@@ -178,7 +182,7 @@ impl PyProximityDetector {
                 (bounds.lower[i], bounds.upper[i]) = pair(&b, name)?;
             }
         }
-        let gp = GpConfig { hyper, bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..GpConfig::new(hyper).py()? };
+        let gp = GpConfig { bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..defaults.gp };
         let cfg = DetectorConfig { threshold, window, horizon, stride: stride.unwrap_or(horizon), optimize, gp, max_gap_s, force_limit_n };
         Ok(Self { inner: ProximityDetector::new(cfg).py()? })
     }

@@ -117,3 +117,25 @@ def test_detector_repr_and_settings():
     assert "ProximityDetector(threshold=4" in repr(d)
     assert (d.window, d.horizon, d.stride, d.optimize) == (400, 200, 50, True)
     assert grains.ProximityDetector(threshold=3.9, periodicity=438.6).stride == 1000
+
+
+def test_preprocessing_only_when_given():
+    t, fx, fy = stream(n=1500, ramp_at=1100)
+    still = 60
+    tt = np.concatenate([np.arange(still) / FS, t + still / FS])
+    xx = np.concatenate([np.full(still, 2.5), fx + 2.5])  # a sensor offset
+    yy = np.concatenate([np.full(still, -0.7), fy - 0.7])
+    pipe = grains.ForcePipeline(n_still=still, order=2, cutoff_hz=20.0)
+    r = detector(preprocess=pipe).run(tt, xx, yy)
+    assert np.all(np.isnan(r.z[: still + 400])) and np.isfinite(r.z[still + 400])
+    assert still + 1100 <= r.stop_index < still + 1100 + 80
+    # The detector took a copy: the pipeline given is untouched.
+    assert not pipe.is_ready
+    # Equivalent to pushing through the pipeline by hand.
+    pipe2 = grains.ForcePipeline(n_still=still, order=2, cutoff_hz=20.0)
+    out = [pipe2.push(a, b) for a, b in zip(xx, yy, strict=True)]
+    keep = [i for i, o in enumerate(out) if o is not None]
+    px, py = np.array([out[i] for i in keep]).T
+    r2 = detector().run(tt[keep], px, py)
+    np.testing.assert_array_equal(r.z[keep], r2.z)
+    assert "ForcePipeline(n_still=60" in repr(pipe)

@@ -32,11 +32,12 @@ from grains._grains import (
     SpiralTrajectory,
 )
 from grains.gp import GaussianProcess
-from grains.preprocess import ButterworthLowPass, Zeroing
+from grains.preprocess import ButterworthLowPass, ForcePipeline, Zeroing
 
 __all__ = [
     "ButterworthLowPass",
     "Decision",
+    "ForcePipeline",
     "ForceThresholdDetector",
     "GaussianProcess",
     "GrainsError",

@@ -16,6 +16,10 @@ is *zero against a still period, then low-pass each channel*::
         fx_n, fy_n = lp_x.process(zeroed[0]), lp_y.process(zeroed[1])
         ...
 
+:class:`ForcePipeline` is that chain in one stage; give it to a detector to have the detector
+apply it (``ProximityDetector(..., preprocess=ForcePipeline(n_still=125, order=4,
+cutoff_hz=5.0))``).
+
 :class:`ButterworthLowPass` is ``scipy.signal.butter(order, cutoff_hz, btype="low",
 fs=sample_rate_hz, output="sos")`` run like ``scipy.signal.sosfilt``: its ``.sos`` is scipy's
 array and, from a fresh (or reset) filter, ``.filter(x)`` equals ``sosfilt(sos, x)`` to
@@ -26,6 +30,6 @@ arguments and NaN/inf samples, leaving their state unchanged.
 
 from __future__ import annotations
 
-from grains._grains import ButterworthLowPass, Zeroing
+from grains._grains import ButterworthLowPass, ForcePipeline, Zeroing
 
-__all__ = ["ButterworthLowPass", "Zeroing"]
+__all__ = ["ButterworthLowPass", "ForcePipeline", "Zeroing"]

@@ -13,12 +13,16 @@
 //! z ≥ z̄ (eq:grains_eq, one-sided: jamming raises the force), latched until [`reset`].
 //! A hard force limit that does not depend on the GP is checked on every sample as well.
 //!
+//! No preprocessing is applied unless a [`ForcePipeline`] is given
+//! ([`ProximityDetector::with_preprocess`]).
+//!
 //! The per-sample path does not allocate; the push that completes a window refits
 //! synchronously (see the crate's benchmarks for its cost).
 //!
 //! [`reset`]: ProximityDetector::reset
 
 use crate::error::{check_positive, GrainsError, Result};
+use crate::filter::ForcePipeline;
 use crate::gp::{FittedGp, GpConfig};
 use crate::kernel::Hyper;
 
@@ -239,6 +243,8 @@ pub struct ProximityDetector {
     hyper: Hyper,
     horizon: Option<Horizon>,
     spare: Horizon,
+    pre: Option<ForcePipeline>,
+    modeled: usize,
     alarm: Option<(usize, AlarmReason)>,
     refit_pending: bool,
     last_fit: Option<FitInfo>,
@@ -258,6 +264,8 @@ impl ProximityDetector {
             hyper: cfg.gp.hyper,
             horizon: None,
             spare: Horizon { first: 0, mean: vec![0.0; cfg.horizon], std: vec![0.0; cfg.horizon] },
+            pre: None,
+            modeled: 0,
             alarm: None,
             refit_pending: false,
             last_fit: None,
@@ -267,6 +275,19 @@ impl ProximityDetector {
             train_y: vec![0.0; cfg.window],
             cfg,
         })
+    }
+
+    /// The same detector with a preprocessing stage (zeroing, then a low-pass per channel)
+    /// applied to every sample before scoring. Samples of its still period return
+    /// [`State::WarmingUp`] and do not enter the window; the schedule counts the samples after it.
+    pub fn with_preprocess(mut self, pre: ForcePipeline) -> Self {
+        self.pre = Some(pre);
+        self
+    }
+
+    /// The preprocessing stage, if any.
+    pub fn preprocess(&self) -> Option<&ForcePipeline> {
+        self.pre.as_ref()
     }
 
     /// The settings.
@@ -295,6 +316,10 @@ impl ProximityDetector {
         self.check = StreamCheck { max_gap_s: self.cfg.max_gap_s, last_t: None, index: 0 };
         self.hyper = self.cfg.gp.hyper;
         self.horizon = None;
+        self.modeled = 0;
+        if let Some(p) = &mut self.pre {
+            crate::filter::Stage::reset(p);
+        }
         self.alarm = None;
         self.refit_pending = false;
         self.last_fit = None;
@@ -306,25 +331,37 @@ impl ProximityDetector {
     /// this sample triggers fails, the sample is kept, the previous predictions stay in use, the
     /// refit is retried on the next sample and the error is returned.
     pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
-        let force = self.check.check(t_s, fx, fy)?;
+        let raw = self.check.check(t_s, fx, fy)?;
         let index = self.check.index;
-        let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
-        if let Some(h) = &self.horizon {
-            if index >= h.first && index < h.first + h.mean.len() {
-                let k = index - h.first;
-                (mean, std) = (h.mean[k], h.std[k]);
-                z = (force - mean) / std; // eq:z_scores
-            }
-        }
-        if z.is_nan() && index >= self.cfg.window {
+        // k counts the samples that reach the model (all of them without preprocessing; those
+        // after the still period with it).
+        let k = self.modeled;
+        let to_model = self.pre.as_ref().is_none_or(|p| p.first.is_ready());
+        let covering = self.horizon.as_ref().filter(|h| k >= h.first && k < h.first + h.mean.len());
+        if to_model && covering.is_none() && k >= self.cfg.window {
             return Err(GrainsError::ModelExpired { index });
         }
-        if self.alarm.is_none() {
-            if z >= self.cfg.threshold {
-                self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
-            } else if self.cfg.force_limit_n.is_some_and(|lim| force >= lim) {
-                self.alarm = Some((index, AlarmReason::ForceLimit));
-            }
+        // The hard limit looks at the raw force, before any zeroing or filtering.
+        if self.alarm.is_none() && self.cfg.force_limit_n.is_some_and(|lim| raw >= lim) {
+            self.alarm = Some((index, AlarmReason::ForceLimit));
+        }
+        let processed = match &mut self.pre {
+            None => Some((fx, fy)),
+            Some(p) => p.push_xy(fx, fy)?,
+        };
+        let Some((px, py)) = processed else {
+            self.check.accept(t_s);
+            let state = if self.alarm.is_some() { State::Proximity } else { State::WarmingUp };
+            return Ok(Decision { state, index, force_n: raw, z: f64::NAN, mean: f64::NAN, std: f64::NAN, alarm: self.alarm });
+        };
+        let force = px.hypot(py); // eq:force_pattern
+        let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
+        if let Some(h) = self.horizon.as_ref().filter(|h| k >= h.first && k < h.first + h.mean.len()) {
+            (mean, std) = (h.mean[k - h.first], h.std[k - h.first]);
+            z = (force - mean) / std; // eq:z_scores
+        }
+        if self.alarm.is_none() && z >= self.cfg.threshold {
+            self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
         }
         let state = if self.alarm.is_some() {
             State::Proximity
@@ -334,9 +371,10 @@ impl ProximityDetector {
             State::Clear
         };
         let decision = Decision { state, index, force_n: force, z, mean, std, alarm: self.alarm };
-        self.ring[index % self.cfg.window] = force;
+        self.ring[k % self.cfg.window] = force;
         self.check.accept(t_s);
-        let n = index + 1;
+        self.modeled += 1;
+        let n = self.modeled;
         if n >= self.cfg.window && ((n - self.cfg.window) % self.cfg.stride == 0 || self.refit_pending) {
             if let Err(e) = self.refit(n) {
                 self.refit_pending = true;
@@ -543,6 +581,30 @@ mod tests {
         assert!(matches!(d.push(0.5, 1.0, 0.0), Err(GrainsError::SampleGap { .. })));
         assert_eq!(d.samples_seen(), 2);
         assert!(d.push(0.032, 1.0, 0.0).is_ok());
+    }
+
+    #[test]
+    fn preprocessing_is_applied_only_when_given() {
+        let (t, fx, fy) = stream(1500, 80.0, 1000, 0.01, 5);
+        // A constant sensor offset: with zeroing over a still period the detector sees the
+        // same stream as without the offset, shifted by the still period.
+        let still = 50;
+        let mut tt: Vec<f64> = (0..still).map(|i| i as f64 / 62.5).collect();
+        let mut xx = vec![3.0; still];
+        let mut yy = vec![-1.0; still];
+        tt.extend(t.iter().map(|v| v + still as f64 / 62.5));
+        xx.extend(fx.iter().map(|v| v + 3.0));
+        yy.extend(fy.iter().map(|v| v - 1.0));
+        let pipe = ForcePipeline::force(still, 2, 20.0, 62.5).unwrap();
+        let mut with = ProximityDetector::new(cfg(false)).unwrap().with_preprocess(pipe);
+        let r = with.run(&tt, &xx, &yy).unwrap();
+        assert!(r.z[..still + 400].iter().all(|z| z.is_nan()));
+        let (stop, _) = r.stop.expect("an alarm");
+        assert!(stop >= still + 1000 && stop < still + 1000 + 80, "{stop}");
+        // Without it, the offset stream is scored as given.
+        let mut without = ProximityDetector::new(cfg(false)).unwrap();
+        let r2 = without.run(&tt, &xx, &yy).unwrap();
+        assert!(r2.z[400].is_finite());
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 use crate::conv::{array_1d, pair, vec_1d};
 use crate::errors::IntoPy;
+use crate::filters::PyForcePipeline;
 use crate::gp::engine as parse_engine;
 use grains_core::detector::{self, Decision, Detector, DetectorConfig, ForceThresholdDetector, ProximityDetector, RunResult};
 use grains_core::gp::{self as core_gp, GpConfig};
@@ -128,8 +129,9 @@ fn run_any<D: Detector + Send>(py: Python<'_>, det: &mut D, t_s: &Bound<'_, PyAn
 /// ``optimize=False``; the length scale is bounded below by 0.2 unless ``length_scale_bounds``
 /// says otherwise (smaller ones model noise, not a pattern, and make refits slow). Timestamps
 /// must increase, with no gap above ``max_gap_s`` (None: no
-/// check). No preprocessing is applied: zero and low-pass the forces first if needed
-/// (:mod:`grains.preprocess`).
+/// check). No preprocessing is applied unless ``preprocess`` is a :class:`ForcePipeline`
+/// (zeroing, then a low-pass per channel); samples of its still period are ``"warming_up"``
+/// and do not enter the window. The hard force limit looks at the raw force.
 #[pyclass(name = "ProximityDetector", module = "grains._grains")]
 pub struct PyProximityDetector {
     inner: ProximityDetector,
@@ -144,6 +146,7 @@ impl PyProximityDetector {
         periodicity_bounds = None, variance_bounds = None, length_scale_bounds = None, noise_level_bounds = None,
         normalize_y = false, engine = "auto", alpha = core_gp::DEFAULT_ALPHA,
         max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
+        preprocess = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -165,6 +168,7 @@ impl PyProximityDetector {
         alpha: f64,
         max_gap_s: Option<f64>,
         force_limit_n: Option<f64>,
+        preprocess: Option<PyRef<'_, PyForcePipeline>>,
     ) -> PyResult<Self> {
         let hyper = Hyper::new(variance, length_scale, periodicity, noise_level).py()?;
         let defaults = DetectorConfig::new(threshold, hyper).py()?;
@@ -184,7 +188,11 @@ impl PyProximityDetector {
         }
         let gp = GpConfig { bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..defaults.gp };
         let cfg = DetectorConfig { threshold, window, horizon, stride: stride.unwrap_or(horizon), optimize, gp, max_gap_s, force_limit_n };
-        Ok(Self { inner: ProximityDetector::new(cfg).py()? })
+        let mut inner = ProximityDetector::new(cfg).py()?;
+        if let Some(p) = preprocess {
+            inner = inner.with_preprocess(p.inner.clone());
+        }
+        Ok(Self { inner })
     }
 
     /// Scores one sample; returns a :class:`Decision`. Bad samples raise and change nothing.

@@ -229,8 +229,63 @@ impl PyZeroing {
     }
 }
 
+/// The F/T preprocessing of the paper's set-up: zeroing against a still period, then a causal
+/// Butterworth low-pass on each of fx and fy.
+///
+/// Give it to :class:`ProximityDetector` (``preprocess=``) to have the detector apply it to
+/// every sample (the detector takes a copy of its current state), or ``push`` samples through
+/// it yourself.
+///
+/// Parameters
+/// ----------
+/// n_still : int
+///     Length of the still period in samples (the probe at rest), at least 1.
+/// order : int
+///     Low-pass order, 1 to 16.
+/// cutoff_hz : float
+///     Low-pass -3 dB frequency, ``0 < cutoff_hz < sample_rate_hz / 2``.
+/// sample_rate_hz : float, default 62.5
+///     Sample rate of the stream.
+#[pyclass(name = "ForcePipeline", module = "grains._grains")]
+pub struct PyForcePipeline {
+    pub inner: filter::ForcePipeline,
+    settings: (usize, usize, f64, f64),
+}
+
+#[pymethods]
+impl PyForcePipeline {
+    #[new]
+    #[pyo3(signature = (*, n_still, order, cutoff_hz, sample_rate_hz = 62.5))]
+    fn new(n_still: usize, order: usize, cutoff_hz: f64, sample_rate_hz: f64) -> PyResult<Self> {
+        let inner = filter::ForcePipeline::force(n_still, order, cutoff_hz, sample_rate_hz).map_err(to_pyerr)?;
+        Ok(Self { inner, settings: (n_still, order, cutoff_hz, sample_rate_hz) })
+    }
+
+    /// Takes one sample: None during the still period, else the zeroed, filtered (fx, fy).
+    fn push(&mut self, fx: f64, fy: f64) -> PyResult<Option<(f64, f64)>> {
+        self.inner.push_xy(fx, fy).map_err(to_pyerr)
+    }
+
+    /// Forgets the offset and the filter state.
+    fn reset(&mut self) {
+        filter::Stage::reset(&mut self.inner);
+    }
+
+    /// Whether the still period is over.
+    #[getter]
+    fn is_ready(&self) -> bool {
+        self.inner.first.is_ready()
+    }
+
+    fn __repr__(&self) -> String {
+        let (n, o, c, f) = self.settings;
+        format!("ForcePipeline(n_still={n}, order={o}, cutoff_hz={c}, sample_rate_hz={f})")
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyButterworthLowPass>()?;
     m.add_class::<PyZeroing>()?;
+    m.add_class::<PyForcePipeline>()?;
     Ok(())
 }

@@ -41,35 +41,58 @@ def main() -> None:
     start = dict(variance=1.0, length_scale=1.0, periodicity=PERIOD, noise_level=0.1)
     bounds = (PERIOD * 0.9, PERIOD * 1.1)
 
-    def sk_kernel(v, l, p, n):
-        return ConstantKernel(v, (1e-5, 1e5)) * ExpSineSquared(l, p, (1e-5, 1e5), bounds) + WhiteKernel(n, (1e-5, 1e5))
+    def sk_kernel(v, ls, p, n):
+        return ConstantKernel(v, (1e-5, 1e5)) * ExpSineSquared(ls, p, (1e-5, 1e5), bounds) + WhiteKernel(n, (1e-5, 1e5))
 
     rows = []
     t0 = time.perf_counter()
     sk_tuned = GaussianProcessRegressor(sk_kernel(1.0, 1.0, PERIOD, 0.1)).fit(t[:, None], y)
     rows.append(("tuned fit, cold start", time.perf_counter() - t0, None))
-    v, l, p, n = np.exp(sk_tuned.kernel_.theta)
-    hp = dict(variance=v, length_scale=l, periodicity=p, noise_level=n)
+    v, ls, p, n = np.exp(sk_tuned.kernel_.theta)
+    hp = dict(variance=v, length_scale=ls, periodicity=p, noise_level=n)
 
     ours_tuned = grains.GaussianProcess(**start)
     rows[-1] = (rows[-1][0], rows[-1][1], best_of(lambda: ours_tuned.fit(t, y), 3))
-    sk_fixed = GaussianProcessRegressor(sk_kernel(v, l, p, n), optimizer=None)
+    sk_fixed = GaussianProcessRegressor(sk_kernel(v, ls, p, n), optimizer=None)
     dense = grains.GaussianProcess(**hp, engine="dense")
     feat = grains.GaussianProcess(**hp, engine="features")
-    rows.append(("fit, fixed hyperparameters (dense)", best_of(lambda: sk_fixed.fit(t[:, None], y), 3), best_of(lambda: dense.fit(t, y, optimize=False), 3)))
+    rows.append(
+        (
+            "fit, fixed hyperparameters (dense)",
+            best_of(lambda: sk_fixed.fit(t[:, None], y), 3),
+            best_of(lambda: dense.fit(t, y, optimize=False), 3),
+        )
+    )
     rows.append(("fit, fixed hyperparameters (features)", None, best_of(lambda: feat.fit(t, y, optimize=False), 5)))
-    rows.append(("predict mean+std of 1000 (dense)", best_of(lambda: sk_fixed.predict(t_star[:, None], return_std=True), 3), best_of(lambda: dense.predict(t_star, return_std=True), 3)))
-    rows.append(("predict mean+std of 1000 (features)", None, best_of(lambda: feat.predict(t_star, return_std=True), 5)))
+    rows.append(
+        (
+            "predict mean+std of 1000 (dense)",
+            best_of(lambda: sk_fixed.predict(t_star[:, None], return_std=True), 3),
+            best_of(lambda: dense.predict(t_star, return_std=True), 3),
+        )
+    )
+    rows.append(
+        ("predict mean+std of 1000 (features)", None, best_of(lambda: feat.predict(t_star, return_std=True), 5))
+    )
     theta = sk_fixed.kernel_.theta
-    rows.append(("LML + gradient, one evaluation", best_of(lambda: sk_fixed.log_marginal_likelihood(theta, eval_gradient=True), 3), best_of(lambda: feat.log_marginal_likelihood(theta, eval_gradient=True), 20)))
+    rows.append(
+        (
+            "LML + gradient, one evaluation",
+            best_of(lambda: sk_fixed.log_marginal_likelihood(theta, eval_gradient=True), 3),
+            best_of(lambda: feat.log_marginal_likelihood(theta, eval_gradient=True), 20),
+        )
+    )
 
     print(f"M = {M}, horizon = {H}, period = {PERIOD:.2f} samples; seconds (best of repeats; scikit-learn tuned: once)")
     print(f"{'operation':42s} {'scikit-learn':>14s} {'grains':>14s}")
     for name, sk, ours in rows:
         fmt = lambda x: f"{x:14.5f}" if x is not None else f"{'-':>14s}"  # noqa: E731
         print(f"{name:42s} {fmt(sk)} {fmt(ours)}")
-    print(f"optimum: scikit-learn LML {sk_tuned.log_marginal_likelihood_value_:.6f}, grains {ours_tuned.log_marginal_likelihood_value_:.6f} "
-          f"({ours_tuned.n_evaluations_} LML evaluations, engine {ours_tuned.engine_})")
+    print(
+        f"optimum: scikit-learn LML {sk_tuned.log_marginal_likelihood_value_:.6f}, "
+        f"grains {ours_tuned.log_marginal_likelihood_value_:.6f} "
+        f"({ours_tuned.n_evaluations_} LML evaluations, engine {ours_tuned.engine_})"
+    )
     rel = np.max(np.abs(np.exp(ours_tuned.theta_) / np.exp(sk_tuned.kernel_.theta) - 1))
     print(f"hyperparameters: largest relative difference {rel:.2e} (scikit-learn's default L-BFGS-B tolerances)")
 

@@ -6,12 +6,20 @@ import numpy as np
 import pytest
 
 
-def periodic_force(m: int, period: float, noise: float, seed: int, offset: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+def periodic_force(
+    m: int, period: float, noise: float, seed: int, offset: float = 3.0
+) -> tuple[np.ndarray, np.ndarray]:
     """A noisy periodic force-like signal on the inputs 1..m (the detector's grid)."""
     rng = np.random.default_rng(seed)
     t = np.arange(1, m + 1, dtype=np.float64)
     phase = 2 * np.pi * t / period
-    y = offset + 0.8 * np.sin(phase) + 0.3 * np.cos(2 * phase + 0.4) + 0.15 * np.sin(3 * phase) + noise * rng.standard_normal(m)
+    y = (
+        offset
+        + 0.8 * np.sin(phase)
+        + 0.3 * np.cos(2 * phase + 0.4)
+        + 0.15 * np.sin(3 * phase)
+        + noise * rng.standard_normal(m)
+    )
     return t, y
 
 

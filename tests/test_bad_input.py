@@ -38,8 +38,17 @@ def test_gp_bad_data(t, y):
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(variance=0.0), dict(length_scale=-1.0), dict(noise_level=-1e-3), dict(periodicity=0.0), dict(variance=np.nan),
-     dict(length_scale_bounds=(1.0, 0.1)), dict(noise_level_bounds=(0.0, 1.0)), dict(engine="magic"), dict(alpha=-1.0)],
+    [
+        dict(variance=0.0),
+        dict(length_scale=-1.0),
+        dict(noise_level=-1e-3),
+        dict(periodicity=0.0),
+        dict(variance=np.nan),
+        dict(length_scale_bounds=(1.0, 0.1)),
+        dict(noise_level_bounds=(0.0, 1.0)),
+        dict(engine="magic"),
+        dict(alpha=-1.0),
+    ],
 )
 def test_gp_bad_hyperparameters(kw):
     with pytest.raises(ValueError):
@@ -56,8 +65,18 @@ def test_gp_bad_theta():
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(window=1), dict(window=0), dict(horizon=0), dict(stride=0), dict(stride=300), dict(threshold=np.nan),
-     dict(periodicity=-5.0), dict(variance=0.0), dict(max_gap_s=0.0), dict(periodicity_bounds=(1.0,))],
+    [
+        dict(window=1),
+        dict(window=0),
+        dict(horizon=0),
+        dict(stride=0),
+        dict(stride=300),
+        dict(threshold=np.nan),
+        dict(periodicity=-5.0),
+        dict(variance=0.0),
+        dict(max_gap_s=0.0),
+        dict(periodicity_bounds=(1.0,)),
+    ],
 )
 def test_detector_bad_settings(kw):
     args = dict(threshold=3.0, periodicity=50.0, window=400, horizon=200)

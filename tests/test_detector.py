@@ -24,7 +24,9 @@ def stream(n=1600, period=80.0, ramp_at=1100, slope=0.01, seed=0, noise=0.05):
 
 
 def detector(**kw):
-    args = dict(threshold=4.0, periodicity=80.0, window=400, horizon=200, variance=0.3, length_scale=1.0, noise_level=0.01)
+    args = dict(
+        threshold=4.0, periodicity=80.0, window=400, horizon=200, variance=0.3, length_scale=1.0, noise_level=0.01
+    )
     args.update(kw)
     return grains.ProximityDetector(**args)
 

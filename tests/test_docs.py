@@ -37,13 +37,19 @@ def test_readme_quick_start_has_two_commands():
 
 def test_stubs_match_the_extension():
     pytest.importorskip("mypy")
-    proc = subprocess.run([sys.executable, "-m", "mypy.stubtest", "grains._grains"], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "mypy.stubtest", "grains._grains"], capture_output=True, text=True, cwd=ROOT
+    )
     assert proc.returncode == 0, proc.stdout[-4000:]
 
 
 def test_cli_generated_demo(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "grains", "demo", "--source", "generated", "--out", str(tmp_path)],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "grains", "demo", "--source", "generated", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "GENERATED" in proc.stdout and "STOP at sample" in proc.stdout
     assert (tmp_path / "demo_generated.png").stat().st_size > 10_000

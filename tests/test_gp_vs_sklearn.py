@@ -36,7 +36,11 @@ def tight_lbfgsb(obj_func, initial_theta, bounds):
     """scikit-learn's own optimiser (L-BFGS-B), run to convergence instead of its loose
     default tolerances, so that 'scikit-learn's optimum' is the optimum."""
     res = scipy.optimize.minimize(
-        obj_func, initial_theta, method="L-BFGS-B", jac=True, bounds=bounds,
+        obj_func,
+        initial_theta,
+        method="L-BFGS-B",
+        jac=True,
+        bounds=bounds,
         options={"gtol": 1e-11, "ftol": 1e-16, "maxiter": 2000},
     )
     return res.x, res.fun
@@ -83,8 +87,12 @@ def test_fixed_hyperparameters_match_sklearn(engine, m, period, noise, l0, p0, s
 @pytest.mark.parametrize("normalize_y", [False, True])
 def test_normalize_y_has_sklearn_meaning(normalize_y):
     t, y = periodic_force(200, 25.0, 0.1, 7, offset=12.0)
-    sk = GaussianProcessRegressor(sk_kernel(1.0, 1.0, 25.0, 0.01), optimizer=None, normalize_y=normalize_y).fit(t[:, None], y)
-    ours = grains.GaussianProcess(periodicity=25.0, variance=1.0, length_scale=1.0, noise_level=0.01, normalize_y=normalize_y).fit(t, y, optimize=False)
+    sk = GaussianProcessRegressor(sk_kernel(1.0, 1.0, 25.0, 0.01), optimizer=None, normalize_y=normalize_y).fit(
+        t[:, None], y
+    )
+    ours = grains.GaussianProcess(
+        periodicity=25.0, variance=1.0, length_scale=1.0, noise_level=0.01, normalize_y=normalize_y
+    ).fit(t, y, optimize=False)
     assert rel(ours.log_marginal_likelihood_value_, sk.log_marginal_likelihood_value_) <= 1e-8
     t_star = np.arange(201, 260, dtype=float)
     mu_sk, sd_sk = sk.predict(t_star[:, None], return_std=True)
@@ -102,7 +110,9 @@ def test_optimised_hyperparameters_match_sklearn(m, period, noise, l0, p0, seed)
     hp_sk = np.exp(sk.kernel_.theta)
     hp = np.exp(ours.theta_)
     assert rel(hp, hp_sk) <= 1e-5, (hp, hp_sk)
-    assert ours.log_marginal_likelihood_value_ >= sk.log_marginal_likelihood_value_ - 1e-8 * abs(sk.log_marginal_likelihood_value_)
+    assert ours.log_marginal_likelihood_value_ >= sk.log_marginal_likelihood_value_ - 1e-8 * abs(
+        sk.log_marginal_likelihood_value_
+    )
 
 
 def test_period_stays_within_its_default_bounds():

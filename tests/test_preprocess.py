@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from grains._errors import GrainsError, InvalidInputError
 from grains.preprocess import ButterworthLowPass, Zeroing
 
@@ -83,9 +84,7 @@ def test_per_sample_equals_batch_and_batch_continues_state(order: int, cutoff_hz
     pieces = np.concatenate([lp.filter(x[:333]), lp.filter(x[333:700]), lp.filter(x[700:])])
     np.testing.assert_array_equal(per_sample, pieces)
     lp.reset()
-    mixed = np.concatenate(
-        [lp.filter(x[:10]), [lp.process(float(v)) for v in x[10:20]], lp.filter(x[20:])]
-    )
+    mixed = np.concatenate([lp.filter(x[:10]), [lp.process(float(v)) for v in x[10:20]], lp.filter(x[20:])])
     np.testing.assert_array_equal(per_sample, mixed)
 
 

@@ -35,7 +35,11 @@ def test_waypoints_written_out_from_eq_path_xi():
     uh = u / np.linalg.norm(u)
     th_u = np.arctan2(u[1], u[0])
     th = np.arange(wp.shape[0] - 1) * 2 * np.pi / h
-    expect = xs + (0.03 + th[:, None] / (2 * np.pi) * 0.015) * uh + 0.03 * np.c_[np.cos(th_u + np.pi + th), np.sin(th_u + np.pi + th)]
+    expect = (
+        xs
+        + (0.03 + th[:, None] / (2 * np.pi) * 0.015) * uh
+        + 0.03 * np.c_[np.cos(th_u + np.pi + th), np.sin(th_u + np.pi + th)]
+    )
     np.testing.assert_allclose(wp[:-1], expect, atol=1e-14)
     assert wp.shape[1] == 2
 

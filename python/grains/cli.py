@@ -16,9 +16,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="grains", description="GRAINS: haptic proximity sensing in granular media")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="run a detection demo and write a plot")
-    demo.add_argument("--source", choices=["auto", "testbed", "generated"], default="auto",
-                      help="testbed: a probe spirals towards a buried cylinder in the simulated bed; "
-                           "generated: a replay on a formula stream (default: testbed when built with it)")
+    demo.add_argument(
+        "--source",
+        choices=["auto", "testbed", "generated"],
+        default="auto",
+        help="testbed: a probe spirals towards a buried cylinder in the simulated bed; "
+        "generated: a replay on a formula stream (default: testbed when built with it)",
+    )
     demo.add_argument("--out", default="out", help="folder for the plot (default: out)")
     demo.add_argument("--seed", type=int, default=0)
     sub.add_parser("info", help="print the version and what the extension was built with")

@@ -59,20 +59,32 @@ def replay_generated(out_dir: str | Path = "out", *, seed: int = 0, plot: bool =
     M* = 1000, z̄ = 3.9) and prints what happened; writes a PNG if matplotlib is present."""
     s = generated_stream(seed=seed)
     print("GRAINS replay on a GENERATED stream (a formula: periodic pattern + injected ramp; not physics)")
-    print(f"  {len(s.t_s)} samples at {SAMPLE_RATE_HZ} Hz, period T = {s.period_samples:.1f} samples, ramp from sample {s.ramp_start}")
+    print(
+        f"  {len(s.t_s)} samples at {SAMPLE_RATE_HZ} Hz, period T = {s.period_samples:.1f} samples, "
+        f"ramp from sample {s.ramp_start}"
+    )
     det = grains.ProximityDetector(threshold=3.9, periodicity=s.period_samples)
     start = time.perf_counter()
     result = det.run(s.t_s, s.fx_n, s.fy_n)
     elapsed = time.perf_counter() - start
-    print(f"  {det.refits} GP refits, whole replay {elapsed * 1e3:.0f} ms ({elapsed / len(s.t_s) * 1e6:.1f} µs per sample)")
+    print(
+        f"  {det.refits} GP refits, whole replay {elapsed * 1e3:.0f} ms "
+        f"({elapsed / len(s.t_s) * 1e6:.1f} µs per sample)"
+    )
     fit = det.last_fit
     if fit is not None:
-        print(f"  last fit: period {fit['periodicity']:.1f}, length scale {fit['length_scale']:.3f}, noise {fit['noise_level']:.2e}")
+        print(
+            f"  last fit: period {fit['periodicity']:.1f}, length scale {fit['length_scale']:.3f}, "
+            f"noise {fit['noise_level']:.2e}"
+        )
     if result.stop_index is None:
         print("  no alarm")
     else:
         lag = result.stop_index - s.ramp_start
-        print(f"  STOP at sample {result.stop_index} (t = {s.t_s[result.stop_index]:.2f} s), {lag} samples after the ramp began, z = {result.z[result.stop_index]:.2f}")
+        print(
+            f"  STOP at sample {result.stop_index} (t = {s.t_s[result.stop_index]:.2f} s), "
+            f"{lag} samples after the ramp began, z = {result.z[result.stop_index]:.2f}"
+        )
     if plot:
         try:
             from grains.plots import plot_detection
@@ -80,7 +92,13 @@ def replay_generated(out_dir: str | Path = "out", *, seed: int = 0, plot: bool =
             print("  (matplotlib missing: no plot)")
         else:
             try:
-                path = plot_detection(s.t_s, result, 3.9, Path(out_dir) / "demo_generated.png", title="GRAINS on a GENERATED stream (not physics)")
+                path = plot_detection(
+                    s.t_s,
+                    result,
+                    3.9,
+                    Path(out_dir) / "demo_generated.png",
+                    title="GRAINS on a GENERATED stream (not physics)",
+                )
                 print(f"  plot: {path}")
             except ImportError:
                 print("  (matplotlib missing: no plot; pip install grains[plot])")

@@ -181,6 +181,7 @@ class GaussianProcess:
         th = np.asarray(theta, dtype=np.float64)
         if th.shape != (4,):
             raise InvalidInputError(
-                f"theta must hold 4 log-hyperparameters [variance, length_scale, periodicity, noise_level], got shape {th.shape}"
+                "theta must hold 4 log-hyperparameters [variance, length_scale, periodicity, noise_level], "
+                f"got shape {th.shape}"
             )
         return model.log_marginal_likelihood([float(v) for v in th], eval_gradient=eval_gradient)

@@ -39,7 +39,14 @@ def plot_detection(
     fig, (ax_f, ax_z) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, constrained_layout=True)
     ax_f.plot(t, force, lw=0.7, color="tab:red", label="|f| measured")
     ax_f.plot(t, mean, lw=1.0, ls="--", color="tab:blue", label="GP mean")
-    ax_f.fill_between(t, mean - threshold * std, mean + threshold * std, color="tab:blue", alpha=0.2, label=f"mean ± {threshold:g}·std")
+    ax_f.fill_between(
+        t,
+        mean - threshold * std,
+        mean + threshold * std,
+        color="tab:blue",
+        alpha=0.2,
+        label=f"mean ± {threshold:g}·std",
+    )
     ax_f.set_ylabel("force magnitude (N)")
     ax_z.plot(t, z, lw=0.7, color="k", label="z")
     ax_z.axhline(threshold, color="tab:orange", ls="--", label=f"threshold z̄ = {threshold:g}")

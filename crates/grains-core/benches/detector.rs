@@ -40,12 +40,18 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("refit_M2000");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     let dense = GpConfig { engine: Engine::Dense, ..GpConfig::new(h).unwrap() };
-    g.bench_function("dense_fixed_hyperparameters", |b| b.iter(|| FittedGp::fit(black_box(&dense), &t, &y, false, None).unwrap()));
+    g.bench_function("dense_fixed_hyperparameters", |b| {
+        b.iter(|| FittedGp::fit(black_box(&dense), &t, &y, false, None).unwrap())
+    });
     let feat = GpConfig { engine: Engine::Features, ..GpConfig::new(h).unwrap() };
-    g.bench_function("features_fixed_hyperparameters", |b| b.iter(|| FittedGp::fit(black_box(&feat), &t, &y, false, None).unwrap()));
+    g.bench_function("features_fixed_hyperparameters", |b| {
+        b.iter(|| FittedGp::fit(black_box(&feat), &t, &y, false, None).unwrap())
+    });
     // The detector's case: the next window, warm-started from the previous fit.
     let (t2, y2): (Vec<f64>, Vec<f64>) = ((1..=M).map(|i| i as f64).collect(), (1000..1000 + M).map(force).collect());
-    g.bench_function("tuned_warm_start", |b| b.iter(|| FittedGp::fit(black_box(&feat), &t2, &y2, true, Some(h)).unwrap()));
+    g.bench_function("tuned_warm_start", |b| {
+        b.iter(|| FittedGp::fit(black_box(&feat), &t2, &y2, true, Some(h)).unwrap())
+    });
     let cold = GpConfig::new(Hyper::new(1.0, 1.0, PERIOD, 0.1).unwrap()).unwrap();
     g.bench_function("tuned_cold_start", |b| b.iter(|| FittedGp::fit(black_box(&cold), &t, &y, true, None).unwrap()));
     g.finish();
@@ -59,7 +65,11 @@ fn benches(c: &mut Criterion) {
     }
     let i = M + 10;
     c.bench_function("push_one_sample", |b| {
-        b.iter_batched(|| det.clone(), |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()), BatchSize::LargeInput)
+        b.iter_batched(
+            || det.clone(),
+            |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()),
+            BatchSize::LargeInput,
+        )
     });
 }
 

@@ -186,10 +186,16 @@ impl DetectorConfig {
     /// Checks every setting.
     pub fn validate(&self) -> Result<()> {
         if !self.threshold.is_finite() {
-            return Err(GrainsError::InvalidArgument { name: "threshold", reason: format!("must be finite, got {}", self.threshold) });
+            return Err(GrainsError::InvalidArgument {
+                name: "threshold",
+                reason: format!("must be finite, got {}", self.threshold),
+            });
         }
         if self.window < 2 {
-            return Err(GrainsError::InvalidArgument { name: "window", reason: format!("must be >= 2 samples, got {}", self.window) });
+            return Err(GrainsError::InvalidArgument {
+                name: "window",
+                reason: format!("must be >= 2 samples, got {}", self.window),
+            });
         }
         if self.horizon < 1 {
             return Err(GrainsError::InvalidArgument { name: "horizon", reason: "must be >= 1 sample".into() });
@@ -352,7 +358,15 @@ impl ProximityDetector {
         let Some((px, py)) = processed else {
             self.check.accept(t_s);
             let state = if self.alarm.is_some() { State::Proximity } else { State::WarmingUp };
-            return Ok(Decision { state, index, force_n: raw, z: f64::NAN, mean: f64::NAN, std: f64::NAN, alarm: self.alarm });
+            return Ok(Decision {
+                state,
+                index,
+                force_n: raw,
+                z: f64::NAN,
+                mean: f64::NAN,
+                std: f64::NAN,
+                alarm: self.alarm,
+            });
         };
         let force = px.hypot(py); // eq:force_pattern
         let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
@@ -443,7 +457,13 @@ pub trait Detector {
         crate::error::check_same_len("t_s", t_s.len(), "fy", fy.len())?;
         self.reset();
         let n = t_s.len();
-        let mut out = RunResult { force_n: Vec::with_capacity(n), z: Vec::with_capacity(n), mean: Vec::with_capacity(n), std: Vec::with_capacity(n), stop: None };
+        let mut out = RunResult {
+            force_n: Vec::with_capacity(n),
+            z: Vec::with_capacity(n),
+            mean: Vec::with_capacity(n),
+            std: Vec::with_capacity(n),
+            stop: None,
+        };
         for i in 0..n {
             let d = self.push(t_s[i], fx[i], fy[i])?;
             out.force_n.push(d.force_n);
@@ -527,7 +547,11 @@ mod tests {
         let mut fy = Vec::with_capacity(n);
         for i in 0..n {
             let phase = 2.0 * PI * i as f64 / p;
-            let mag = 2.0 + 0.5 * phase.sin() + 0.2 * (2.0 * phase).cos() + 0.05 * rng.normal() + if i >= ramp_at { slope * (i - ramp_at) as f64 } else { 0.0 };
+            let mag = 2.0
+                + 0.5 * phase.sin()
+                + 0.2 * (2.0 * phase).cos()
+                + 0.05 * rng.normal()
+                + if i >= ramp_at { slope * (i - ramp_at) as f64 } else { 0.0 };
             // The force turns with the probe: direction changes, magnitude carries the pattern.
             fx.push(mag * phase.cos());
             fy.push(mag * phase.sin());

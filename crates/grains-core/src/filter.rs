@@ -45,10 +45,7 @@ impl Sos {
     /// `scipy.signal.sosfilt` requires.
     pub fn from_sections(sections: Vec<[f64; 6]>) -> Result<Self> {
         if sections.is_empty() {
-            return Err(GrainsError::InvalidArgument {
-                name: "sos",
-                reason: "needs at least one section".into(),
-            });
+            return Err(GrainsError::InvalidArgument { name: "sos", reason: "needs at least one section".into() });
         }
         for (index, row) in sections.iter().enumerate() {
             check_finite("sos", row).map_err(|_| GrainsError::InvalidArgument {
@@ -58,10 +55,7 @@ impl Sos {
             if row[3] != 1.0 {
                 return Err(GrainsError::InvalidArgument {
                     name: "sos",
-                    reason: format!(
-                        "section {index} has a0 = {}; divide the section by a0 so that a0 = 1",
-                        row[3]
-                    ),
+                    reason: format!("section {index} has a0 = {}; divide the section by a0 so that a0 = 1", row[3]),
                 });
             }
         }
@@ -183,15 +177,11 @@ pub fn butterworth_low_pass(order: usize, cutoff_hz: f64, sample_rate_hz: f64) -
     let fs2 = 2.0 * fs;
     let fs2c = C64::new(fs2, 0.0);
     let poles: Vec<C64> = analog.iter().map(|&p| (fs2c + p) / (fs2c - p)).collect();
-    let den = analog
-        .iter()
-        .fold(C64::new(1.0, 0.0), |acc, &p| acc * (fs2c - p));
+    let den = analog.iter().fold(C64::new(1.0, 0.0), |acc, &p| acc * (fs2c - p));
     let k = k_analog * (C64::new(1.0, 0.0) / den).re;
     let zeros = vec![C64::new(-1.0, 0.0); order];
 
-    Ok(Sos {
-        sections: zpk2sos_nearest(zeros, poles, k),
-    })
+    Ok(Sos { sections: zpk2sos_nearest(zeros, poles, k) })
 }
 
 /// `scipy.signal.zpk2sos(z, p, k, pairing="nearest")` for a digital filter with as many zeros
@@ -209,8 +199,7 @@ fn zpk2sos_nearest(mut z: Vec<C64>, mut p: Vec<C64>, k: f64) -> Vec<[f64; 6]> {
     let mut p = cplxreal(&p);
 
     // The "worst" pole is the one closest to the unit circle; it goes in the last section.
-    let idx_worst =
-        |ps: &[Root]| -> usize { argmin(ps.iter().map(|r| (1.0 - r.value.abs()).abs())) };
+    let idx_worst = |ps: &[Root]| -> usize { argmin(ps.iter().map(|r| (1.0 - r.value.abs()).abs())) };
 
     let mut sos = vec![[0.0; 6]; n_sections];
     for si in (0..n_sections).rev() {
@@ -267,42 +256,19 @@ struct Root {
 fn cplxreal(roots: &[C64]) -> Vec<Root> {
     let mut sorted = roots.to_vec();
     // lexsort((|imag|, real)): by real part, then by |imag|.
-    sorted.sort_by(|a, b| {
-        a.re.total_cmp(&b.re)
-            .then(a.im.abs().total_cmp(&b.im.abs()))
-    });
+    sorted.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.abs().total_cmp(&b.im.abs())));
     let tol = 100.0 * f64::EPSILON;
     let is_real = |r: &C64| r.im.abs() <= tol * r.abs();
-    let reals: Vec<Root> = sorted
-        .iter()
-        .filter(|r| is_real(r))
-        .map(|r| Root {
-            value: C64::new(r.re, 0.0),
-            is_real: true,
-        })
-        .collect();
-    let pos: Vec<C64> = sorted
-        .iter()
-        .filter(|r| !is_real(r) && r.im > 0.0)
-        .copied()
-        .collect();
-    let neg: Vec<C64> = sorted
-        .iter()
-        .filter(|r| !is_real(r) && r.im < 0.0)
-        .copied()
-        .collect();
+    let reals: Vec<Root> =
+        sorted.iter().filter(|r| is_real(r)).map(|r| Root { value: C64::new(r.re, 0.0), is_real: true }).collect();
+    let pos: Vec<C64> = sorted.iter().filter(|r| !is_real(r) && r.im > 0.0).copied().collect();
+    let neg: Vec<C64> = sorted.iter().filter(|r| !is_real(r) && r.im < 0.0).copied().collect();
     // Every root here comes from a real design, so the halves match one for one after sorting
     // (scipy also sorts runs of equal real part by imaginary part; with at most one pair per
     // real part in a low-pass design that is a no-op).
     debug_assert_eq!(pos.len(), neg.len());
-    let mut out: Vec<Root> = pos
-        .iter()
-        .zip(&neg)
-        .map(|(&a, &b)| Root {
-            value: (a + b.conj()) * 0.5,
-            is_real: false,
-        })
-        .collect();
+    let mut out: Vec<Root> =
+        pos.iter().zip(&neg).map(|(&a, &b)| Root { value: (a + b.conj()) * 0.5, is_real: false }).collect();
     out.extend(reals);
     out
 }
@@ -390,10 +356,7 @@ impl std::ops::Neg for C64 {
 impl std::ops::Mul for C64 {
     type Output = Self;
     fn mul(self, o: Self) -> Self {
-        Self::new(
-            self.re * o.re - self.im * o.im,
-            self.re * o.im + self.im * o.re,
-        )
+        Self::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
     }
 }
 impl std::ops::Mul<f64> for C64 {
@@ -454,13 +417,7 @@ impl SosFilter {
     pub fn new(sos: Sos, initial: InitialState) -> Self {
         let zi_unit = sos.steady_state_unit();
         let state = vec![[0.0; 2]; sos.len()];
-        Self {
-            sos,
-            state,
-            zi_unit,
-            initial,
-            n_seen: 0,
-        }
+        Self { sos, state, zi_unit, initial, n_seen: 0 }
     }
 
     /// The design being run.
@@ -487,11 +444,7 @@ impl SosFilter {
     /// Does not allocate.
     pub fn process(&mut self, x: f64) -> Result<f64> {
         if !x.is_finite() {
-            return Err(GrainsError::NonFinite {
-                name: "x",
-                index: self.n_seen,
-                value: x,
-            });
+            return Err(GrainsError::NonFinite { name: "x", index: self.n_seen, value: x });
         }
         Ok(self.step(x))
     }
@@ -570,12 +523,7 @@ impl ButterworthLowPass {
     /// (`0 < cutoff_hz < sample_rate_hz / 2`), starting from zero state.
     pub fn new(order: usize, cutoff_hz: f64, sample_rate_hz: f64) -> Result<Self> {
         let sos = butterworth_low_pass(order, cutoff_hz, sample_rate_hz)?;
-        Ok(Self {
-            order,
-            cutoff_hz,
-            sample_rate_hz,
-            filter: SosFilter::new(sos, InitialState::Zero),
-        })
+        Ok(Self { order, cutoff_hz, sample_rate_hz, filter: SosFilter::new(sos, InitialState::Zero) })
     }
 
     /// The same filter starting from `initial` (after construction and every reset).
@@ -607,9 +555,7 @@ impl ButterworthLowPass {
 
     /// The magnitude response at `freq_hz`.
     pub fn gain_at_hz(&self, freq_hz: f64) -> f64 {
-        self.filter
-            .sos()
-            .gain(2.0 * PI * freq_hz / self.sample_rate_hz)
+        self.filter.sos().gain(2.0 * PI * freq_hz / self.sample_rate_hz)
     }
 
     /// The running filter.
@@ -667,12 +613,7 @@ impl<const N: usize> Zeroing<N> {
                 reason: "must be at least 1 sample; to skip zeroing, leave the stage out".into(),
             });
         }
-        Ok(Self {
-            n_still,
-            sum: [0.0; N],
-            n_seen: 0,
-            offset: None,
-        })
+        Ok(Self { n_still, sum: [0.0; N], n_seen: 0, offset: None })
     }
 
     /// Length of the still period in samples.
@@ -700,11 +641,7 @@ impl<const N: usize> Zeroing<N> {
     /// allocate.
     pub fn push(&mut self, x: [f64; N]) -> Result<Option<[f64; N]>> {
         if let Some(value) = x.iter().copied().find(|v| !v.is_finite()) {
-            return Err(GrainsError::NonFinite {
-                name: "sample",
-                index: self.n_seen,
-                value,
-            });
+            return Err(GrainsError::NonFinite { name: "sample", index: self.n_seen, value });
         }
         self.n_seen = self.n_seen.saturating_add(1);
         match self.offset {
@@ -770,9 +707,7 @@ pub struct PerChannel<const N: usize> {
 impl<const N: usize> PerChannel<N> {
     /// `N` copies of `filter` (with its current state).
     pub fn new(filter: SosFilter) -> Self {
-        Self {
-            filters: std::array::from_fn(|_| filter.clone()),
-        }
+        Self { filters: std::array::from_fn(|_| filter.clone()) }
     }
 
     /// The filter of each channel.
@@ -785,11 +720,7 @@ impl<const N: usize> PerChannel<N> {
     pub fn process(&mut self, x: [f64; N]) -> Result<[f64; N]> {
         let index = self.filters.first().map_or(0, SosFilter::samples_seen);
         if let Some(value) = x.iter().copied().find(|v| !v.is_finite()) {
-            return Err(GrainsError::NonFinite {
-                name: "sample",
-                index,
-                value,
-            });
+            return Err(GrainsError::NonFinite { name: "sample", index, value });
         }
         Ok(std::array::from_fn(|c| self.filters[c].step(x[c])))
     }
@@ -847,17 +778,9 @@ impl ForcePipeline {
     /// Zeroing over the first `n_still` samples, then a Butterworth low-pass of `order` at
     /// `cutoff_hz` on each of fx and fy. The filters start from zero state: after zeroing
     /// their input is near zero, so there is nothing to ring on.
-    pub fn force(
-        n_still: usize,
-        order: usize,
-        cutoff_hz: f64,
-        sample_rate_hz: f64,
-    ) -> Result<Self> {
+    pub fn force(n_still: usize, order: usize, cutoff_hz: f64, sample_rate_hz: f64) -> Result<Self> {
         let sos = butterworth_low_pass(order, cutoff_hz, sample_rate_hz)?;
-        Ok(Chain::new(
-            Zeroing::new(n_still)?,
-            PerChannel::new(SosFilter::new(sos, InitialState::Zero)),
-        ))
+        Ok(Chain::new(Zeroing::new(n_still)?, PerChannel::new(SosFilter::new(sos, InitialState::Zero))))
     }
 
     /// Takes one (fx, fy) sample in N: `None` during the still period.
@@ -951,11 +874,7 @@ mod tests {
                     } else {
                         close(g[c], w[c], 1e-12)
                     };
-                    assert!(
-                        ok,
-                        "order {order}, fc {fc}, fs {fs}: section {si}[{c}] = {} vs scipy {}",
-                        g[c], w[c]
-                    );
+                    assert!(ok, "order {order}, fc {fc}, fs {fs}: section {si}[{c}] = {} vs scipy {}", g[c], w[c]);
                 }
             }
         }
@@ -964,9 +883,7 @@ mod tests {
     #[test]
     fn steady_state_matches_sosfilt_zi() {
         for &(order, fc, fs, want) in SCIPY_ZI {
-            let zi = butterworth_low_pass(order, fc, fs)
-                .unwrap()
-                .steady_state_unit();
+            let zi = butterworth_low_pass(order, fc, fs).unwrap().steady_state_unit();
             for (g, w) in zi.iter().zip(want) {
                 for c in 0..2 {
                     assert!(close(g[c], w[c], 1e-12), "order {order}: {g:?} vs {w:?}");
@@ -978,29 +895,17 @@ mod tests {
     #[test]
     fn dc_gain_one_and_cutoff_gain_half_power() {
         for order in 1..=MAX_ORDER {
-            for &(fc, fs) in &[
-                (5.0, 62.5),
-                (0.5, 62.5),
-                (15.0, 62.5),
-                (30.0, 62.5),
-                (100.0, 1000.0),
-            ] {
+            for &(fc, fs) in &[(5.0, 62.5), (0.5, 62.5), (15.0, 62.5), (30.0, 62.5), (100.0, 1000.0)] {
                 let f = ButterworthLowPass::new(order, fc, fs).unwrap();
                 let dc = f.gain_at_hz(0.0);
-                assert!(
-                    (dc - 1.0).abs() < 1e-9,
-                    "order {order}, fc {fc}: DC gain {dc}"
-                );
+                assert!((dc - 1.0).abs() < 1e-9, "order {order}, fc {fc}: DC gain {dc}");
                 let at_fc = f.gain_at_hz(fc);
                 assert!(
                     (at_fc - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-9,
                     "order {order}, fc {fc}: gain at cutoff {at_fc}"
                 );
                 // Monotone fall-off: below the cutoff above 1/√2, above it below.
-                assert!(
-                    f.gain_at_hz(fc * 0.5) > at_fc
-                        && f.gain_at_hz((fc * 1.5).min(fs / 2.0)) < at_fc
-                );
+                assert!(f.gain_at_hz(fc * 0.5) > at_fc && f.gain_at_hz((fc * 1.5).min(fs / 2.0)) < at_fc);
             }
         }
     }
@@ -1013,10 +918,7 @@ mod tests {
             for s in sos.sections() {
                 assert_eq!(s[3], 1.0);
                 // Poles inside the unit circle: |a2| < 1 and |a1| < 1 + a2 (stability triangle).
-                assert!(
-                    s[5].abs() < 1.0 && s[4].abs() < 1.0 + s[5],
-                    "order {order}: {s:?}"
-                );
+                assert!(s[5].abs() < 1.0 && s[4].abs() < 1.0 + s[5], "order {order}: {s:?}");
             }
         }
     }
@@ -1076,9 +978,7 @@ mod tests {
 
     #[test]
     fn steady_state_start_does_not_ring_on_a_constant() {
-        let mut f = ButterworthLowPass::new(4, 5.0, 62.5)
-            .unwrap()
-            .with_initial_state(InitialState::SteadyState);
+        let mut f = ButterworthLowPass::new(4, 5.0, 62.5).unwrap().with_initial_state(InitialState::SteadyState);
         for _ in 0..200 {
             let y = f.process(12.5).unwrap();
             assert!((y - 12.5).abs() < 1e-10 * 12.5, "{y}");
@@ -1105,20 +1005,10 @@ mod tests {
         let mut g = f.clone();
         f.filter(&xs[..10]).unwrap();
         g.filter(&xs[..10]).unwrap();
-        assert!(matches!(
-            f.process(f64::NAN),
-            Err(GrainsError::NonFinite { index: 10, .. })
-        ));
+        assert!(matches!(f.process(f64::NAN), Err(GrainsError::NonFinite { index: 10, .. })));
         let mut bad = xs[10..].to_vec();
         bad[5] = f64::INFINITY;
-        assert!(matches!(
-            f.filter(&bad),
-            Err(GrainsError::NonFinite {
-                name: "xs",
-                index: 5,
-                ..
-            })
-        ));
+        assert!(matches!(f.filter(&bad), Err(GrainsError::NonFinite { name: "xs", index: 5, .. })));
         assert_eq!(f.filter(&xs[10..]).unwrap(), g.filter(&xs[10..]).unwrap());
     }
 
@@ -1164,13 +1054,7 @@ mod tests {
         z.reset();
         assert_eq!(z.offset(), None);
         assert_eq!(z.push([7.0, 7.0]).unwrap(), None);
-        assert!(matches!(
-            Zeroing::<2>::new(0),
-            Err(GrainsError::InvalidArgument {
-                name: "n_still",
-                ..
-            })
-        ));
+        assert!(matches!(Zeroing::<2>::new(0), Err(GrainsError::InvalidArgument { name: "n_still", .. })));
         // A NaN during the still period does not poison the offset.
         let mut z = Zeroing::<1>::new(2).unwrap();
         z.push([1.0]).unwrap();
@@ -1195,12 +1079,8 @@ mod tests {
         let (ox, oy) = (mean(&fx[..n_still]), mean(&fy[..n_still]));
         let mut lx = ButterworthLowPass::new(4, 5.0, 62.5).unwrap();
         let mut ly = lx.clone();
-        let want_x = lx
-            .filter(&fx[n_still..].iter().map(|v| v - ox).collect::<Vec<_>>())
-            .unwrap();
-        let want_y = ly
-            .filter(&fy[n_still..].iter().map(|v| v - oy).collect::<Vec<_>>())
-            .unwrap();
+        let want_x = lx.filter(&fx[n_still..].iter().map(|v| v - ox).collect::<Vec<_>>()).unwrap();
+        let want_y = ly.filter(&fy[n_still..].iter().map(|v| v - oy).collect::<Vec<_>>()).unwrap();
         assert_eq!(out.len(), want_x.len());
         for (k, &(x, y)) in out.iter().enumerate() {
             assert!((x - want_x[k]).abs() < 1e-12 && (y - want_y[k]).abs() < 1e-12);

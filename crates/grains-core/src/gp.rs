@@ -78,7 +78,10 @@ impl GpConfig {
         self.hyper.validate()?;
         self.bounds.validate()?;
         if !(self.alpha.is_finite() && self.alpha >= 0.0) {
-            return Err(GrainsError::InvalidArgument { name: "alpha", reason: format!("must be finite and >= 0, got {}", self.alpha) });
+            return Err(GrainsError::InvalidArgument {
+                name: "alpha",
+                reason: format!("must be finite and >= 0, got {}", self.alpha),
+            });
         }
         if self.options.max_iter == 0 {
             return Err(GrainsError::InvalidArgument { name: "max_iter", reason: "must be >= 1".into() });
@@ -138,7 +141,10 @@ fn normalize(y: &[f64], on: bool) -> (Vec<f64>, f64, f64) {
 fn check_data(t: &[f64], y: &[f64]) -> Result<()> {
     check_same_len("t", t.len(), "y", y.len())?;
     if t.len() < 2 {
-        return Err(GrainsError::InvalidArgument { name: "t", reason: format!("needs at least 2 training points, got {}", t.len()) });
+        return Err(GrainsError::InvalidArgument {
+            name: "t",
+            reason: format!("needs at least 2 training points, got {}", t.len()),
+        });
     }
     check_finite("t", t)?;
     check_finite("y", y)
@@ -253,7 +259,14 @@ fn fill_feature_row(t: f64, omega: f64, amp: &[f64], mut put: impl FnMut(usize, 
 }
 
 /// Features engine: LML, optional gradient, and the factorisation.
-fn eval_features(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, weights: BesselWeights, want_grad: bool) -> Result<Evaluation> {
+fn eval_features(
+    t: &[f64],
+    y: &[f64],
+    h: &Hyper,
+    alpha: f64,
+    weights: BesselWeights,
+    want_grad: bool,
+) -> Result<Evaluation> {
     let m = t.len();
     let psi = features(t, h, &weights);
     let d = psi.ncols();
@@ -333,7 +346,9 @@ fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>>
                 ),
             }),
         },
-        Engine::Auto => Ok(BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER).filter(|w| 2 * (2 * w.order() + 1) <= m)),
+        Engine::Auto => {
+            Ok(BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER).filter(|w| 2 * (2 * w.order() + 1) <= m))
+        }
     }
 }
 
@@ -346,7 +361,14 @@ fn evaluate(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, engine: Engine, want_gr
 
 /// The log marginal likelihood of (t, y) under `h` and, if asked, its gradient with respect to
 /// θ = ln [σp², l, T, σw²]. `y` is used as given (normalise it first for `normalize_y`).
-pub fn log_marginal_likelihood(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, engine: Engine, want_grad: bool) -> Result<(f64, Option<[f64; 4]>)> {
+pub fn log_marginal_likelihood(
+    t: &[f64],
+    y: &[f64],
+    h: &Hyper,
+    alpha: f64,
+    engine: Engine,
+    want_grad: bool,
+) -> Result<(f64, Option<[f64; 4]>)> {
     check_data(t, y)?;
     h.validate()?;
     let e = evaluate(t, y, h, alpha, engine, want_grad)?;
@@ -415,7 +437,12 @@ impl FittedGp {
         &self.t
     }
     /// The LML of the training data at other hyperparameters, with the same engine choice.
-    pub fn log_marginal_likelihood_at(&self, h: &Hyper, engine: Engine, want_grad: bool) -> Result<(f64, Option<[f64; 4]>)> {
+    pub fn log_marginal_likelihood_at(
+        &self,
+        h: &Hyper,
+        engine: Engine,
+        want_grad: bool,
+    ) -> Result<(f64, Option<[f64; 4]>)> {
         log_marginal_likelihood(&self.t, &self.y, h, self.alpha, engine, want_grad)
     }
 
@@ -440,7 +467,11 @@ impl FittedGp {
                 if let Some(out) = std.as_deref_mut() {
                     // v = L \ k*, var = k** − vᵀv (clipped at 0, as scikit-learn).
                     let mut v = kt;
-                    faer::linalg::triangular_solve::solve_lower_triangular_in_place(llt.L(), v.as_mut(), faer::Par::Seq);
+                    faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                        llt.L(),
+                        v.as_mut(),
+                        faer::Par::Seq,
+                    );
                     for (j, o) in out.iter_mut().enumerate() {
                         let vv: f64 = (0..n).map(|i| v[(i, j)] * v[(i, j)]).sum();
                         *o = (prior_var - vv).max(0.0);
@@ -458,7 +489,11 @@ impl FittedGp {
                     *m = (0..d).map(|c| row[(c, 0)] * psi_alpha[c]).sum();
                     if let Some(out) = std.as_deref_mut() {
                         // var = k** − ψ*ᵀ(I − sA⁻¹)ψ* = σw² + tail + s‖L⁻¹ψ*‖²
-                        faer::linalg::triangular_solve::solve_lower_triangular_in_place(llt.L(), row.as_mut(), faer::Par::Seq);
+                        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                            llt.L(),
+                            row.as_mut(),
+                            faer::Par::Seq,
+                        );
                         let vv: f64 = (0..d).map(|c| row[(c, 0)] * row[(c, 0)]).sum();
                         out[j] = h.noise_level + tail + s * vv;
                     }
@@ -516,7 +551,10 @@ pub(crate) mod tests {
     fn data(m: usize, period: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
         let mut rng = Rng::new(seed);
         let t: Vec<f64> = (1..=m).map(|i| i as f64).collect();
-        let y = t.iter().map(|ti| 3.0 + (2.0 * PI * ti / period).sin() + 0.4 * (4.0 * PI * ti / period).cos() + 0.1 * rng.normal()).collect();
+        let y = t
+            .iter()
+            .map(|ti| 3.0 + (2.0 * PI * ti / period).sin() + 0.4 * (4.0 * PI * ti / period).cos() + 0.1 * rng.normal())
+            .collect();
         (t, y)
     }
 
@@ -560,8 +598,10 @@ pub(crate) mod tests {
                 let mut tm = h.theta();
                 tp[i] += e;
                 tm[i] -= e;
-                let fp = log_marginal_likelihood(&t, &y, &Hyper::from_theta(tp).unwrap(), 1e-10, engine, false).unwrap().0;
-                let fm = log_marginal_likelihood(&t, &y, &Hyper::from_theta(tm).unwrap(), 1e-10, engine, false).unwrap().0;
+                let fp =
+                    log_marginal_likelihood(&t, &y, &Hyper::from_theta(tp).unwrap(), 1e-10, engine, false).unwrap().0;
+                let fm =
+                    log_marginal_likelihood(&t, &y, &Hyper::from_theta(tm).unwrap(), 1e-10, engine, false).unwrap().0;
                 let fd = (fp - fm) / (2.0 * e);
                 assert!((fd - g[i]).abs() < 1e-5 * (1.0 + g[i].abs()), "{engine:?} θ{i}: fd {fd} vs {}", g[i]);
             }
@@ -580,15 +620,24 @@ pub(crate) mod tests {
         assert!((tuned.hyper().periodicity - 41.0).abs() < 0.5, "{:?}", tuned.hyper());
         // Warm start from the optimum stays there.
         let again = FittedGp::fit(&cfg, &t, &y, true, Some(tuned.hyper())).unwrap();
-        assert!((again.log_marginal_likelihood() - tuned.log_marginal_likelihood()).abs() < 1e-8 * tuned.log_marginal_likelihood().abs());
+        assert!(
+            (again.log_marginal_likelihood() - tuned.log_marginal_likelihood()).abs()
+                < 1e-8 * tuned.log_marginal_likelihood().abs()
+        );
     }
 
     #[test]
     fn bad_data_is_an_error_not_a_panic() {
         let h = Hyper::new(1.0, 1.0, 10.0, 0.1).unwrap();
         let cfg = GpConfig::new(h).unwrap();
-        assert!(matches!(FittedGp::fit(&cfg, &[1.0, 2.0], &[1.0], false, None), Err(GrainsError::LengthMismatch { .. })));
-        assert!(matches!(FittedGp::fit(&cfg, &[1.0, 2.0], &[1.0, f64::NAN], false, None), Err(GrainsError::NonFinite { index: 1, .. })));
+        assert!(matches!(
+            FittedGp::fit(&cfg, &[1.0, 2.0], &[1.0], false, None),
+            Err(GrainsError::LengthMismatch { .. })
+        ));
+        assert!(matches!(
+            FittedGp::fit(&cfg, &[1.0, 2.0], &[1.0, f64::NAN], false, None),
+            Err(GrainsError::NonFinite { index: 1, .. })
+        ));
         assert!(FittedGp::fit(&cfg, &[1.0], &[1.0], false, None).is_err());
         // Duplicate inputs with no noise at all: singular, factored after jitter or a typed error.
         let h0 = Hyper { noise_level: 1e-300, ..h };

@@ -185,7 +185,8 @@ impl BesselWeights {
             v[n] = v[n - 1] * r[n];
         }
         let total: f64 = v[0] + 2.0 * v[1..].iter().sum::<f64>();
-        let mut w: Vec<f64> = v.iter().enumerate().map(|(n, &x)| if n == 0 { x / total } else { 2.0 * x / total }).collect();
+        let mut w: Vec<f64> =
+            v.iter().enumerate().map(|(n, &x)| if n == 0 { x / total } else { 2.0 * x / total }).collect();
         let keep = w.iter().rposition(|&x| x >= TAIL).map_or(1, |i| i + 1);
         if keep > max_order + 1 {
             return None;
@@ -228,7 +229,8 @@ mod tests {
                 let mut tm = th;
                 tp[i] += step;
                 tm[i] -= step;
-                let fd = (Hyper::from_theta(tp).unwrap().ess(tau) - Hyper::from_theta(tm).unwrap().ess(tau)) / (2.0 * step);
+                let fd =
+                    (Hyper::from_theta(tp).unwrap().ess(tau) - Hyper::from_theta(tm).unwrap().ess(tau)) / (2.0 * step);
                 assert!((fd - gi).abs() <= 1e-7 * (1.0 + gi.abs()), "l {l} τ {tau} θ{i}: {fd} vs {gi}");
             }
         }
@@ -262,7 +264,11 @@ mod tests {
                     continue;
                 }
                 let fd = (up.w[n].ln() - dn.w[n].ln()) / (2.0 * e);
-                assert!((fd - bw.dlog_w_dlog_l[n]).abs() < 1e-6 * (1.0 + fd.abs()), "l {l} n {n}: {fd} vs {}", bw.dlog_w_dlog_l[n]);
+                assert!(
+                    (fd - bw.dlog_w_dlog_l[n]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "l {l} n {n}: {fd} vs {}",
+                    bw.dlog_w_dlog_l[n]
+                );
             }
         }
     }

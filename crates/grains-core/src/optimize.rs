@@ -175,7 +175,8 @@ where
             if let Ok((ft, gt)) = f(&trial) {
                 let noise = 1e-10 * fx.abs().max(1.0);
                 let sufficient = ft <= fx + 1e-4 * dot(&g, &s);
-                let flatter = ft <= fx + noise && projected_norm(&trial, &gt, &lo, &hi) < projected_norm(&x, &g, &lo, &hi);
+                let flatter =
+                    ft <= fx + noise && projected_norm(&trial, &gt, &lo, &hi) < projected_norm(&x, &g, &lo, &hi);
                 if ft.is_finite() && gt.iter().all(|v| v.is_finite()) && (sufficient || flatter) {
                     accepted = Some((trial, ft, gt));
                     break;

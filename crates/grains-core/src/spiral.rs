@@ -88,14 +88,8 @@ impl SpiralTrajectory {
                 reason: format!("must be in (0, 1] (MV is a fraction of the arm's top speed), got {speed_fraction}"),
             });
         }
-        let mut s = Self {
-            circle_radius_m,
-            advance_m,
-            speed_fraction,
-            max_speed_m_s,
-            sample_rate_hz,
-            loop_length_m: 0.0,
-        };
+        let mut s =
+            Self { circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz, loop_length_m: 0.0 };
         let h = 2.0 * PI / LOOP_NODES as f64;
         s.loop_length_m = (0..LOOP_NODES).map(|k| s.arc_speed(k as f64 * h)).sum::<f64>() * h;
         Ok(s)

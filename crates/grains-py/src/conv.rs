@@ -12,7 +12,9 @@ pub fn vec_1d(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
     }
     let py = obj.py();
     let np = py.import("numpy")?;
-    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|e| invalid_input(format!("`{name}`: expected a 1-D array of numbers ({e})")))?;
+    let arr = np
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|e| invalid_input(format!("`{name}`: expected a 1-D array of numbers ({e})")))?;
     let ndim: usize = arr.getattr("ndim")?.extract()?;
     if ndim != 1 {
         return Err(invalid_input(format!("`{name}`: expected a 1-D float64 array, got {ndim}-D")));

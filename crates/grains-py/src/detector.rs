@@ -4,7 +4,9 @@ use crate::conv::{array_1d, pair, vec_1d};
 use crate::errors::IntoPy;
 use crate::filters::PyForcePipeline;
 use crate::gp::engine as parse_engine;
-use grains_core::detector::{self, Decision, Detector, DetectorConfig, ForceThresholdDetector, ProximityDetector, RunResult};
+use grains_core::detector::{
+    self, Decision, Detector, DetectorConfig, ForceThresholdDetector, ProximityDetector, RunResult,
+};
 use grains_core::gp::{self as core_gp, GpConfig};
 
 use grains_core::kernel::Hyper;
@@ -67,7 +69,15 @@ impl PyDecision {
     }
     fn __repr__(&self) -> String {
         let d = &self.inner;
-        format!("Decision(state={:?}, index={}, force_n={:.4}, z={:.3}, mean={:.4}, std={:.4})", d.state.as_str(), d.index, d.force_n, d.z, d.mean, d.std)
+        format!(
+            "Decision(state={:?}, index={}, force_n={:.4}, z={:.3}, mean={:.4}, std={:.4})",
+            d.state.as_str(),
+            d.index,
+            d.force_n,
+            d.z,
+            d.mean,
+            d.std
+        )
     }
 }
 
@@ -93,7 +103,12 @@ pub struct PyRunResult {
 #[pymethods]
 impl PyRunResult {
     fn __repr__(&self, py: Python<'_>) -> String {
-        format!("RunResult(samples={}, stop_index={:?}, stop_reason={:?})", self.z.bind(py).len().unwrap_or(0), self.stop_index, self.stop_reason)
+        format!(
+            "RunResult(samples={}, stop_index={:?}, stop_reason={:?})",
+            self.z.bind(py).len().unwrap_or(0),
+            self.stop_index,
+            self.stop_reason
+        )
     }
 }
 
@@ -108,7 +123,13 @@ fn run_result(py: Python<'_>, r: RunResult) -> PyRunResult {
     }
 }
 
-fn run_any<D: Detector + Send>(py: Python<'_>, det: &mut D, t_s: &Bound<'_, PyAny>, fx: &Bound<'_, PyAny>, fy: &Bound<'_, PyAny>) -> PyResult<PyRunResult> {
+fn run_any<D: Detector + Send>(
+    py: Python<'_>,
+    det: &mut D,
+    t_s: &Bound<'_, PyAny>,
+    fx: &Bound<'_, PyAny>,
+    fy: &Bound<'_, PyAny>,
+) -> PyResult<PyRunResult> {
     let (t, x, y) = (vec_1d(t_s, "t_s")?, vec_1d(fx, "fx")?, vec_1d(fy, "fy")?);
     let r = py.detach(|| det.run(&t, &x, &y)).py()?;
     Ok(run_result(py, r))
@@ -187,7 +208,16 @@ impl PyProximityDetector {
             }
         }
         let gp = GpConfig { bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..defaults.gp };
-        let cfg = DetectorConfig { threshold, window, horizon, stride: stride.unwrap_or(horizon), optimize, gp, max_gap_s, force_limit_n };
+        let cfg = DetectorConfig {
+            threshold,
+            window,
+            horizon,
+            stride: stride.unwrap_or(horizon),
+            optimize,
+            gp,
+            max_gap_s,
+            force_limit_n,
+        };
         let mut inner = ProximityDetector::new(cfg).py()?;
         if let Some(p) = preprocess {
             inner = inner.with_preprocess(p.inner.clone());
@@ -204,7 +234,13 @@ impl PyProximityDetector {
 
     /// Replays whole arrays from a reset detector and returns a :class:`RunResult` with z,
     /// mean and std per sample (NaN where no prediction exists) and the stop index.
-    fn run(&mut self, py: Python<'_>, t_s: &Bound<'_, PyAny>, fx: &Bound<'_, PyAny>, fy: &Bound<'_, PyAny>) -> PyResult<PyRunResult> {
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        t_s: &Bound<'_, PyAny>,
+        fx: &Bound<'_, PyAny>,
+        fy: &Bound<'_, PyAny>,
+    ) -> PyResult<PyRunResult> {
         run_any(py, &mut self.inner, t_s, fx, fy)
     }
 
@@ -301,7 +337,13 @@ impl PyForceThresholdDetector {
         Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
     }
     /// Replays whole arrays from a reset detector.
-    fn run(&mut self, py: Python<'_>, t_s: &Bound<'_, PyAny>, fx: &Bound<'_, PyAny>, fy: &Bound<'_, PyAny>) -> PyResult<PyRunResult> {
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        t_s: &Bound<'_, PyAny>,
+        fx: &Bound<'_, PyAny>,
+        fy: &Bound<'_, PyAny>,
+    ) -> PyResult<PyRunResult> {
         run_any(py, &mut self.inner, t_s, fx, fy)
     }
     /// Forgets the stream.

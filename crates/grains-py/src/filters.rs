@@ -45,23 +45,14 @@ pub struct PyButterworthLowPass {
 impl PyButterworthLowPass {
     #[new]
     #[pyo3(signature = (*, order, cutoff_hz, sample_rate_hz, steady_state_start = false))]
-    fn new(
-        order: i64,
-        cutoff_hz: f64,
-        sample_rate_hz: f64,
-        steady_state_start: bool,
-    ) -> PyResult<Self> {
+    fn new(order: i64, cutoff_hz: f64, sample_rate_hz: f64, steady_state_start: bool) -> PyResult<Self> {
         let order = usize::try_from(order).map_err(|_| {
             to_pyerr(GrainsError::InvalidArgument {
                 name: "order",
                 reason: format!("must be between 1 and {}, got {order}", filter::MAX_ORDER),
             })
         })?;
-        let initial = if steady_state_start {
-            InitialState::SteadyState
-        } else {
-            InitialState::Zero
-        };
+        let initial = if steady_state_start { InitialState::SteadyState } else { InitialState::Zero };
         let inner = filter::ButterworthLowPass::new(order, cutoff_hz, sample_rate_hz)
             .map_err(to_pyerr)?
             .with_initial_state(initial);
@@ -98,9 +89,7 @@ impl PyButterworthLowPass {
     fn sos<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let sections = self.inner.sos().sections();
         let flat: Vec<f64> = sections.iter().flatten().copied().collect();
-        Array2::from_shape_vec((sections.len(), 6), flat)
-            .expect("n_sections × 6 elements")
-            .into_pyarray(py)
+        Array2::from_shape_vec((sections.len(), 6), flat).expect("n_sections × 6 elements").into_pyarray(py)
     }
 
     /// Samples processed since construction or the last ``reset``.
@@ -123,15 +112,10 @@ impl PyButterworthLowPass {
     ///
     /// The same as calling ``process`` on each element. The input is checked first: with a
     /// NaN or inf anywhere nothing is filtered and the state is unchanged.
-    fn filter<'py>(
-        &mut self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn filter<'py>(&mut self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut data = conv::vec_1d(x, "x")?;
         let inner = &mut self.inner;
-        py.detach(|| inner.filter_in_place(&mut data))
-            .map_err(to_pyerr)?;
+        py.detach(|| inner.filter_in_place(&mut data)).map_err(to_pyerr)?;
         Ok(data.into_pyarray(py))
     }
 
@@ -141,11 +125,7 @@ impl PyButterworthLowPass {
     }
 
     fn __repr__(&self) -> String {
-        let start = if self.steady_state_start() {
-            ", steady_state_start=True"
-        } else {
-            ""
-        };
+        let start = if self.steady_state_start() { ", steady_state_start=True" } else { "" };
         format!(
             "ButterworthLowPass(order={}, cutoff_hz={:?}, sample_rate_hz={:?}{start})",
             self.inner.order(),

@@ -67,7 +67,12 @@ impl PyFittedGp {
 
     /// Posterior mean (and standard deviation) at ``t_star``.
     #[pyo3(signature = (t_star, return_std = false))]
-    fn predict<'py>(&self, py: Python<'py>, t_star: &Bound<'py, PyAny>, return_std: bool) -> PyResult<Bound<'py, PyAny>> {
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        t_star: &Bound<'py, PyAny>,
+        return_std: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let ts = vec_1d(t_star, "t_star")?;
         let mut mean = vec![0.0; ts.len()];
         let mut std = if return_std { Some(vec![0.0; ts.len()]) } else { None };
@@ -82,11 +87,18 @@ impl PyFittedGp {
 
     /// LML (and gradient w.r.t. θ = log hyperparameters) of the training data at ``theta``.
     #[pyo3(signature = (theta, eval_gradient = false))]
-    fn log_marginal_likelihood<'py>(&self, py: Python<'py>, theta: [f64; 4], eval_gradient: bool) -> PyResult<Bound<'py, PyAny>> {
+    fn log_marginal_likelihood<'py>(
+        &self,
+        py: Python<'py>,
+        theta: [f64; 4],
+        eval_gradient: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let h = Hyper::from_theta(theta).py()?;
         let (v, g) = self.inner.log_marginal_likelihood_at(&h, self.engine, eval_gradient).py()?;
         Ok(match g {
-            Some(g) => PyTuple::new(py, [v.into_pyobject(py)?.into_any(), PyArray1::from_slice(py, &g).into_any()])?.into_any(),
+            Some(g) => {
+                PyTuple::new(py, [v.into_pyobject(py)?.into_any(), PyArray1::from_slice(py, &g).into_any()])?.into_any()
+            }
             None => v.into_pyobject(py)?.into_any(),
         })
     }

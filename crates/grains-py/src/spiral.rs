@@ -22,8 +22,17 @@ pub struct PySpiral {
 impl PySpiral {
     #[new]
     #[pyo3(signature = (*, circle_radius_m, advance_m, speed_fraction, max_speed_m_s = spiral::DEFAULT_MAX_SPEED_M_S, sample_rate_hz = spiral::DEFAULT_SAMPLE_RATE_HZ))]
-    fn new(circle_radius_m: f64, advance_m: f64, speed_fraction: f64, max_speed_m_s: f64, sample_rate_hz: f64) -> PyResult<Self> {
-        Ok(Self { inner: SpiralTrajectory::new(circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz).py()? })
+    fn new(
+        circle_radius_m: f64,
+        advance_m: f64,
+        speed_fraction: f64,
+        max_speed_m_s: f64,
+        sample_rate_hz: f64,
+    ) -> PyResult<Self> {
+        Ok(Self {
+            inner: SpiralTrajectory::new(circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz)
+                .py()?,
+        })
     }
 
     /// Circle radius CR, m.
@@ -77,14 +86,25 @@ impl PySpiral {
     /// The path starts at ``start_xy`` and ends once the circle centre has advanced by
     /// ``|end_xy - start_xy|``; it ends exactly at ``end_xy`` when that distance is a whole
     /// number of advances.
-    fn waypoints<'py>(&self, py: Python<'py>, start_xy: &Bound<'py, PyAny>, end_xy: &Bound<'py, PyAny>, points_per_loop: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn waypoints<'py>(
+        &self,
+        py: Python<'py>,
+        start_xy: &Bound<'py, PyAny>,
+        end_xy: &Bound<'py, PyAny>,
+        points_per_loop: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let wp = self.inner.waypoints(point(start_xy, "start_xy")?, point(end_xy, "end_xy")?, points_per_loop).py()?;
         points_2d(py, &wp)
     }
 
     /// The probe position at every sample instant, moving along the path at constant speed,
     /// an (N, 2) array: the stream an arm or the test bed follows.
-    fn sample_positions<'py>(&self, py: Python<'py>, start_xy: &Bound<'py, PyAny>, end_xy: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn sample_positions<'py>(
+        &self,
+        py: Python<'py>,
+        start_xy: &Bound<'py, PyAny>,
+        end_xy: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (s, e) = (point(start_xy, "start_xy")?, point(end_xy, "end_xy")?);
         let inner = self.inner.clone();
         let pos = py.detach(move || inner.sample_positions(s, e)).py()?;

@@ -38,6 +38,8 @@ pub enum Engine {
 pub const MAX_FEATURE_ORDER: usize = 400;
 /// Jitter escalations tried after a failed Cholesky before giving up.
 pub const MAX_JITTER_ATTEMPTS: usize = 6;
+/// Most training points the dense engine accepts (its M×M matrices take 8·M² bytes each).
+pub const MAX_DENSE_POINTS: usize = 20_000;
 /// scikit-learn's default `alpha`.
 pub const DEFAULT_ALPHA: f64 = 1e-10;
 
@@ -196,6 +198,16 @@ struct Evaluation {
 /// Dense engine: LML, optional gradient, and the factorisation.
 fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> Result<Evaluation> {
     let n = t.len();
+    if n > MAX_DENSE_POINTS {
+        return Err(GrainsError::InvalidArgument {
+            name: "t",
+            reason: format!(
+                "{n} training points need the dense engine (length scale {}), which takes at most \
+                 {MAX_DENSE_POINTS}; use a shorter window or a larger length scale",
+                h.length_scale
+            ),
+        });
+    }
     // Alg. 2.1, line 2: L = cholesky(K + σ² I)
     let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { h.noise_level + alpha } else { 0.0 });
     let llt = cholesky(k)?;
@@ -639,6 +651,9 @@ pub(crate) mod tests {
             Err(GrainsError::NonFinite { index: 1, .. })
         ));
         assert!(FittedGp::fit(&cfg, &[1.0], &[1.0], false, None).is_err());
+        let big: Vec<f64> = (0..MAX_DENSE_POINTS + 1).map(|i| i as f64).collect();
+        let dense = GpConfig { engine: Engine::Dense, ..cfg };
+        assert!(matches!(FittedGp::fit(&dense, &big, &big, false, None), Err(GrainsError::InvalidArgument { .. })));
         // Duplicate inputs with no noise at all: singular, factored after jitter or a typed error.
         let h0 = Hyper { noise_level: 1e-300, ..h };
         let cfg0 = GpConfig { hyper: h0, alpha: 0.0, engine: Engine::Dense, ..cfg };

@@ -36,6 +36,9 @@ pub struct SimSettings {
     pub max_settle_steps: usize,
     /// Speed below which the bed counts as settled, m/s.
     pub settle_speed_m_s: f64,
+    /// After the grains have landed, zero every grain's velocity each this many steps
+    /// while settling (0: never).
+    pub quench_every: usize,
 }
 
 impl Default for SimSettings {
@@ -45,8 +48,9 @@ impl Default for SimSettings {
             substeps: 4,
             contact_hz: 500.0,
             static_contact_hz: 1000.0,
-            max_settle_steps: 300,
-            settle_speed_m_s: 0.01,
+            max_settle_steps: 600,
+            settle_speed_m_s: 0.002,
+            quench_every: 25,
         }
     }
 }
@@ -490,7 +494,16 @@ impl SettledBed {
         while steps < spec.sim.max_settle_steps {
             world.w.step();
             steps += 1;
-            if steps >= min_steps && steps % 10 == 0 {
+            if spec.sim.quench_every > 0 && steps >= min_steps && steps % spec.sim.quench_every == 0 {
+                // Kinetic-energy quench: drain the rattling of the pile so it reaches a
+                // resting packing in hundreds of steps instead of thousands.
+                for h in &handles {
+                    let rb = &mut world.w.bodies[*h];
+                    rb.set_linvel(Vector::ZERO, false);
+                    rb.set_angvel(Vector::ZERO, false);
+                }
+            }
+            if steps >= min_steps && steps % 25 == 24 {
                 // The 99.5th percentile of speed: a few surface grains rocking in their
                 // pockets must not hold up the whole bed.
                 let mut v: Vec<f64> = handles
@@ -917,16 +930,21 @@ impl ProbeRun {
         let (lo, hi) = (self.tip_z, self.tip_z + PROBE_LENGTH_M);
         let mut best = f64::INFINITY;
         for (o, h) in self.objects.iter().zip(&self.object_bodies) {
-            // Dynamic objects: their current position (tilt is ignored).
-            let p = self.world.w.bodies[*h].translation();
-            let dz = p.z as f64 - 0.5 * (o.z_bottom_m + o.z_top_m);
-            let moved = PlacedObject {
-                spec: o.spec.clone(),
-                z_bottom_m: o.z_bottom_m + dz,
-                z_top_m: o.z_top_m + dz,
+            let dist = if o.spec.density_kg_m3.is_none() {
+                // Fixed: exactly where the spec put it (f64, not Rapier's f32).
+                o.horizontal_distance(self.xy, o.spec.shape.center_xy(), lo, hi)
+            } else {
+                // Dynamic: its current position (tilt is ignored).
+                let p = self.world.w.bodies[*h].translation();
+                let dz = p.z as f64 - 0.5 * (o.z_bottom_m + o.z_top_m);
+                let moved = PlacedObject {
+                    spec: o.spec.clone(),
+                    z_bottom_m: o.z_bottom_m + dz,
+                    z_top_m: o.z_top_m + dz,
+                };
+                moved.horizontal_distance(self.xy, [p.x as f64, p.y as f64], lo, hi)
             };
-            if let Some(dist) = moved.horizontal_distance(self.xy, [p.x as f64, p.y as f64], lo, hi)
-            {
+            if let Some(dist) = dist {
                 best = best.min(dist - r_p);
             }
         }

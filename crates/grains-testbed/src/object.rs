@@ -281,7 +281,7 @@ mod tests {
             top_depth_m: 0.01,
             height_m: None,
         });
-        assert_eq!((o.z_bottom_m, o.z_top_m), (0.0, 0.05));
+        assert!(o.z_bottom_m == 0.0 && (o.z_top_m - 0.05).abs() < 1e-12);
         let d = o
             .horizontal_distance([0.15, 0.05], [0.1, 0.05], 0.02, 0.16)
             .unwrap();

@@ -423,6 +423,7 @@ class GranularBed:
             "planned_path_xy_m": path.tolist() if n <= 20000 else None,
             "detector": type(detector).__name__ if detector is not None else None,
         }
+        meta = json.loads(json.dumps(meta))  # plain JSON types: what save/load round-trips
         return ProbeLog(
             t_s=np.arange(k_end) / SAMPLE_RATE_HZ,
             xy_m=path[sl].copy(),

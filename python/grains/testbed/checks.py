@@ -1,0 +1,69 @@
+"""Physics checks of the test bed: the measurements behind ``tests/test_testbed_physics.py``.
+
+Each function runs the bed and returns the figures the tests check (DESIGN.md, "Physics a bed
+must show"): the depth exponent of slow drag (Albert et al. 1999: F ∝ D·h²), its speed
+independence, the failure wedge's reach ahead of the probe, the force period under the spiral.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grains.testbed._bed import SAMPLE_RATE_HZ, GranularBed
+
+#: The paper's V_max (m/s): MV 0.2 → 0.0179 m/s, MV 0.7 → 0.0628 m/s.
+V_MAX_M_S = 0.08968
+
+
+__all__ = ["V_MAX_M_S", "autocorrelation_peak", "depth_exponent", "mean_drag_n", "straight_path", "wedge_reach_m"]
+
+
+def straight_path(x0: float, x1: float, y: float, speed_m_s: float) -> np.ndarray:
+    """Positions at 62.5 Hz of a straight line along +x from ``x0`` to ``x1`` at ``y``."""
+    n = int(round((x1 - x0) / speed_m_s * SAMPLE_RATE_HZ)) + 1
+    x = x0 + speed_m_s * np.arange(n) / SAMPLE_RATE_HZ
+    return np.c_[x, np.full(n, y)]
+
+
+def mean_drag_n(bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, x0: float, y: float) -> float:
+    """Mean drag (−fx) over the second half of a straight drag along +x."""
+    path = straight_path(x0, x0 + length_m, y, speed_m_s)
+    log = bed.run_probe(path, depth_m=depth_m, progress=False)
+    f = -log.force_n[:, 0]
+    return float(f[len(f) // 2 :].mean())
+
+
+def depth_exponent(bed: GranularBed, depths_m, length_m, speed_m_s, x0, y) -> tuple[float, list[float]]:
+    """α of F ∝ h^α fitted in log-log to the mean drag at each depth; and the forces."""
+    forces = [mean_drag_n(bed, h, length_m, speed_m_s, x0, y) for h in depths_m]
+    alpha = float(np.polyfit(np.log(depths_m), np.log(forces), 1)[0])
+    return alpha, forces
+
+
+def wedge_reach_m(
+    bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, x0: float, y: float
+) -> tuple[float, int, float]:
+    """Front of the grains displaced by more than a tenth of a diameter during a straight drag,
+    ahead of the probe's final axis, within ±1 cm of the drag line. The reference positions
+    are those after insertion, so the heave of pushing the probe in does not count.
+    Returns (reach m, grains displaced, reach of the simulated region m)."""
+    path = straight_path(x0, x0 + length_m, y, speed_m_s)
+    run = bed.start_run(path[0], depth_m=depth_m)
+    p0 = run.grain_positions()
+    for x, yy in path:
+        run.advance(x, yy)
+    p1 = run.grain_positions()
+    d = bed.material.grain_diameter_m
+    moved = np.linalg.norm(p1 - p0, axis=1) > d / 10
+    near = moved & (np.abs(p1[:, 1] - y) < 0.01)
+    ahead = p1[near, 0] - path[-1, 0]
+    return float(ahead.max()), int(moved.sum()), run.active_radius_m
+
+
+def autocorrelation_peak(force_n: np.ndarray, period: float) -> int:
+    """Lag of the highest autocorrelation of |f| in [0.5 T, 1.5 T]."""
+    m = np.hypot(force_n[:, 0], force_n[:, 1])
+    m = m - m.mean()
+    ac = np.correlate(m, m, mode="full")[len(m) - 1 :]
+    lo, hi = int(0.5 * period), int(1.5 * period)
+    return lo + int(np.argmax(ac[lo : hi + 1]))

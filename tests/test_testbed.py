@@ -1,0 +1,213 @@
+"""The granular test bed: API, bad input, determinism, file format (fast)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+testbed = pytest.importorskip("grains.testbed", reason="extension built without the 'testbed' feature")
+
+from grains import InvalidInputError  # noqa: E402
+from grains.testbed import (  # noqa: E402
+    MATERIALS,
+    BuriedBox,
+    BuriedCylinder,
+    BuriedSphere,
+    GranularBed,
+    ProbeLog,
+)
+
+SMALL = {"size_m": (0.08, 0.06, 0.05), "fill_height_m": 0.035}
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _cache_dir(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
+    yield
+    mp.undo()
+
+
+class _Never:
+    """A stand-in detector: never alarms (duck-typed push)."""
+
+    def __init__(self):
+        self.n = 0
+
+    def push(self, t_s, fx, fy):
+        self.n += 1
+
+        class D:
+            state = "clear"
+
+        return D()
+
+
+class _AlarmAt:
+    def __init__(self, k):
+        self.k, self.n = k, 0
+
+    def push(self, t_s, fx, fy):
+        self.n += 1
+
+        class D:
+            state = "proximity" if self.n > self.k else "clear"
+
+        return D()
+
+
+def test_materials_presets():
+    assert list(MATERIALS) == ["sand", "cat_litter", "cassia_seed", "soybean"]
+    assert MATERIALS["sand"].coarse_grain_factor == 5.0
+    assert MATERIALS["soybean"].coarse_grain_factor == 1.0
+    assert MATERIALS["cassia_seed"].clump_aspect is not None  # elongated: two-sphere clumps
+    assert all(MATERIALS[m].clump_aspect is None for m in ("sand", "cat_litter", "soybean"))
+    # Smoother, larger grains: lower friction (the paper's ordering of sensing range).
+    assert MATERIALS["cat_litter"].friction >= MATERIALS["sand"].friction > MATERIALS["cassia_seed"].friction
+    assert MATERIALS["cassia_seed"].friction > MATERIALS["soybean"].friction
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"material": "gravel"}, "unknown material"),
+        ({"objects": [BuriedCylinder(center_xy_m=(0.29, 0.07), radius_m=0.02, top_depth_m=0.01)]}, "outside the bed"),
+        ({"objects": [BuriedSphere(center_xy_m=(0.1, 0.07), radius_m=0.04, top_depth_m=0.01)]}, "below the floor"),
+        ({"objects": [BuriedBox(center_xy_m=(0.1, 0.07), size_m=(0.02, 0.02, 0.02), top_depth_m=-0.01)]}, "above the surface"),
+        ({"size_m": (0.3, 0.14, 0.05), "fill_height_m": 0.065}, "wall height"),
+        ({"size_m": (0.3, float("nan"), 0.09)}, "finite"),
+        ({"seed": -1}, "seed"),
+        ({"objects": ["cylinder"]}, "objects\\[0\\]"),
+    ],
+)
+def test_bad_bed_is_value_error(kwargs, match):
+    with pytest.raises(ValueError, match=match) as e:
+        GranularBed(**kwargs)
+    assert isinstance(e.value, InvalidInputError)
+
+
+def test_bad_run_is_value_error():
+    bed = GranularBed(**SMALL)
+    path = np.array([[0.02, 0.03], [0.021, 0.03]])
+    with pytest.raises(InvalidInputError, match="deep"):
+        bed.run_probe(path, depth_m=0.05)  # deeper than the 3.5 cm bed
+    with pytest.raises(InvalidInputError, match="deep"):
+        bed.run_probe(path, depth_m=0.033)  # the tip would sit on the floor
+    with pytest.raises(InvalidInputError, match=r"path_xy\[1\].*not finite"):
+        bed.run_probe(np.array([[0.02, 0.03], [np.nan, 0.03]]), depth_m=0.02)
+    with pytest.raises(InvalidInputError, match="outside the bed"):
+        bed.run_probe(np.array([[0.02, 0.03], [0.09, 0.03]]), depth_m=0.02)
+    with pytest.raises(InvalidInputError, match=r"\(N, 2\)"):
+        bed.run_probe(np.zeros((3, 3)), depth_m=0.02)
+    with pytest.raises(InvalidInputError, match="push"):
+        bed.run_probe(path, depth_m=0.02, detector=object())
+    with pytest.raises(InvalidInputError, match="noise"):
+        bed.run_probe(path, depth_m=0.02, noise_std_n=-1.0)
+
+
+def _stream(seed, **kw):
+    bed = GranularBed(seed=seed, cache=False, **SMALL)
+    x = np.linspace(0.02, 0.035, 25)
+    path = np.c_[x, np.full_like(x, 0.03)]
+    return bed, bed.run_probe(path, depth_m=0.02, progress=False, **kw)
+
+
+def test_same_seed_same_stream_bit_for_bit_and_seeds_differ():
+    bed_a, a = _stream(0)
+    bed_b, b = _stream(0)
+    for x, y in zip(bed_a.grains_(), bed_b.grains_(), strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(a.force_n, b.force_n)
+    np.testing.assert_array_equal(a.force_z_n, b.force_z_n)
+    assert np.abs(a.force_n).sum() > 0  # the grains do push on the probe
+    _, c = _stream(1)
+    assert not np.array_equal(a.force_n, c.force_n)
+
+
+def test_cached_bed_gives_the_same_stream(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRAINS_CACHE_DIR", str(tmp_path))
+    x = np.linspace(0.02, 0.03, 12)
+    path = np.c_[x, np.full_like(x, 0.03)]
+    fresh = GranularBed(seed=5, **SMALL).run_probe(path, depth_m=0.02, progress=False)
+    testbed._bed._MEMORY_CACHE.clear()
+    assert list((tmp_path / "testbed").glob("bed-*.npz"))
+    from_disk = GranularBed(seed=5, **SMALL).run_probe(path, depth_m=0.02, progress=False)
+    np.testing.assert_array_equal(fresh.force_n, from_disk.force_n)
+
+
+def test_noise_and_offset():
+    bed = GranularBed(**SMALL)
+    x = np.linspace(0.02, 0.03, 12)
+    path = np.c_[x, np.full_like(x, 0.03)]
+    clean = bed.run_probe(path, depth_m=0.02, progress=False)
+    noisy = bed.run_probe(path, depth_m=0.02, noise_std_n=0.1, zero_offset_n=(1.0, -2.0), noise_seed=3, progress=False)
+    diff = noisy.force_n - clean.force_n - np.array([1.0, -2.0])
+    assert 0.02 < diff.std() < 0.3
+    np.testing.assert_array_equal(noisy.force_z_n, clean.force_z_n)
+
+
+def test_run_log_fields_stop_and_save_load(tmp_path):
+    cyl = BuriedCylinder(center_xy_m=(0.06, 0.03), radius_m=0.008, top_depth_m=0.005)
+    bed = GranularBed(objects=[cyl], **SMALL)
+    x = np.linspace(0.015, 0.045, 40)
+    path = np.c_[x, np.full_like(x, 0.03)]
+    det = _AlarmAt(10)
+    log = bed.run_probe(path, depth_m=0.02, detector=det, progress=False)
+    assert log.stop_index == 10 and len(log) == 11 and det.n == 11
+    assert log.contact_index is None and not log.collided
+    # ζ = plan distance from the probe axis to the cylinder at the stop (eq:sensing_range).
+    assert log.sensing_range_m == pytest.approx(cyl.distance_m(tuple(log.xy_m[10])), abs=1e-9)
+    np.testing.assert_allclose(log.gap_m, [cyl.distance_m(tuple(p)) - 0.005 for p in log.xy_m], atol=1e-9)
+    assert log.t_s[1] == pytest.approx(0.016)
+    assert log.xy_m.shape == (11, 2) and log.force_n.shape == (11, 2)
+    assert set(log.state) == {"clear", "proximity"}
+    # Without stopping: it runs until the probe touches the cylinder, and ends there.
+    x = np.linspace(0.015, 0.05, 45)
+    full = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=_Never(), progress=False)
+    assert full.collided and full.stop_index is None and full.sensing_range_m is None
+    k = full.contact_index
+    assert k == len(full) - 1 and full.gap_m[k] <= 0 < full.gap_m[k - 1]
+    # File format round trip.
+    f = tmp_path / "run.npz"
+    log.save(f)
+    back = ProbeLog.load(f)
+    for name in ("t_s", "xy_m", "force_n", "force_z_n", "gap_m", "state", "dynamic_grains"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
+    assert (back.stop_index, back.contact_index, back.collided) == (10, None, False)
+    assert back.sensing_range_m == log.sensing_range_m and back.meta == log.meta
+    # Another schema is refused.
+    np.savez(tmp_path / "other.npz", header=np.array('{"schema": "x", "version": 1}'))
+    with pytest.raises(InvalidInputError, match="schema"):
+        ProbeLog.load(tmp_path / "other.npz")
+    with pytest.raises(InvalidInputError):
+        ProbeLog.load(tmp_path / "missing.npz")
+
+
+def test_plot_top_view_png(tmp_path):
+    pytest.importorskip("matplotlib")
+    cyl = BuriedCylinder(center_xy_m=(0.06, 0.03), radius_m=0.008, top_depth_m=0.005)
+    bed = GranularBed(objects=[cyl], **SMALL)
+    x = np.linspace(0.015, 0.03, 10)
+    log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=_AlarmAt(5), progress=False)
+    out = tmp_path / "top.png"
+    bed.plot(log, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    testbed.plot_top_view(log, path=tmp_path / "from_log.png")  # from the log alone
+    assert (tmp_path / "from_log.png").stat().st_size > 1000
+
+
+def test_gap_of_shapes_matches_python_geometry():
+    objs = [
+        BuriedBox(center_xy_m=(0.05, 0.03), size_m=(0.01, 0.02, 0.01), top_depth_m=0.005, yaw_rad=0.3),
+        BuriedSphere(center_xy_m=(0.02, 0.045), radius_m=0.008, top_depth_m=0.002),
+    ]
+    bed = GranularBed(objects=objs, **SMALL)
+    path = np.array([[0.02, 0.02], [0.025, 0.02], [0.03, 0.025]])
+    log = bed.run_probe(path, depth_m=0.02, progress=False, stop_on_contact=False)
+    # The probe spans the sphere's equator: its widest section counts.
+    for p, g in zip(log.xy_m, log.gap_m, strict=True):
+        want = min(o.distance_m(tuple(p)) for o in objs) - 0.005
+        assert g == pytest.approx(want, abs=1e-9)
+    assert math.isfinite(log.gap_m[0])

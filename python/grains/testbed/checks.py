@@ -60,10 +60,19 @@ def wedge_reach_m(
     return float(ahead.max()), int(moved.sum()), run.active_radius_m
 
 
-def autocorrelation_peak(force_n: np.ndarray, period: float) -> int:
-    """Lag of the highest autocorrelation of |f| in [0.5 T, 1.5 T]."""
+def autocorrelation_peak(force_n: np.ndarray, period: float, smooth_samples: int = 9) -> int:
+    """Lag, in samples, of the highest autocorrelation of |f| within [0.5 T, 1.5 T].
+
+    |f| is first smoothed by a moving average of ``smooth_samples`` (0.14 s at 62.5 Hz: the
+    sensor's low-pass; the paper filters its F/T stream too) and detrended; the
+    autocorrelation is the unbiased one (each lag divided by its number of pairs).
+    """
     m = np.hypot(force_n[:, 0], force_n[:, 1])
-    m = m - m.mean()
-    ac = np.correlate(m, m, mode="full")[len(m) - 1 :]
-    lo, hi = int(0.5 * period), int(1.5 * period)
-    return lo + int(np.argmax(ac[lo : hi + 1]))
+    if smooth_samples > 1:
+        m = np.convolve(m, np.ones(smooth_samples) / smooth_samples, mode="valid")
+    t = np.arange(len(m))
+    m = m - np.polyval(np.polyfit(t, m, 1), t)
+    n = len(m)
+    lo, hi = int(0.5 * period), min(int(1.5 * period), n - 2)
+    ac = np.array([np.dot(m[: n - k], m[k:]) / (n - k) for k in range(lo, hi + 1)])
+    return lo + int(np.argmax(ac))

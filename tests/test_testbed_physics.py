@@ -1,0 +1,138 @@
+"""Physics of the granular test bed (issue 3): short versions run in CI, full ones are slow.
+
+The figures each test measured are printed (run with ``-s`` to see them). A short run takes
+about two minutes on one core; ``-m slow`` runs the full versions (tens of minutes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+testbed = pytest.importorskip("grains.testbed", reason="extension built without the 'testbed' feature")
+
+import grains  # noqa: E402
+from grains.testbed import BuriedCylinder, GranularBed  # noqa: E402
+from grains.testbed import checks as C  # noqa: E402
+
+SHORT_BED = {"size_m": (0.16, 0.12, 0.09), "fill_height_m": 0.065}
+Y = 0.06
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _cache_dir(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def short_bed():
+    return GranularBed(**SHORT_BED).settle()
+
+
+def test_drag_grows_as_depth_squared(short_bed):
+    depths = [0.025, 0.035, 0.045]
+    alpha, forces = C.depth_exponent(short_bed, depths, 0.04, 0.04, 0.04, Y)
+    print(f"\ndepth exponent: alpha = {alpha:.3f}, F = {np.round(forces, 3)} N at h = {depths} m")
+    assert 1.7 <= alpha <= 2.3
+
+
+def test_drag_is_nearly_speed_independent(short_bed):
+    slow = C.mean_drag_n(short_bed, 0.04, 0.04, 0.2 * C.V_MAX_M_S, 0.04, Y)
+    fast = C.mean_drag_n(short_bed, 0.04, 0.04, 0.7 * C.V_MAX_M_S, 0.04, Y)
+    rel = abs(slow - fast) / (0.5 * (slow + fast))
+    print(f"\nspeed: F(MV 0.2) = {slow:.3f} N, F(MV 0.7) = {fast:.3f} N, differ by {100 * rel:.1f} %")
+    assert rel < 0.25
+
+
+def test_failure_wedge_reaches_1p5_to_2_depths_ahead(short_bed):
+    h = 0.04
+    reach, n_moved, region = C.wedge_reach_m(short_bed, h, 0.04, 0.04, 0.04, Y)
+    print(f"\nwedge: reach {reach:.4f} m = {reach / h:.2f} h ({n_moved} grains moved > d/10; region {region} m)")
+    assert reach < region - 0.01  # the front is physics, not the edge of the simulated region
+    assert 1.5 * h <= reach <= 2.0 * h
+
+
+def test_spiral_force_period_is_the_trajectory_period(short_bed):
+    # MV 0.7: T = 125 samples, so four loops fit a short test (MV 0.2, T = 439, is the slow one).
+    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
+    period = traj.period_samples
+    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(4.2 * period)]
+    log = short_bed.run_probe(path, depth_m=0.04, progress=False)
+    lag = C.autocorrelation_peak(log.force_n[int(0.5 * period) :], period)
+    print(f"\nspiral MV 0.7: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)")
+    assert abs(lag - period) <= 0.05 * period
+
+
+def test_force_rises_near_a_buried_cylinder(short_bed):
+    cyl = BuriedCylinder(center_xy_m=(0.12, Y), radius_m=0.015, top_depth_m=0.01)
+    bed = GranularBed(objects=[cyl], **SHORT_BED)
+    path = C.straight_path(0.04, 0.11, Y, 0.04)
+    with_cyl = bed.run_probe(path, depth_m=0.04, progress=False)
+    assert with_cyl.collided
+    empty = short_bed.run_probe(path[: len(with_cyl)], depth_m=0.04, progress=False)
+    last3 = with_cyl.gap_m < 0.03
+    fc = with_cyl.force_magnitude_n[last3].mean()
+    fe = empty.force_magnitude_n[last3].mean()
+    print(f"\ncylinder: last 3 cm mean |f| = {fc:.3f} N vs empty bed {fe:.3f} N ({100 * (fc / fe - 1):+.0f} %)")
+    assert fc > fe
+
+
+# -- full versions -----------------------------------------------------------------------------
+
+FULL_BED = {"size_m": (0.24, 0.14, 0.11), "fill_height_m": 0.085}
+
+
+@pytest.fixture(scope="module")
+def full_bed():
+    return GranularBed(**FULL_BED).settle()
+
+
+@pytest.mark.slow
+def test_full_depth_exponent_and_speed(full_bed):
+    depths = [0.03, 0.04, 0.05]
+    alpha, forces = C.depth_exponent(full_bed, depths, 0.08, 0.2 * C.V_MAX_M_S, 0.05, 0.07)
+    print(f"\nfull depth exponent: alpha = {alpha:.3f}, F = {np.round(forces, 3)} N at h = {depths} m")
+    assert 1.7 <= alpha <= 2.3
+    slow = forces[1]
+    fast = C.mean_drag_n(full_bed, 0.04, 0.08, 0.7 * C.V_MAX_M_S, 0.05, 0.07)
+    rel = abs(slow - fast) / (0.5 * (slow + fast))
+    print(f"full speed: F(MV 0.2) = {slow:.3f} N, F(MV 0.7) = {fast:.3f} N, differ by {100 * rel:.1f} %")
+    assert rel < 0.25
+
+
+@pytest.mark.slow
+def test_full_wedge(full_bed):
+    for h in (0.03, 0.04):
+        reach, n_moved, region = C.wedge_reach_m(full_bed, h, 0.08, 0.2 * C.V_MAX_M_S, 0.05, 0.07)
+        print(f"\nfull wedge h = {h}: reach {reach:.4f} m = {reach / h:.2f} h ({n_moved} grains moved)")
+        assert reach < region - 0.01
+        assert 1.5 * h <= reach <= 2.0 * h
+
+
+@pytest.mark.slow
+def test_full_spiral_period_mv02(full_bed):
+    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2)
+    period = traj.period_samples
+    path = np.asarray(traj.sample_positions((0.04, 0.07), (0.20, 0.07)))[: int(4.5 * period)]
+    log = full_bed.run_probe(path, depth_m=0.04, progress=False)
+    lag = C.autocorrelation_peak(log.force_n[int(0.5 * period) :], period)
+    print(f"\nspiral MV 0.2: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)")
+    assert abs(lag - period) <= 0.05 * period
+
+
+@pytest.mark.slow
+def test_full_cylinder_under_spiral(full_bed):
+    cyl = BuriedCylinder(center_xy_m=(0.17, 0.07), radius_m=0.02, top_depth_m=0.01)
+    bed = GranularBed(objects=[cyl], **FULL_BED)
+    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
+    path = np.asarray(traj.sample_positions((0.04, 0.07), (0.20, 0.07)))
+    with_cyl = bed.run_probe(path, depth_m=0.04, progress=False)
+    assert with_cyl.collided
+    empty = full_bed.run_probe(path[: len(with_cyl)], depth_m=0.04, progress=False)
+    last3 = with_cyl.gap_m < 0.03
+    fc, fe = with_cyl.force_magnitude_n[last3].mean(), empty.force_magnitude_n[last3].mean()
+    print(f"\nfull cylinder (spiral): last 3 cm |f| {fc:.3f} N vs empty {fe:.3f} N ({100 * (fc / fe - 1):+.0f} %)")
+    assert fc > fe

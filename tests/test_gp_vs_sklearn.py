@@ -54,8 +54,6 @@ def rel(a, b):
 @pytest.mark.parametrize("engine", ["dense", "features"])
 @pytest.mark.parametrize(("m", "period", "noise", "l0", "p0", "seed"), CASES)
 def test_fixed_hyperparameters_match_sklearn(engine, m, period, noise, l0, p0, seed):
-    if engine == "dense" and m > 600:
-        pytest.skip("the dense engine at M=2000 is checked against the features engine in Rust")
     t, y = periodic_force(m, period, noise, seed)
     hp = dict(variance=2.0, length_scale=l0, periodicity=p0, noise_level=noise**2)
     sk = GaussianProcessRegressor(sk_kernel(2.0, l0, p0, noise**2), optimizer=None).fit(t[:, None], y)

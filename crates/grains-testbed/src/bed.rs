@@ -558,11 +558,12 @@ pub struct RunOptions {
     pub zero_offset_n: [f64; 2],
     /// Seed of the sensor noise.
     pub noise_seed: u64,
-    /// Reach of the dynamic region ahead of the probe, m. `None`: 2 x depth + 3 grains,
-    /// beyond the passive failure wedge's reach (≈ 1.7–1.9 depths).
+    /// Reach of the dynamic region ahead of the probe, m. `None`: 1.75 x depth + 2 grains
+    /// (8 cm at 4 cm deep in sand), beyond the failure wedge's measured reach (1.57 depths
+    /// in sand); the mean drag is the same within 3 % for reaches of 7 to 13 cm.
     pub active_radius_m: Option<f64>,
     /// Reach of the dynamic region behind the probe and to its sides at the probe, m.
-    /// `None`: depth / 2 + 3 grains (the wake the grains flow back into).
+    /// `None`: depth / 2 + 2 grains (the wake the grains flow back into).
     pub active_behind_m: Option<f64>,
     /// Speed of insertion, m/s.
     pub insert_speed_m_s: f64,
@@ -678,7 +679,7 @@ impl ProbeRun {
                 what: "insert_speed_m_s must be > 0 and rest_s >= 0".into(),
             });
         }
-        let active_radius = opts.active_radius_m.unwrap_or(2.0 * opts.depth_m + 3.0 * d);
+        let active_radius = opts.active_radius_m.unwrap_or(1.75 * opts.depth_m + 2.0 * d);
         if !(active_radius.is_finite() && active_radius > r_p + 2.0 * d) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
@@ -687,7 +688,7 @@ impl ProbeRun {
                 ),
             });
         }
-        let active_behind = opts.active_behind_m.unwrap_or(opts.depth_m / 2.0 + 3.0 * d);
+        let active_behind = opts.active_behind_m.unwrap_or(opts.depth_m / 2.0 + 2.0 * d);
         if !(active_behind.is_finite()
             && active_behind > r_p + 2.0 * d
             && active_behind <= active_radius)

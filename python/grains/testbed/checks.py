@@ -60,13 +60,16 @@ def wedge_reach_m(
     return float(ahead.max()), int(moved.sum()), run.active_radius_m
 
 
-def autocorrelation_peak(force_n: np.ndarray, period: float, smooth_samples: int = 9) -> int:
+def autocorrelation_peak(force_n: np.ndarray, period: float, smooth_samples: int | None = None) -> int:
     """Lag, in samples, of the highest autocorrelation of |f| within [0.5 T, 1.5 T].
 
-    |f| is first smoothed by a moving average of ``smooth_samples`` (0.14 s at 62.5 Hz: the
-    sensor's low-pass; the paper filters its F/T stream too) and detrended; the
+    |f| is first smoothed by a moving average of ``smooth_samples`` (default T / 5: a
+    low-pass well above the loop frequency, as the paper low-passes its F/T stream; it removes
+    the grain-scale stick-slip, which otherwise shifts the peak by ≈ 5 %) and detrended; the
     autocorrelation is the unbiased one (each lag divided by its number of pairs).
     """
+    if smooth_samples is None:
+        smooth_samples = max(1, int(round(period / 5)))
     m = np.hypot(force_n[:, 0], force_n[:, 1])
     if smooth_samples > 1:
         m = np.convolve(m, np.ones(smooth_samples) / smooth_samples, mode="valid")

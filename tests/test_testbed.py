@@ -75,7 +75,10 @@ def test_materials_presets():
         ({"material": "gravel"}, "unknown material"),
         ({"objects": [BuriedCylinder(center_xy_m=(0.29, 0.07), radius_m=0.02, top_depth_m=0.01)]}, "outside the bed"),
         ({"objects": [BuriedSphere(center_xy_m=(0.1, 0.07), radius_m=0.04, top_depth_m=0.01)]}, "below the floor"),
-        ({"objects": [BuriedBox(center_xy_m=(0.1, 0.07), size_m=(0.02, 0.02, 0.02), top_depth_m=-0.01)]}, "above the surface"),
+        (
+            {"objects": [BuriedBox(center_xy_m=(0.1, 0.07), size_m=(0.02, 0.02, 0.02), top_depth_m=-0.01)]},
+            "above the surface",
+        ),
         ({"size_m": (0.3, 0.14, 0.05), "fill_height_m": 0.065}, "wall height"),
         ({"size_m": (0.3, float("nan"), 0.09)}, "finite"),
         ({"seed": -1}, "seed"),

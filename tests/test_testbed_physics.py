@@ -62,7 +62,9 @@ def test_spiral_force_period_is_the_trajectory_period(short_bed):
     path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(4.2 * period)]
     log = short_bed.run_probe(path, depth_m=0.04, progress=False)
     lag = C.autocorrelation_peak(log.force_n[int(0.5 * period) :], period)
-    print(f"\nspiral MV 0.7: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)")
+    print(
+        f"\nspiral MV 0.7: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)"
+    )
     assert abs(lag - period) <= 0.05 * period
 
 
@@ -119,7 +121,9 @@ def test_full_spiral_period_mv02(full_bed):
     path = np.asarray(traj.sample_positions((0.04, 0.07), (0.20, 0.07)))[: int(4.5 * period)]
     log = full_bed.run_probe(path, depth_m=0.04, progress=False)
     lag = C.autocorrelation_peak(log.force_n[int(0.5 * period) :], period)
-    print(f"\nspiral MV 0.2: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)")
+    print(
+        f"\nspiral MV 0.2: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)"
+    )
     assert abs(lag - period) <= 0.05 * period
 
 

@@ -23,8 +23,12 @@ fn invalid(py: Python<'_>, msg: impl Into<String>) -> PyErr {
 }
 
 fn to_pyerr(py: Python<'_>, e: tb::TestbedError) -> PyErr {
-    // Every test-bed error is bad input (see `TestbedError`).
-    invalid(py, e.to_string())
+    match e {
+        // Raised only when `check_signals` failed: the pending KeyboardInterrupt.
+        tb::TestbedError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"),
+        // Every other test-bed error is bad input (see `TestbedError`).
+        e => invalid(py, e.to_string()),
+    }
 }
 
 fn get<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
@@ -38,10 +42,7 @@ fn get<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyR
     }
 }
 
-fn get_opt<'py, T: FromPyObjectOwned<'py>>(
-    d: &Bound<'py, PyDict>,
-    key: &str,
-) -> PyResult<Option<T>> {
+fn get_opt<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Option<T>> {
     let py = d.py();
     match d.get_item(key)? {
         Some(v) if !v.is_none() => v.extract::<T>().map(Some).map_err(|e| {
@@ -109,16 +110,10 @@ fn object_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::ObjectSpec> {
             top_depth_m: get(d, "top_depth_m")?,
         },
         other => {
-            return Err(invalid(
-                py,
-                format!("unknown object kind {other:?}; use \"cylinder\", \"box\" or \"sphere\""),
-            ))
+            return Err(invalid(py, format!("unknown object kind {other:?}; use \"cylinder\", \"box\" or \"sphere\"")))
         }
     };
-    Ok(tb::ObjectSpec {
-        shape,
-        density_kg_m3: get_opt(d, "density_kg_m3")?,
-    })
+    Ok(tb::ObjectSpec { shape, density_kg_m3: get_opt(d, "density_kg_m3")? })
 }
 
 /// The names of the material presets.
@@ -182,19 +177,10 @@ fn spec_from(
     let material = material_from_dict(material)?;
     let mut objs = Vec::new();
     for o in objects.iter() {
-        let d = o
-            .cast::<PyDict>()
-            .map_err(|_| invalid(objects.py(), "each object must be a dict"))?;
+        let d = o.cast::<PyDict>().map_err(|_| invalid(objects.py(), "each object must be a dict"))?;
         objs.push(object_from_dict(d)?);
     }
-    Ok(tb::BedSpec {
-        material,
-        size_m,
-        fill_height_m,
-        seed,
-        objects: objs,
-        sim: tb::SimSettings::default(),
-    })
+    Ok(tb::BedSpec { material, size_m, fill_height_m, seed, objects: objs, sim: tb::SimSettings::default() })
 }
 
 #[pymethods]
@@ -213,9 +199,7 @@ impl PySettledBed {
     ) -> PyResult<Self> {
         let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
         spec.validate().map_err(|e| to_pyerr(py, e))?;
-        let bed = py
-            .detach(|| tb::SettledBed::settle(&spec))
-            .map_err(|e| to_pyerr(py, e))?;
+        let bed = py.detach(|| tb::SettledBed::settle(&spec)).map_err(|e| to_pyerr(py, e))?;
         Ok(PySettledBed { inner: bed })
     }
 
@@ -238,11 +222,7 @@ impl PySettledBed {
         final_max_speed_m_s: f64,
     ) -> PyResult<Self> {
         let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
-        let (p, r, d) = (
-            positions.as_array(),
-            rotations.as_array(),
-            diameters.as_array(),
-        );
+        let (p, r, d) = (positions.as_array(), rotations.as_array(), diameters.as_array());
         let n = d.len();
         if p.shape() != [n, 3] || r.shape() != [n, 4] {
             return Err(invalid(
@@ -257,12 +237,7 @@ impl PySettledBed {
         let grains = (0..n)
             .map(|i| tb::Grain {
                 position: [p[[i, 0]] as f32, p[[i, 1]] as f32, p[[i, 2]] as f32],
-                rotation: [
-                    r[[i, 0]] as f32,
-                    r[[i, 1]] as f32,
-                    r[[i, 2]] as f32,
-                    r[[i, 3]] as f32,
-                ],
+                rotation: [r[[i, 0]] as f32, r[[i, 1]] as f32, r[[i, 2]] as f32, r[[i, 3]] as f32],
                 diameter: d[i] as f32,
             })
             .collect();
@@ -276,21 +251,13 @@ impl PySettledBed {
     fn grains<'py>(
         &self,
         py: Python<'py>,
-    ) -> (
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray1<f64>>,
-    ) {
+    ) -> (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>) {
         let g = &self.inner.grains;
         let n = g.len();
         let p = Array2::from_shape_fn((n, 3), |(i, j)| g[i].position[j] as f64);
         let r = Array2::from_shape_fn((n, 4), |(i, j)| g[i].rotation[j] as f64);
         let d: Vec<f64> = g.iter().map(|x| x.diameter as f64).collect();
-        (
-            p.into_pyarray(py),
-            r.into_pyarray(py),
-            PyArray1::from_vec(py, d),
-        )
+        (p.into_pyarray(py), r.into_pyarray(py), PyArray1::from_vec(py, d))
     }
 
     /// Number of grains.
@@ -325,11 +292,7 @@ impl PySettledBed {
 
     /// [(z_bottom_m, z_top_m)] of the objects.
     fn object_z_ranges(&self) -> Vec<(f64, f64)> {
-        self.inner
-            .objects
-            .iter()
-            .map(|o| (o.z_bottom_m, o.z_top_m))
-            .collect()
+        self.inner.objects.iter().map(|o| (o.z_bottom_m, o.z_top_m)).collect()
     }
 
     fn __repr__(&self) -> String {
@@ -376,31 +339,15 @@ impl PyProbeRun {
             ..tb::RunOptions::default()
         };
         let bed = bed.get();
-        let run = py
-            .detach(|| tb::ProbeRun::new(&bed.inner, opts))
-            .map_err(|e| to_pyerr(py, e))?;
+        let run = py.detach(|| tb::ProbeRun::new(&bed.inner, opts)).map_err(|e| to_pyerr(py, e))?;
         Ok(PyProbeRun { inner: run })
     }
 
     /// Moves the probe one sample to (x, y); returns (fx, fy, fz, gap_m, touching, dynamic_grains).
-    fn advance(
-        &mut self,
-        py: Python<'_>,
-        x: f64,
-        y: f64,
-    ) -> PyResult<(f64, f64, f64, f64, bool, usize)> {
+    fn advance(&mut self, py: Python<'_>, x: f64, y: f64) -> PyResult<(f64, f64, f64, f64, bool, usize)> {
         let inner = &mut self.inner;
-        let r = py
-            .detach(|| inner.advance([x, y]))
-            .map_err(|e| to_pyerr(py, e))?;
-        Ok((
-            r.force_n[0],
-            r.force_n[1],
-            r.force_z_n,
-            r.gap_m,
-            r.touching,
-            r.dynamic_grains,
-        ))
+        let r = py.detach(|| inner.advance([x, y])).map_err(|e| to_pyerr(py, e))?;
+        Ok((r.force_n[0], r.force_n[1], r.force_z_n, r.gap_m, r.touching, r.dynamic_grains))
     }
 
     /// Current grain centres (N, 3), m.

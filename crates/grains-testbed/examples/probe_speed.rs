@@ -20,10 +20,7 @@ fn main() {
         fill_height_m: fill,
         seed: 0,
         objects: vec![],
-        sim: SimSettings {
-            substeps: arg(7, "4").parse().unwrap(),
-            ..SimSettings::default()
-        },
+        sim: SimSettings { substeps: arg(7, "4").parse().unwrap(), ..SimSettings::default() },
     };
     let t0 = Instant::now();
     let bed = SettledBed::settle(&spec).unwrap();
@@ -38,10 +35,7 @@ fn main() {
         bed.final_max_speed_m_s
     );
     let x0 = 0.05;
-    let opts = RunOptions {
-        start_xy_m: [x0, ly / 2.0],
-        ..RunOptions::default()
-    };
+    let opts = RunOptions { start_xy_m: [x0, ly / 2.0], ..RunOptions::default() };
     let t1 = Instant::now();
     let mut run = ProbeRun::new(&bed, opts).unwrap();
     let ti = t1.elapsed().as_secs_f64();

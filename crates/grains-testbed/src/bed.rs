@@ -95,10 +95,7 @@ impl BedSpec {
                 self.size_m
             ));
         }
-        if !(self.fill_height_m.is_finite()
-            && self.fill_height_m >= 3.0 * d
-            && self.fill_height_m <= self.size_m[2])
-        {
+        if !(self.fill_height_m.is_finite() && self.fill_height_m >= 3.0 * d && self.fill_height_m <= self.size_m[2]) {
             return bad(format!(
                 "fill_height_m = {} must be between 3 grains ({:.3} m) and the wall height {} m",
                 self.fill_height_m,
@@ -107,12 +104,7 @@ impl BedSpec {
             ));
         }
         let s = &self.sim;
-        if !(s.dt_s > 0.0
-            && s.dt_s <= 0.02
-            && s.substeps >= 1
-            && s.contact_hz > 0.0
-            && s.static_contact_hz > 0.0)
-        {
+        if !(s.dt_s > 0.0 && s.dt_s <= 0.02 && s.substeps >= 1 && s.contact_hz > 0.0 && s.static_contact_hz > 0.0) {
             return bad("sim settings must be positive (dt_s <= 0.02)".into());
         }
         for (i, o) in self.objects.iter().enumerate() {
@@ -196,22 +188,13 @@ impl World {
         let [lx, ly, _] = spec.size_m;
         let lz = wall_height;
         let t = 0.01; // wall half-thickness
-        let fr = 0.5 as Real;
+        let fr: Real = 0.5;
         let parts = [
-            (
-                [lx / 2.0, ly / 2.0, -t],
-                [lx / 2.0 + 2.0 * t, ly / 2.0 + 2.0 * t, t],
-            ),
+            ([lx / 2.0, ly / 2.0, -t], [lx / 2.0 + 2.0 * t, ly / 2.0 + 2.0 * t, t]),
             ([-t, ly / 2.0, lz / 2.0], [t, ly / 2.0 + 2.0 * t, lz / 2.0]),
-            (
-                [lx + t, ly / 2.0, lz / 2.0],
-                [t, ly / 2.0 + 2.0 * t, lz / 2.0],
-            ),
+            ([lx + t, ly / 2.0, lz / 2.0], [t, ly / 2.0 + 2.0 * t, lz / 2.0]),
             ([lx / 2.0, -t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
-            (
-                [lx / 2.0, ly + t, lz / 2.0],
-                [lx / 2.0 + 2.0 * t, t, lz / 2.0],
-            ),
+            ([lx / 2.0, ly + t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
         ];
         let body = self.w.insert_body(RigidBodyBuilder::fixed());
         for (c, h) in parts {
@@ -239,25 +222,19 @@ impl World {
                     ColliderBuilder::cylinder(half_h as Real, *radius_m as Real)
                         .rotation(Vector::X * std::f32::consts::FRAC_PI_2),
                 ),
-                ObjectShape::Box {
-                    size_m, yaw_rad, ..
-                } => (
-                    rb.translation(v3(c[0], c[1], zc))
-                        .rotation(Vector::Z * (*yaw_rad as Real)),
+                ObjectShape::Box { size_m, yaw_rad, .. } => (
+                    rb.translation(v3(c[0], c[1], zc)).rotation(Vector::Z * (*yaw_rad as Real)),
                     ColliderBuilder::cuboid(
                         (size_m[0] / 2.0) as Real,
                         (size_m[1] / 2.0) as Real,
                         (size_m[2] / 2.0) as Real,
                     ),
                 ),
-                ObjectShape::Sphere { radius_m, .. } => (
-                    rb.translation(v3(c[0], c[1], zc)),
-                    ColliderBuilder::ball(*radius_m as Real),
-                ),
+                ObjectShape::Sphere { radius_m, .. } => {
+                    (rb.translation(v3(c[0], c[1], zc)), ColliderBuilder::ball(*radius_m as Real))
+                }
             };
-            let col = col
-                .friction(0.5)
-                .density(o.spec.density_kg_m3.unwrap_or(1000.0) as Real);
+            let col = col.friction(0.5).density(o.spec.density_kg_m3.unwrap_or(1000.0) as Real);
             let (h, _) = self.w.insert(rb, col);
             out.push(h);
         }
@@ -271,14 +248,8 @@ impl World {
             GrainShape::Clump { aspect } => {
                 let s = ((aspect as f32) - 1.0) * d / 2.0;
                 ColliderBuilder::compound(vec![
-                    (
-                        Pose::from_translation(Vector::new(-s, 0.0, 0.0)),
-                        SharedShape::ball(r),
-                    ),
-                    (
-                        Pose::from_translation(Vector::new(s, 0.0, 0.0)),
-                        SharedShape::ball(r),
-                    ),
+                    (Pose::from_translation(Vector::new(-s, 0.0, 0.0)), SharedShape::ball(r)),
+                    (Pose::from_translation(Vector::new(s, 0.0, 0.0)), SharedShape::ball(r)),
                 ])
             }
         };
@@ -290,16 +261,10 @@ impl World {
     fn add_grain(&mut self, material: &Material, g: &Grain, dynamic: bool) -> RigidBodyHandle {
         let rot = Rotation::from_xyzw(g.rotation[0], g.rotation[1], g.rotation[2], g.rotation[3]);
         let pose = Pose::from_parts(Vector::from(g.position), rot);
-        let rb = if dynamic {
-            RigidBodyBuilder::dynamic()
-        } else {
-            RigidBodyBuilder::fixed()
-        }
-        .pose(pose)
-        .angular_damping(material.angular_damping as Real);
-        let (h, _) = self
-            .w
-            .insert(rb, Self::grain_collider(material, g.diameter));
+        let rb = if dynamic { RigidBodyBuilder::dynamic() } else { RigidBodyBuilder::fixed() }
+            .pose(pose)
+            .angular_damping(material.angular_damping as Real);
+        let (h, _) = self.w.insert(rb, Self::grain_collider(material, g.diameter));
         h
     }
 }
@@ -307,11 +272,7 @@ impl World {
 fn grain_of(rb: &RigidBody, d: f32) -> Grain {
     let p = rb.translation();
     let q = rb.rotation();
-    Grain {
-        position: [p.x, p.y, p.z],
-        rotation: [q.x, q.y, q.z, q.w],
-        diameter: d,
-    }
+    Grain { position: [p.x, p.y, p.z], rotation: [q.x, q.y, q.z, q.w], diameter: d }
 }
 
 /// Median over columns of the highest grain top, away from the walls.
@@ -355,20 +316,14 @@ impl SettledBed {
         final_max_speed_m_s: f64,
     ) -> Result<SettledBed, TestbedError> {
         spec.validate()?;
-        let ok = grains.iter().all(|g| {
-            g.position.iter().chain(&g.rotation).all(|v| v.is_finite()) && g.diameter > 0.0
-        });
+        let ok = grains.iter().all(|g| g.position.iter().chain(&g.rotation).all(|v| v.is_finite()) && g.diameter > 0.0);
         if grains.is_empty() || !ok {
             return Err(TestbedError::InvalidBed {
                 what: "cached grains are empty or not finite; delete the cache".into(),
             });
         }
         let surface = surface_height(&grains, spec.size_m, spec.material.grain_diameter_m);
-        let objects = spec
-            .objects
-            .iter()
-            .map(|o| PlacedObject::new(o.clone(), spec.fill_height_m))
-            .collect();
+        let objects = spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         Ok(SettledBed {
             spec: spec.clone(),
             grains,
@@ -380,9 +335,19 @@ impl SettledBed {
     }
 
     /// Pours the grains on a jittered lattice (no overlaps), then lets them fall and settle
-    /// under gravity with every grain dynamic, until all are slower than
+    /// under gravity with every grain dynamic, quenching their velocities every
+    /// `sim.quench_every` steps once landed, until 99.5 % are slower than
     /// `sim.settle_speed_m_s` or `sim.max_settle_steps` ran out. Deterministic for a spec.
     pub fn settle(spec: &BedSpec) -> Result<SettledBed, TestbedError> {
+        Self::settle_with(spec, |_, _| true)
+    }
+
+    /// [`SettledBed::settle`], calling `keep_going(step, max_steps)` every 25 steps; settling
+    /// stops with [`TestbedError::Interrupted`] when it returns false (Ctrl-C).
+    pub fn settle_with(
+        spec: &BedSpec,
+        mut keep_going: impl FnMut(usize, usize) -> bool,
+    ) -> Result<SettledBed, TestbedError> {
         spec.validate()?;
         let m = &spec.material;
         let mut rng = SplitMix64::new(spec.seed, 1);
@@ -392,11 +357,8 @@ impl SettledBed {
         let pitch = m.grain_length(dmax) * 1.02;
 
         // How many grains make the fill: solid fraction x (box volume - objects).
-        let provisional: Vec<PlacedObject> = spec
-            .objects
-            .iter()
-            .map(|o| PlacedObject::new(o.clone(), spec.fill_height_m))
-            .collect();
+        let provisional: Vec<PlacedObject> =
+            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         let objects_volume: f64 = provisional
             .iter()
             .map(|o| {
@@ -410,9 +372,7 @@ impl SettledBed {
             })
             .sum();
         let mean_v = m.grain_volume(d0) * (1.0 + m.diameter_spread.powi(2)); // E[d^3] ≈ d0^3 (1 + s^2)
-        let n_target = ((PACKING_FRACTION * (lx * ly * spec.fill_height_m - objects_volume))
-            / mean_v)
-            .round() as usize;
+        let n_target = ((PACKING_FRACTION * (lx * ly * spec.fill_height_m - objects_volume)) / mean_v).round() as usize;
 
         // Lattice sites, layer by layer, alternate layers shifted by half a pitch.
         let nx = ((lx - pitch) / pitch).floor() as usize + 1;
@@ -424,10 +384,7 @@ impl SettledBed {
             if z + pitch / 2.0 > 4.0 * lz {
                 // The pour would overflow far above the wall: the fill cannot be reached.
                 return Err(TestbedError::InvalidBed {
-                    what: format!(
-                        "cannot pour {n_target} grains into size_m = {:?}; lower fill_height_m",
-                        spec.size_m
-                    ),
+                    what: format!("cannot pour {n_target} grains into size_m = {:?}; lower fill_height_m", spec.size_m),
                 });
             }
             let shift = if layer % 2 == 1 { pitch / 2.0 } else { 0.0 };
@@ -443,8 +400,7 @@ impl SettledBed {
                     // Keep out of the objects (as placed for a surface at the fill height).
                     let clear = provisional.iter().all(|o| {
                         let c = o.spec.shape.center_xy();
-                        o.horizontal_distance([x, y], c, z - pitch, z + pitch)
-                            .is_none_or(|dist| dist > pitch)
+                        o.horizontal_distance([x, y], c, z - pitch, z + pitch).is_none_or(|dist| dist > pitch)
                     });
                     let d = d0 * (1.0 + m.diameter_spread * rng.range(-1.0, 1.0));
                     // Random orientation (uniform quaternion, Shoemake 1992).
@@ -460,11 +416,7 @@ impl SettledBed {
                     if !clear {
                         continue;
                     }
-                    grains.push(Grain {
-                        position: [x as f32, y as f32, z as f32],
-                        rotation: q,
-                        diameter: d as f32,
-                    });
+                    grains.push(Grain { position: [x as f32, y as f32, z as f32], rotation: q, diameter: d as f32 });
                     if grains.len() >= n_target {
                         break 'fill;
                     }
@@ -476,24 +428,20 @@ impl SettledBed {
         // Settle with everything dynamic.
         // While pouring, the walls reach above the highest grain (the loose pour stands
         // higher than the settled fill).
-        let pour_top = grains
-            .iter()
-            .map(|g| g.position[2] as f64)
-            .fold(0.0, f64::max)
-            + pitch;
+        let pour_top = grains.iter().map(|g| g.position[2] as f64).fold(0.0, f64::max) + pitch;
         let mut world = World::new(spec);
         world.add_box(spec, lz.max(pour_top));
         world.add_objects(&provisional);
-        let handles: Vec<RigidBodyHandle> =
-            grains.iter().map(|g| world.add_grain(m, g, true)).collect();
+        let handles: Vec<RigidBodyHandle> = grains.iter().map(|g| world.add_grain(m, g, true)).collect();
         let mut steps = 0;
         let mut vmax = f64::INFINITY;
-        let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.dt_s)
-            as usize
-            + 10;
+        let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.dt_s) as usize + 10;
         while steps < spec.sim.max_settle_steps {
             world.w.step();
             steps += 1;
+            if steps % 25 == 0 && !keep_going(steps, spec.sim.max_settle_steps) {
+                return Err(TestbedError::Interrupted);
+            }
             if spec.sim.quench_every > 0 && steps >= min_steps && steps % spec.sim.quench_every == 0 {
                 // Kinetic-energy quench: drain the rattling of the pile so it reaches a
                 // resting packing in hundreds of steps instead of thousands.
@@ -506,10 +454,7 @@ impl SettledBed {
             if steps >= min_steps && steps % 25 == 24 {
                 // The 99.5th percentile of speed: a few surface grains rocking in their
                 // pockets must not hold up the whole bed.
-                let mut v: Vec<f64> = handles
-                    .iter()
-                    .map(|h| world.w.bodies[*h].linvel().length() as f64)
-                    .collect();
+                let mut v: Vec<f64> = handles.iter().map(|h| world.w.bodies[*h].linvel().length() as f64).collect();
                 v.sort_by(|a, b| a.total_cmp(b));
                 vmax = v[(v.len() * 995 / 1000).min(v.len() - 1)];
                 if vmax < spec.sim.settle_speed_m_s {
@@ -518,22 +463,12 @@ impl SettledBed {
             }
         }
         if !vmax.is_finite() {
-            vmax = handles
-                .iter()
-                .map(|h| world.w.bodies[*h].linvel().length() as f64)
-                .fold(0.0, f64::max);
+            vmax = handles.iter().map(|h| world.w.bodies[*h].linvel().length() as f64).fold(0.0, f64::max);
         }
-        let settled: Vec<Grain> = handles
-            .iter()
-            .zip(&grains)
-            .map(|(h, g)| grain_of(&world.w.bodies[*h], g.diameter))
-            .collect();
+        let settled: Vec<Grain> =
+            handles.iter().zip(&grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g.diameter)).collect();
         let surface = surface_height(&settled, spec.size_m, d0);
-        let objects = spec
-            .objects
-            .iter()
-            .map(|o| PlacedObject::new(o.clone(), spec.fill_height_m))
-            .collect();
+        let objects = spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         Ok(SettledBed {
             spec: spec.clone(),
             grains: settled,
@@ -641,10 +576,7 @@ impl ProbeRun {
         let r_p = PROBE_DIAMETER_M / 2.0;
         let d = spec.material.grain_diameter_m;
         if !(opts.depth_m.is_finite() && opts.depth_m > 0.0) {
-            return Err(TestbedError::InvalidDepth {
-                depth_m: opts.depth_m,
-                what: "it must be finite and > 0".into(),
-            });
+            return Err(TestbedError::InvalidDepth { depth_m: opts.depth_m, what: "it must be finite and > 0".into() });
         }
         if opts.depth_m > bed.surface_height_m - 1.5 * d {
             return Err(TestbedError::InvalidDepth {
@@ -663,8 +595,9 @@ impl ProbeRun {
                 what: format!("the probe is only {PROBE_LENGTH_M} m long"),
             });
         }
-        if !(opts.noise_std_n.is_finite() && opts.noise_std_n >= 0.0)
-            || !opts.zero_offset_n.iter().all(|v| v.is_finite())
+        if !(opts.noise_std_n.is_finite()
+            && opts.noise_std_n >= 0.0
+            && opts.zero_offset_n.iter().all(|v| v.is_finite()))
         {
             return Err(TestbedError::InvalidOption {
                 what: "noise_std_n must be >= 0 and zero_offset_n finite".into(),
@@ -675,27 +608,23 @@ impl ProbeRun {
             && opts.rest_s.is_finite()
             && opts.rest_s >= 0.0)
         {
-            return Err(TestbedError::InvalidOption {
-                what: "insert_speed_m_s must be > 0 and rest_s >= 0".into(),
-            });
+            return Err(TestbedError::InvalidOption { what: "insert_speed_m_s must be > 0 and rest_s >= 0".into() });
         }
-        let active_radius = opts.active_radius_m.unwrap_or(1.75 * opts.depth_m + 2.0 * d);
-        if !(active_radius.is_finite() && active_radius > r_p + 2.0 * d) {
+        let active_radius = opts.active_radius_m.unwrap_or((1.75 * opts.depth_m + 2.0 * d).max(r_p + 3.0 * d));
+        if !(active_radius.is_finite() && active_radius >= r_p + 2.0 * d) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
-                    "active_radius_m must exceed the probe radius plus two grains ({:.4} m)",
+                    "active_radius_m must be at least the probe radius plus two grains ({:.4} m)",
                     r_p + 2.0 * d
                 ),
             });
         }
-        let active_behind = opts.active_behind_m.unwrap_or(opts.depth_m / 2.0 + 2.0 * d);
-        if !(active_behind.is_finite()
-            && active_behind > r_p + 2.0 * d
-            && active_behind <= active_radius)
-        {
+        let active_behind =
+            opts.active_behind_m.unwrap_or((opts.depth_m / 2.0 + 2.0 * d).max(r_p + 2.0 * d).min(active_radius));
+        if !(active_behind.is_finite() && active_behind >= r_p + 2.0 * d && active_behind <= active_radius) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
-                    "active_behind_m must exceed the probe radius plus two grains ({:.4} m) and not exceed active_radius_m",
+                    "active_behind_m must be at least the probe radius plus two grains ({:.4} m) and not exceed active_radius_m",
                     r_p + 2.0 * d
                 ),
             });
@@ -705,19 +634,13 @@ impl ProbeRun {
         let mut world = World::new(&spec);
         world.add_box(&spec, spec.size_m[2]);
         let object_bodies = world.add_objects(&bed.objects);
-        let grains: Vec<RigidBodyHandle> = bed
-            .grains
-            .iter()
-            .map(|g| world.add_grain(&spec.material, g, false))
-            .collect();
+        let grains: Vec<RigidBodyHandle> =
+            bed.grains.iter().map(|g| world.add_grain(&spec.material, g, false)).collect();
         let tip_z = bed.surface_height_m - opts.depth_m;
         let start_tip = bed.surface_height_m + 0.005;
         let [x0, y0] = opts.start_xy_m;
-        let probe_body = RigidBodyBuilder::kinematic_position_based().translation(v3(
-            x0,
-            y0,
-            start_tip + PROBE_LENGTH_M / 2.0,
-        ));
+        let probe_body =
+            RigidBodyBuilder::kinematic_position_based().translation(v3(x0, y0, start_tip + PROBE_LENGTH_M / 2.0));
         let probe_col = ColliderBuilder::cylinder((PROBE_LENGTH_M / 2.0) as Real, r_p as Real)
             .rotation(Vector::X * std::f32::consts::FRAC_PI_2)
             .friction(0.4);
@@ -796,11 +719,7 @@ impl ProbeRun {
         let (cx, cy, rad) = match self.heading {
             Some(u) => {
                 let s = 0.5 * (r_act - self.active_behind);
-                (
-                    px + u[0] * s,
-                    py + u[1] * s,
-                    0.5 * (r_act + self.active_behind),
-                )
+                (px + u[0] * s, py + u[1] * s, 0.5 * (r_act + self.active_behind))
             }
             None => (px, py, self.active_behind),
         };
@@ -830,8 +749,8 @@ impl ProbeRun {
                 n_dyn += 1;
                 self.n_inside += 1;
             } else if self.is_dynamic[i] {
-                let far = (rc > rad + margin && r > core + margin)
-                    || depth > depth_at((r - margin).max(0.0)) + d + margin;
+                let far =
+                    (rc > rad + margin && r > core + margin) || depth > depth_at((r - margin).max(0.0)) + d + margin;
                 if far && (rb.linvel().length() as f64) < 0.02 {
                     self.world.w.bodies[*h].set_body_type(RigidBodyType::Fixed, false);
                     self.is_dynamic[i] = false;
@@ -847,19 +766,10 @@ impl ProbeRun {
     /// Sum of the impulses the contacts of the probe applied to it during the last step, N·s.
     fn probe_impulse(&self) -> Vector {
         let mut total = Vector::ZERO;
-        for pair in self
-            .world
-            .w
-            .narrow_phase
-            .contact_pairs_with(self.probe_collider)
-        {
+        for pair in self.world.w.narrow_phase.contact_pairs_with(self.probe_collider) {
             // Each contact's impulses act on collider1's body; collider2's body gets the
             // opposite.
-            let sign = if pair.collider1 == self.probe_collider {
-                1.0
-            } else {
-                -1.0
-            };
+            let sign = if pair.collider1 == self.probe_collider { 1.0 } else { -1.0 };
             for m in pair.solver_manifolds() {
                 // Rapier's constraint basis (contact_with_coulomb_friction.rs): dir1 = -normal,
                 // tangents [t1, dir1 x t1] with t1 = dir1.orthonormal_vector().
@@ -870,9 +780,7 @@ impl ProbeRun {
                     let id = (sc.contact_id[0] & 0x7fff_ffff) as usize;
                     if let Some(pt) = m.points.get(id) {
                         let data = &pt.data;
-                        let j = dir1 * data.impulse
-                            + t1 * data.tangent_impulse.x
-                            + t2 * data.tangent_impulse.y;
+                        let j = dir1 * data.impulse + t1 * data.tangent_impulse.x + t2 * data.tangent_impulse.y;
                         total += j * sign;
                     }
                 }
@@ -896,10 +804,7 @@ impl ProbeRun {
         let mut impulse = Vector::ZERO;
         for k in 1..=n {
             let f = k as f64 / n as f64;
-            let p = [
-                from[0] + (xy[0] - from[0]) * f,
-                from[1] + (xy[1] - from[1]) * f,
-            ];
+            let p = [from[0] + (xy[0] - from[0]) * f, from[1] + (xy[1] - from[1]) * f];
             self.move_probe(p, self.tip_z);
             self.world.w.step();
             self.steps += 1;
@@ -938,11 +843,8 @@ impl ProbeRun {
                 // Dynamic: its current position (tilt is ignored).
                 let p = self.world.w.bodies[*h].translation();
                 let dz = p.z as f64 - 0.5 * (o.z_bottom_m + o.z_top_m);
-                let moved = PlacedObject {
-                    spec: o.spec.clone(),
-                    z_bottom_m: o.z_bottom_m + dz,
-                    z_top_m: o.z_top_m + dz,
-                };
+                let moved =
+                    PlacedObject { spec: o.spec.clone(), z_bottom_m: o.z_bottom_m + dz, z_top_m: o.z_top_m + dz };
                 moved.horizontal_distance(self.xy, [p.x as f64, p.y as f64], lo, hi)
             };
             if let Some(dist) = dist {
@@ -1001,14 +903,7 @@ impl ProbeRun {
 
 fn check_point(spec: &BedSpec, index: usize, xy: [f64; 2]) -> Result<(), TestbedError> {
     let r_p = PROBE_DIAMETER_M / 2.0;
-    let bad = |what: String| {
-        Err(TestbedError::InvalidPath {
-            index,
-            x: xy[0],
-            y: xy[1],
-            what,
-        })
-    };
+    let bad = |what: String| Err(TestbedError::InvalidPath { index, x: xy[0], y: xy[1], what });
     if !(xy[0].is_finite() && xy[1].is_finite()) {
         return bad("not finite (NaN or Inf)".into());
     }
@@ -1019,4 +914,54 @@ fn check_point(spec: &BedSpec, index: usize, xy: [f64; 2]) -> Result<(), Testbed
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny(seed: u64) -> BedSpec {
+        BedSpec {
+            material: Material::preset("sand").unwrap(),
+            size_m: [0.06, 0.05, 0.05],
+            fill_height_m: 0.03,
+            seed,
+            objects: vec![],
+            sim: SimSettings::default(),
+        }
+    }
+
+    fn drag(bed: &SettledBed) -> Vec<[f64; 2]> {
+        let opts = RunOptions { depth_m: 0.015, start_xy_m: [0.02, 0.025], ..RunOptions::default() };
+        let mut run = ProbeRun::new(bed, opts).unwrap();
+        (1..=40).map(|k| run.advance([0.02 + 0.0005 * k as f64, 0.025]).unwrap().force_n).collect()
+    }
+
+    #[test]
+    fn drag_opposes_motion_and_runs_are_deterministic() {
+        let bed = SettledBed::settle(&tiny(0)).unwrap();
+        assert!(bed.grains.iter().all(|g| g.position[2] > 0.0 && g.position[2] < 0.05));
+        assert!((bed.surface_height_m - 0.03).abs() < 0.01, "{}", bed.surface_height_m);
+        let a = drag(&bed);
+        // Moving along +x, the grains push back along -x.
+        let mean_fx: f64 = a[20..].iter().map(|f| f[0]).sum::<f64>() / 20.0;
+        assert!(mean_fx < -0.05, "{mean_fx}");
+        // Same bed, same stream, bit for bit; a settled bed rebuilt from its grains too.
+        assert_eq!(a, drag(&bed));
+        let again = SettledBed::from_grains(&bed.spec, bed.grains.clone(), 0, 0.0).unwrap();
+        assert_eq!(a, drag(&again));
+        let other = SettledBed::settle(&tiny(1)).unwrap();
+        assert_ne!(a, drag(&other));
+    }
+
+    #[test]
+    fn bad_depth_and_path_are_errors() {
+        let bed = SettledBed::settle(&tiny(0)).unwrap();
+        let deep = RunOptions { depth_m: 0.05, start_xy_m: [0.02, 0.025], ..RunOptions::default() };
+        assert!(matches!(ProbeRun::new(&bed, deep), Err(TestbedError::InvalidDepth { .. })));
+        let nan = RunOptions { depth_m: 0.01, start_xy_m: [f64::NAN, 0.025], ..RunOptions::default() };
+        assert!(matches!(ProbeRun::new(&bed, nan), Err(TestbedError::InvalidPath { index: 0, .. })));
+        let interrupted = SettledBed::settle_with(&tiny(0), |_, _| false);
+        assert_eq!(interrupted.err(), Some(TestbedError::Interrupted));
+    }
 }

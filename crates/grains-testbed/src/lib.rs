@@ -18,13 +18,13 @@ pub mod object;
 pub mod rng;
 
 pub use bed::{
-    BedSpec, Grain, ProbeRun, RunOptions, SampleReading, SettledBed, SimSettings, PROBE_DIAMETER_M,
-    PROBE_LENGTH_M, SAMPLE_RATE_HZ,
+    BedSpec, Grain, ProbeRun, RunOptions, SampleReading, SettledBed, SimSettings, PROBE_DIAMETER_M, PROBE_LENGTH_M,
+    SAMPLE_RATE_HZ,
 };
 pub use material::{GrainShape, Material};
 pub use object::{ObjectShape, ObjectSpec, PlacedObject};
 
-/// Everything that can go wrong building or driving a bed: all are bad input.
+/// Everything that can go wrong building or driving a bed: bad input, or an interruption.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum TestbedError {
     /// A material name that is not a preset.
@@ -73,6 +73,9 @@ pub enum TestbedError {
         /// What is wrong.
         what: String,
     },
+    /// The caller asked to stop (see [`SettledBed::settle_with`]).
+    #[error("interrupted")]
+    Interrupted,
     /// Another bad run option.
     #[error("invalid option: {what}")]
     InvalidOption {

@@ -104,11 +104,7 @@ impl Material {
                 shape: GrainShape::Sphere,
                 coarse_grain_factor: 1.0,
             },
-            other => {
-                return Err(TestbedError::UnknownMaterial {
-                    name: other.to_string(),
-                })
-            }
+            other => return Err(TestbedError::UnknownMaterial { name: other.to_string() }),
         };
         Ok(m)
     }
@@ -116,10 +112,7 @@ impl Material {
     /// Checks that every field is physical.
     pub fn validate(&self) -> Result<(), TestbedError> {
         let bad = |what: &str| Err(TestbedError::InvalidMaterial { what: what.into() });
-        if !(self.grain_diameter_m.is_finite()
-            && self.grain_diameter_m >= 5e-4
-            && self.grain_diameter_m <= 0.05)
-        {
+        if !(self.grain_diameter_m.is_finite() && self.grain_diameter_m >= 5e-4 && self.grain_diameter_m <= 0.05) {
             return bad("grain_diameter_m must be in [0.5 mm, 5 cm]");
         }
         if !(0.0..0.5).contains(&self.diameter_spread) {
@@ -178,10 +171,7 @@ mod tests {
         for name in Material::PRESETS {
             Material::preset(name).unwrap().validate().unwrap();
         }
-        assert!(matches!(
-            Material::preset("gravel"),
-            Err(TestbedError::UnknownMaterial { .. })
-        ));
+        assert!(matches!(Material::preset("gravel"), Err(TestbedError::UnknownMaterial { .. })));
     }
 
     #[test]
@@ -192,10 +182,7 @@ mod tests {
         let v = m.grain_volume(d);
         assert!(v > one && v < 2.0 * one, "{v} vs {one}");
         // aspect 1: the two balls coincide.
-        let m1 = Material {
-            shape: GrainShape::Clump { aspect: 1.0 },
-            ..m
-        };
+        let m1 = Material { shape: GrainShape::Clump { aspect: 1.0 }, ..m };
         assert!((m1.grain_volume(d) - one).abs() < 1e-15);
     }
 }

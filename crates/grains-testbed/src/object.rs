@@ -78,18 +78,11 @@ impl ObjectShape {
     /// Half-extent of the plan-view bounding box (x, y).
     pub fn half_extent_xy(&self) -> [f64; 2] {
         match self {
-            ObjectShape::Cylinder { radius_m, .. } | ObjectShape::Sphere { radius_m, .. } => {
-                [*radius_m, *radius_m]
-            }
-            ObjectShape::Box {
-                size_m, yaw_rad, ..
-            } => {
+            ObjectShape::Cylinder { radius_m, .. } | ObjectShape::Sphere { radius_m, .. } => [*radius_m, *radius_m],
+            ObjectShape::Box { size_m, yaw_rad, .. } => {
                 let (s, c) = yaw_rad.sin_cos();
                 let (hx, hy) = (size_m[0] / 2.0, size_m[1] / 2.0);
-                [
-                    (c * hx).abs() + (s * hy).abs(),
-                    (s * hx).abs() + (c * hy).abs(),
-                ]
+                [(c * hx).abs() + (s * hy).abs(), (s * hx).abs() + (c * hy).abs()]
             }
         }
     }
@@ -104,58 +97,34 @@ impl ObjectShape {
 
     /// Checks sizes and that the object lies inside a bed of `size_m` filled to `fill_m`.
     /// `index` names the object in the error.
-    pub fn validate(
-        &self,
-        index: usize,
-        size_m: [f64; 3],
-        fill_m: f64,
-    ) -> Result<(), TestbedError> {
+    pub fn validate(&self, index: usize, size_m: [f64; 3], fill_m: f64) -> Result<(), TestbedError> {
         let bad = |what: String| Err(TestbedError::InvalidObject { index, what });
         let ok_sizes = match self {
-            ObjectShape::Cylinder {
-                center_xy_m,
-                radius_m,
-                top_depth_m,
-                height_m,
-            } => {
+            ObjectShape::Cylinder { center_xy_m, radius_m, top_depth_m, height_m } => {
                 finite(center_xy_m)
                     && finite(&[*radius_m, *top_depth_m])
                     && *radius_m > 0.0
                     && height_m.is_none_or(|h| h.is_finite() && h > 0.0)
             }
-            ObjectShape::Box {
-                center_xy_m,
-                size_m,
-                top_depth_m,
-                yaw_rad,
-            } => {
+            ObjectShape::Box { center_xy_m, size_m, top_depth_m, yaw_rad } => {
                 finite(center_xy_m)
                     && finite(size_m)
                     && finite(&[*top_depth_m, *yaw_rad])
                     && size_m.iter().all(|s| *s > 0.0)
             }
-            ObjectShape::Sphere {
-                center_xy_m,
-                radius_m,
-                top_depth_m,
-            } => finite(center_xy_m) && finite(&[*radius_m, *top_depth_m]) && *radius_m > 0.0,
+            ObjectShape::Sphere { center_xy_m, radius_m, top_depth_m } => {
+                finite(center_xy_m) && finite(&[*radius_m, *top_depth_m]) && *radius_m > 0.0
+            }
         };
         if !ok_sizes {
             return bad("sizes must be finite and > 0".into());
         }
         if self.top_depth() < 0.0 {
-            return bad(format!(
-                "top_depth_m = {} is above the surface; it must be >= 0",
-                self.top_depth()
-            ));
+            return bad(format!("top_depth_m = {} is above the surface; it must be >= 0", self.top_depth()));
         }
         let c = self.center_xy();
         let h = self.half_extent_xy();
-        if c[0] - h[0] < 0.0
-            || c[0] + h[0] > size_m[0]
-            || c[1] - h[1] < 0.0
-            || c[1] + h[1] > size_m[1]
-        {
+        if c[0] - h[0] < 0.0 || c[0] + h[0] > size_m[0] || c[1] - h[1] < 0.0 || c[1] + h[1] > size_m[1] {
             return bad(format!(
                 "its footprint x in [{:.4}, {:.4}], y in [{:.4}, {:.4}] m lies outside the bed \
                  x in [0, {}], y in [0, {}] m; move it inside or enlarge size_m",
@@ -169,10 +138,7 @@ impl ObjectShape {
         }
         let (zb, _) = self.z_range(fill_m);
         if zb < -1e-12 {
-            return bad(format!(
-                "it reaches {:.4} m below the floor; make it shallower or smaller",
-                -zb
-            ));
+            return bad(format!("it reaches {:.4} m below the floor; make it shallower or smaller", -zb));
         }
         Ok(())
     }
@@ -194,13 +160,9 @@ impl ObjectShape {
     pub fn volume(&self, surface_m: f64) -> f64 {
         let (zb, zt) = self.z_range(surface_m);
         match self {
-            ObjectShape::Cylinder { radius_m, .. } => {
-                std::f64::consts::PI * radius_m.powi(2) * (zt - zb)
-            }
+            ObjectShape::Cylinder { radius_m, .. } => std::f64::consts::PI * radius_m.powi(2) * (zt - zb),
             ObjectShape::Box { size_m, .. } => size_m[0] * size_m[1] * size_m[2],
-            ObjectShape::Sphere { radius_m, .. } => {
-                4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3)
-            }
+            ObjectShape::Sphere { radius_m, .. } => 4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3),
         }
     }
 }
@@ -209,24 +171,14 @@ impl PlacedObject {
     /// Resolves `spec` against the surface height.
     pub fn new(spec: ObjectSpec, surface_m: f64) -> Self {
         let (z_bottom_m, z_top_m) = spec.shape.z_range(surface_m);
-        PlacedObject {
-            spec,
-            z_bottom_m,
-            z_top_m,
-        }
+        PlacedObject { spec, z_bottom_m, z_top_m }
     }
 
     /// Signed horizontal distance from the point `p` (in plan) to the object's cross-section,
     /// taken at the height in [z_lo, z_hi] where the cross-section comes closest, with the
     /// object's centre at `center` (its current position). Negative inside.
     /// `None` when the object does not overlap [z_lo, z_hi] vertically.
-    pub fn horizontal_distance(
-        &self,
-        p: [f64; 2],
-        center: [f64; 2],
-        z_lo: f64,
-        z_hi: f64,
-    ) -> Option<f64> {
+    pub fn horizontal_distance(&self, p: [f64; 2], center: [f64; 2], z_lo: f64, z_hi: f64) -> Option<f64> {
         let lo = z_lo.max(self.z_bottom_m);
         let hi = z_hi.min(self.z_top_m);
         if lo > hi {
@@ -236,9 +188,7 @@ impl PlacedObject {
         let dy = p[1] - center[1];
         Some(match &self.spec.shape {
             ObjectShape::Cylinder { radius_m, .. } => dx.hypot(dy) - radius_m,
-            ObjectShape::Box {
-                size_m, yaw_rad, ..
-            } => {
+            ObjectShape::Box { size_m, yaw_rad, .. } => {
                 // Into the box frame, then the signed distance to a rectangle.
                 let (s, c) = yaw_rad.sin_cos();
                 let lx = c * dx + s * dy;
@@ -264,13 +214,7 @@ mod tests {
     use super::*;
 
     fn placed(shape: ObjectShape) -> PlacedObject {
-        PlacedObject::new(
-            ObjectSpec {
-                shape,
-                density_kg_m3: None,
-            },
-            0.06,
-        )
+        PlacedObject::new(ObjectSpec { shape, density_kg_m3: None }, 0.06)
     }
 
     #[test]
@@ -282,19 +226,13 @@ mod tests {
             height_m: None,
         });
         assert!(o.z_bottom_m == 0.0 && (o.z_top_m - 0.05).abs() < 1e-12);
-        let d = o
-            .horizontal_distance([0.15, 0.05], [0.1, 0.05], 0.02, 0.16)
-            .unwrap();
+        let d = o.horizontal_distance([0.15, 0.05], [0.1, 0.05], 0.02, 0.16).unwrap();
         assert!((d - 0.03).abs() < 1e-12);
         // Inside: negative.
-        let d = o
-            .horizontal_distance([0.11, 0.05], [0.1, 0.05], 0.02, 0.16)
-            .unwrap();
+        let d = o.horizontal_distance([0.11, 0.05], [0.1, 0.05], 0.02, 0.16).unwrap();
         assert!((d + 0.01).abs() < 1e-12);
         // Probe entirely above the object: no vertical overlap.
-        assert!(o
-            .horizontal_distance([0.15, 0.05], [0.1, 0.05], 0.055, 0.2)
-            .is_none());
+        assert!(o.horizontal_distance([0.15, 0.05], [0.1, 0.05], 0.055, 0.2).is_none());
     }
 
     #[test]
@@ -306,23 +244,15 @@ mod tests {
             yaw_rad: std::f64::consts::FRAC_PI_2,
         });
         // After a quarter turn the long side runs along y.
-        let d = o
-            .horizontal_distance([0.05, 0.0], [0.0, 0.0], 0.0, 1.0)
-            .unwrap();
+        let d = o.horizontal_distance([0.05, 0.0], [0.0, 0.0], 0.0, 1.0).unwrap();
         assert!((d - 0.04).abs() < 1e-12, "{d}");
-        let d = o
-            .horizontal_distance([0.0, 0.05], [0.0, 0.0], 0.0, 1.0)
-            .unwrap();
+        let d = o.horizontal_distance([0.0, 0.05], [0.0, 0.0], 0.0, 1.0).unwrap();
         assert!((d - 0.03).abs() < 1e-12, "{d}");
         // Corner: Euclidean distance to the corner (0.01, 0.02).
-        let d = o
-            .horizontal_distance([0.04, 0.06], [0.0, 0.0], 0.0, 1.0)
-            .unwrap();
+        let d = o.horizontal_distance([0.04, 0.06], [0.0, 0.0], 0.0, 1.0).unwrap();
         assert!((d - 0.05).abs() < 1e-12, "{d}");
         // Centre: minus the half short side.
-        let d = o
-            .horizontal_distance([0.0, 0.0], [0.0, 0.0], 0.0, 1.0)
-            .unwrap();
+        let d = o.horizontal_distance([0.0, 0.0], [0.0, 0.0], 0.0, 1.0).unwrap();
         assert!((d + 0.01).abs() < 1e-12, "{d}");
         let h = o.spec.shape.half_extent_xy();
         assert!((h[0] - 0.01).abs() < 1e-12 && (h[1] - 0.02).abs() < 1e-12);
@@ -330,21 +260,13 @@ mod tests {
 
     #[test]
     fn sphere_gap_uses_widest_section_in_range() {
-        let o = placed(ObjectShape::Sphere {
-            center_xy_m: [0.0, 0.0],
-            radius_m: 0.02,
-            top_depth_m: 0.01,
-        });
+        let o = placed(ObjectShape::Sphere { center_xy_m: [0.0, 0.0], radius_m: 0.02, top_depth_m: 0.01 });
         // Surface 0.06: top 0.05, centre 0.03, bottom 0.01.
         assert!((o.z_top_m - 0.05).abs() < 1e-12 && (o.z_bottom_m - 0.01).abs() < 1e-12);
-        let d = o
-            .horizontal_distance([0.05, 0.0], [0.0, 0.0], 0.0, 1.0)
-            .unwrap();
+        let d = o.horizontal_distance([0.05, 0.0], [0.0, 0.0], 0.0, 1.0).unwrap();
         assert!((d - 0.03).abs() < 1e-12);
         // A probe whose tip is at 0.04 sees the section at 0.04: radius sqrt(0.02^2 - 0.01^2).
-        let d = o
-            .horizontal_distance([0.05, 0.0], [0.0, 0.0], 0.04, 0.2)
-            .unwrap();
+        let d = o.horizontal_distance([0.05, 0.0], [0.0, 0.0], 0.04, 0.2).unwrap();
         assert!((d - (0.05 - (0.0003f64).sqrt())).abs() < 1e-12, "{d}");
     }
 

@@ -14,10 +14,7 @@ pub struct SplitMix64 {
 impl SplitMix64 {
     /// A generator from a seed; distinct `stream`s give independent sequences for one seed.
     pub fn new(seed: u64, stream: u64) -> Self {
-        let mut g = SplitMix64 {
-            state: seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03),
-            spare_normal: None,
-        };
+        let mut g = SplitMix64 { state: seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03), spare_normal: None };
         g.next_u64();
         g
     }

@@ -28,8 +28,7 @@ from grains import _grains
 
 if not hasattr(_grains, "SettledBed"):  # pragma: no cover
     raise ImportError(
-        "grains.testbed needs the extension built with the 'testbed' feature: "
-        "maturin develop --release -F testbed"
+        "grains.testbed needs the extension built with the 'testbed' feature: maturin develop --release -F testbed"
     )
 
 from grains.testbed._bed import (  # noqa: E402

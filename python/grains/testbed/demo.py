@@ -22,6 +22,7 @@ from grains.testbed._objects import BuriedCylinder
 
 __all__ = ["testbed_demo"]
 
+
 def testbed_demo(
     out_dir: str | Path = "out",
     *,
@@ -61,7 +62,9 @@ def testbed_demo(
     bed.plot(log, png, title=f"GRAINS on the test bed ({material}): top view")
     log.save(npz)
     sr = log.sensing_range_m
-    print(f"probed {log.t_s[-1]:.1f} s of motion ({len(log)} samples) in {t_run:.0f} s wall (settling {t_settle:.0f} s)")
+    print(
+        f"probed {log.t_s[-1]:.1f} s of motion ({len(log)} samples) in {t_run:.0f} s wall (settling {t_settle:.0f} s)"
+    )
     if log.stop_index is not None:
         print(f"GRAINS stopped the probe at t = {log.t_s[log.stop_index]:.2f} s: sensing range ζ = {100 * sr:.1f} cm")
     else:
@@ -79,6 +82,7 @@ def testbed_demo(
         "png": str(png),
         "log": str(npz),
     }
+
 
 if __name__ == "__main__":  # pragma: no cover
     testbed_demo(sys.argv[1] if len(sys.argv) > 1 else "out")

@@ -1,0 +1,57 @@
+"""Speed of the granular test bed: wall time of probing in the default sand bed.
+
+    python benchmarks/testbed_speed.py [--seconds 60] [--material sand] [--speed-fraction 0.2]
+
+Settles the default bed (or loads it from the cache; the settling time is reported apart),
+then spirals the probe 4 cm deep (CR 2 cm, AV 1 cm) for ``--seconds`` of probe motion and
+prints grains simulated, wall time, physics steps per second, and the wall time per 60 s of
+probing. One core (Rapier runs single-threaded). The issue's target: 60 s in <= 2 min.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import grains
+from grains.testbed import GranularBed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--material", default="sand")
+    ap.add_argument("--speed-fraction", type=float, default=0.2)
+    ap.add_argument("--depth-m", type=float, default=0.04)
+    ap.add_argument("--no-cache", action="store_true")
+    args = ap.parse_args()
+
+    bed = GranularBed(material=args.material, cache=not args.no_cache)
+    t0 = time.monotonic()
+    bed.settle()
+    t_settle = time.monotonic() - t0
+    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=args.speed_fraction)
+    y = bed.size_m[1] / 2
+    path = np.asarray(traj.sample_positions((0.04, y), (bed.size_m[0] - 0.04, y)))
+    n = min(len(path), int(round(args.seconds * 62.5)))
+    log = bed.run_probe(path[:n], depth_m=args.depth_m, progress=True)
+    wall = log.meta["run_wall_s"]
+    steps = 4 * len(log)
+    print(f"material {args.material}: {bed.n_grains_} grains in the bed, settled in {t_settle:.1f} s")
+    print(
+        f"dynamic grains: median {int(np.median(log.dynamic_grains))}, max {log.meta['max_dynamic_grains']}; "
+        f"insertion {log.meta['insert_wall_s']:.1f} s"
+    )
+    print(
+        f"{len(log) / 62.5:.1f} s of probing ({len(log)} samples, {steps} steps) in {wall:.1f} s wall: "
+        f"{steps / wall:.1f} steps/s, {1e3 * wall / len(log):.1f} ms/sample, "
+        f"{wall / len(log) * 3750:.0f} s per 60 s of probing"
+    )
+    us = wall / steps / np.median(log.dynamic_grains) * 1e6
+    print(f"cost: {us:.2f} us per dynamic grain-step; mean |f| {log.force_magnitude_n.mean():.3f} N")
+
+
+if __name__ == "__main__":
+    main()

@@ -51,7 +51,13 @@ def test_gp_bad_data(t, y):
     ],
 )
 def test_gp_bad_hyperparameters(kw):
-    with pytest.raises(ValueError):
+    with pytest.raises(grains.InvalidInputError):
+        gp(**kw).fit(T, Y)
+
+
+@pytest.mark.parametrize("kw", [dict(periodicity="x"), dict(variance=None), dict(max_iter=-3), dict(max_iter=2.5)])
+def test_gp_bad_types_are_grains_errors(kw):
+    with pytest.raises(grains.InvalidInputError):
         gp(**kw).fit(T, Y)
 
 
@@ -81,8 +87,44 @@ def test_gp_bad_theta():
 def test_detector_bad_settings(kw):
     args = dict(threshold=3.0, periodicity=50.0, window=400, horizon=200)
     args.update(kw)
-    with pytest.raises(ValueError):
+    with pytest.raises(grains.InvalidInputError):
         grains.ProximityDetector(**args)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(window=-1), dict(horizon=-5), dict(stride=-1), dict(window=10**11), dict(horizon=10**11)],
+    ids=["negative-window", "negative-horizon", "negative-stride", "huge-window", "huge-horizon"],
+)
+def test_detector_sizes_are_checked_before_allocating(kw):
+    args = dict(threshold=3.0, periodicity=50.0, window=400, horizon=200)
+    args.update(kw)
+    with pytest.raises(grains.InvalidInputError):
+        grains.ProximityDetector(**args)
+
+
+def test_spiral_sizes_are_checked_before_allocating():
+    s = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2)
+    with pytest.raises(grains.InvalidInputError):
+        s.waypoints((0, 0), (1, 0), -4)
+    with pytest.raises(grains.InvalidInputError, match="more than"):
+        s.waypoints((0, 0), (1, 0), 10**15)
+    with pytest.raises(grains.InvalidInputError, match="overflows"):
+        s.sample_positions((-1e308, 0), (1e308, 0))
+    slow = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2, max_speed_m_s=1e-300)
+    with pytest.raises(grains.InvalidInputError, match="more than"):
+        slow.sample_positions((0, 0), (0.01, 0))
+    tiny = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=1e-300, speed_fraction=0.2)
+    with pytest.raises(grains.InvalidInputError):
+        tiny.waypoints((0, 0), (0.01, 0), 10)
+
+
+def test_large_prediction_sets_are_blocked_not_materialised():
+    g = gp(engine="dense").fit(T, Y, optimize=False)
+    mean, std = g.predict(np.linspace(0, 100, 3000), return_std=True)
+    ref_mean, ref_std = g.predict(np.linspace(0, 100, 3000)[:700], return_std=True)
+    np.testing.assert_array_equal(mean[:700], ref_mean)
+    np.testing.assert_array_equal(std[:700], ref_std)
 
 
 def test_detector_bad_samples_change_nothing():

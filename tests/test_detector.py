@@ -141,3 +141,16 @@ def test_preprocessing_only_when_given():
     r2 = detector().run(tt[keep], px, py)
     np.testing.assert_array_equal(r.z[keep], r2.z)
     assert "ForcePipeline(n_still=60" in repr(pipe)
+
+
+def test_a_failed_refit_is_reported_and_fails_safe():
+    d = detector(window=10, horizon=5, stride=5, threshold=1e300, force_limit_n=None, optimize=False)
+    decisions = []
+    for i in range(40):
+        f = 1e160 if i == 12 else 1.0 + 0.1 * np.sin(i)  # finite but absurd: the LML overflows
+        decisions.append(d.push(i / FS, f, 0.0))
+    assert decisions[14].refit_failed and "not finite" in d.last_refit_error
+    assert decisions[15].state == "proximity" and decisions[15].alarm_reason == "model_fault"
+    assert not decisions[30].refit_failed and np.isfinite(decisions[30].z)
+    d.reset()
+    assert d.last_refit_error is None

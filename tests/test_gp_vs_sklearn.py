@@ -46,6 +46,13 @@ def tight_lbfgsb(obj_func, initial_theta, bounds):
     return res.x, res.fun
 
 
+def assert_gradient_close(grad, ref):
+    """Each component within 1e-6 relative (with a floor far below the gradient's scale)."""
+    grad, ref = np.asarray(grad), np.asarray(ref)
+    tol = 1e-6 * np.abs(ref) + 1e-12 * np.max(np.abs(ref))
+    assert np.all(np.abs(grad - ref) <= tol), (grad, ref)
+
+
 def rel(a, b):
     a, b = np.asarray(a), np.asarray(b)
     return np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300))
@@ -65,14 +72,14 @@ def test_fixed_hyperparameters_match_sklearn(engine, m, period, noise, l0, p0, s
     lml, grad = ours.log_marginal_likelihood(theta, eval_gradient=True)
     assert rel(lml, lml_sk) <= 1e-8
     assert rel(ours.log_marginal_likelihood_value_, sk.log_marginal_likelihood_value_) <= 1e-8
-    assert np.max(np.abs(grad - grad_sk)) <= 1e-6 * np.max(np.abs(grad_sk))
+    assert_gradient_close(grad, grad_sk)
 
     # At another theta too (the gradient is not zero there).
     theta2 = theta + np.array([0.3, -0.2, 0.01, 0.5])
     l2_sk, g2_sk = sk.log_marginal_likelihood(theta2, eval_gradient=True)
     l2, g2 = ours.log_marginal_likelihood(theta2, eval_gradient=True)
     assert rel(l2, l2_sk) <= 1e-8
-    assert np.max(np.abs(g2 - g2_sk)) <= 1e-6 * np.max(np.abs(g2_sk))
+    assert_gradient_close(g2, g2_sk)
 
     t_star = np.concatenate([np.arange(m + 1, m + 1 + m // 2), [0.5, 7.25]])
     mu_sk, sd_sk = sk.predict(t_star[:, None], return_std=True)
@@ -99,7 +106,10 @@ def test_normalize_y_has_sklearn_meaning(normalize_y):
     assert np.max(np.abs(sd - sd_sk)) <= 1e-10
 
 
-@pytest.mark.parametrize(("m", "period", "noise", "l0", "p0", "seed"), CASES[:3])
+@pytest.mark.parametrize(
+    ("m", "period", "noise", "l0", "p0", "seed"),
+    [*CASES[:3], pytest.param(*CASES[3].values, marks=pytest.mark.slow, id="long-M2000-T439")],
+)
 def test_optimised_hyperparameters_match_sklearn(m, period, noise, l0, p0, seed):
     t, y = periodic_force(m, period, noise, seed)
     start = dict(variance=1.0, length_scale=l0, periodicity=p0, noise_level=0.1)

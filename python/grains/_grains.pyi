@@ -1,5 +1,5 @@
 # Type stubs of the private extension module grains._grains (kept in sync by
-# tests/test_stubs.py, which runs mypy.stubtest).
+# tests/test_docs.py::test_stubs_match_the_extension, which runs mypy.stubtest).
 from typing import Any, Literal, Self, final
 
 import numpy as np
@@ -80,6 +80,8 @@ class FittedGp:
     @property
     def evaluations(self) -> int: ...
     @property
+    def jitter(self) -> float: ...
+    @property
     def engine_used(self) -> str: ...
 
 @final
@@ -99,7 +101,9 @@ class Decision:
     @property
     def alarm_index(self) -> int | None: ...
     @property
-    def alarm_reason(self) -> Literal["z_score", "force_limit"] | None: ...
+    def alarm_reason(self) -> Literal["z_score", "force_limit", "model_fault"] | None: ...
+    @property
+    def refit_failed(self) -> bool: ...
 
 @final
 class RunResult:
@@ -114,7 +118,7 @@ class RunResult:
     @property
     def stop_index(self) -> int | None: ...
     @property
-    def stop_reason(self) -> Literal["z_score", "force_limit"] | None: ...
+    def stop_reason(self) -> Literal["z_score", "force_limit", "model_fault"] | None: ...
 
 @final
 class ProximityDetector:
@@ -123,8 +127,8 @@ class ProximityDetector:
         *,
         threshold: float,
         periodicity: float,
-        window: int = ...,
-        horizon: int = ...,
+        window: int = 2000,
+        horizon: int = 1000,
         stride: int | None = None,
         optimize: bool = True,
         variance: float = 1.0,
@@ -161,7 +165,9 @@ class ProximityDetector:
     @property
     def alarm_index(self) -> int | None: ...
     @property
-    def last_fit(self) -> dict[str, float] | None: ...
+    def last_fit(self) -> dict[str, float | int] | None: ...
+    @property
+    def last_refit_error(self) -> str | None: ...
 
 @final
 class ForceThresholdDetector:

@@ -39,6 +39,19 @@ def _bounds(value: Sequence[float] | None, default: Bounds, name: str) -> Bounds
     return lo, hi
 
 
+def _number(value: Any, name: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a number, got {value!r}") from exc
+
+
+def _integer(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidInputError(f"{name} must be an integer, got {value!r}")
+    return int(value)
+
+
 class GaussianProcess:
     """Exact Gaussian-process regression, kernel ``variance * ESS(length_scale, periodicity) +
     White(noise_level)``, zero prior mean (eq:def_GP).
@@ -51,7 +64,8 @@ class GaussianProcess:
 
     Fitted attributes: ``theta_`` (log of [variance, length_scale, periodicity, noise_level],
     scikit-learn's order), ``hyperparameters_`` (a dict in natural units),
-    ``log_marginal_likelihood_value_``, ``n_evaluations_``, ``engine_``.
+    ``log_marginal_likelihood_value_``, ``n_evaluations_``, ``engine_`` (the engine used) and
+    ``jitter_`` (added to the diagonal when the kernel matrix needed it to factor; 0.0 if not).
     """
 
     def __init__(
@@ -115,7 +129,7 @@ class GaussianProcess:
         return f"GaussianProcess({args})"
 
     def _bounds(self) -> tuple[list[float], list[float]]:
-        lower, upper = _grains.default_bounds(float(self.periodicity))
+        lower, upper = _grains.default_bounds(_number(self.periodicity, "periodicity"))
         named = [
             ("variance_bounds", self.variance_bounds),
             ("length_scale_bounds", self.length_scale_bounds),
@@ -132,18 +146,18 @@ class GaussianProcess:
         maximise the log marginal likelihood within the bounds, starting from the constructor's
         values (one start, as scikit-learn with ``n_restarts_optimizer=0``). Returns self."""
         lower, upper = self._bounds()
-        hyper = [float(self.variance), float(self.length_scale), float(self.periodicity), float(self.noise_level)]
+        hyper = [_number(getattr(self, name), name) for name in ("variance", "length_scale", "periodicity", "noise_level")]
         self._model = _grains.FittedGp.fit(
             t,
             y,
             hyper=hyper,
             lower=lower,
             upper=upper,
-            alpha=float(self.alpha),
+            alpha=_number(self.alpha, "alpha"),
             normalize_y=bool(self.normalize_y),
             engine=str(self.engine),
             optimize=bool(optimize),
-            max_iter=int(self.max_iter),
+            max_iter=_integer(self.max_iter, "max_iter"),
         )
         h = self._model.hyper
         self.theta_: NDArray[np.float64] = np.log(np.asarray(h, dtype=np.float64))
@@ -151,6 +165,7 @@ class GaussianProcess:
         self.log_marginal_likelihood_value_: float = self._model.log_marginal_likelihood_value
         self.n_evaluations_: int = self._model.evaluations
         self.engine_: str = self._model.engine_used
+        self.jitter_: float = self._model.jitter
         return self
 
     def _fitted(self) -> Any:

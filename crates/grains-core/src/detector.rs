@@ -55,6 +55,8 @@ pub enum AlarmReason {
     ZScore,
     /// The force magnitude reached the hard force limit (or the baseline's threshold).
     ForceLimit,
+    /// No model covers the sample (refits failed until the horizon ran out): a fail-safe stop.
+    ModelFault,
 }
 
 impl AlarmReason {
@@ -63,6 +65,7 @@ impl AlarmReason {
         match self {
             AlarmReason::ZScore => "z_score",
             AlarmReason::ForceLimit => "force_limit",
+            AlarmReason::ModelFault => "model_fault",
         }
     }
 }
@@ -84,6 +87,10 @@ pub struct Decision {
     pub std: f64,
     /// The sample at which the (latched) alarm was raised, and why.
     pub alarm: Option<(usize, AlarmReason)>,
+    /// A refit due at this sample failed (the reason is in
+    /// [`ProximityDetector::last_refit_error`]); the previous model stays in use until its horizon
+    /// ends, and the refit is retried at every sample.
+    pub refit_failed: bool,
 }
 
 /// Validates timestamps and force values at the boundary.
@@ -150,12 +157,16 @@ pub struct DetectorConfig {
     pub force_limit_n: Option<f64>,
 }
 
+/// Largest window M and horizon M* accepted (27 minutes at 62.5 Hz).
+pub const MAX_WINDOW: usize = 100_000;
 /// Default window M.
 pub const DEFAULT_WINDOW: usize = 2000;
 /// Default horizon M*.
 pub const DEFAULT_HORIZON: usize = 1000;
-/// Default largest time between samples, s (six samples at 62.5 Hz).
-pub const DEFAULT_MAX_GAP_S: f64 = 0.1;
+/// Default largest time between samples, s: 2.5 periods at 62.5 Hz, so one dropped sample is
+/// tolerated and two are not. The GP's inputs are sample counts, so each dropped sample shifts
+/// the predicted pattern by one sample against the measured one.
+pub const DEFAULT_MAX_GAP_S: f64 = 0.04;
 /// Default hard force limit, N (the Robotiq FT 300's range).
 pub const DEFAULT_FORCE_LIMIT_N: f64 = 300.0;
 /// Default lower bound of the length scale in the detector. Below it the ESS kernel correlates
@@ -197,8 +208,17 @@ impl DetectorConfig {
                 reason: format!("must be >= 2 samples, got {}", self.window),
             });
         }
-        if self.horizon < 1 {
-            return Err(GrainsError::InvalidArgument { name: "horizon", reason: "must be >= 1 sample".into() });
+        if self.window > MAX_WINDOW {
+            return Err(GrainsError::InvalidArgument {
+                name: "window",
+                reason: format!("must be <= {MAX_WINDOW} samples, got {}", self.window),
+            });
+        }
+        if self.horizon < 1 || self.horizon > MAX_WINDOW {
+            return Err(GrainsError::InvalidArgument {
+                name: "horizon",
+                reason: format!("must be in 1..={MAX_WINDOW} samples, got {}", self.horizon),
+            });
         }
         if self.stride < 1 || self.stride > self.horizon {
             return Err(GrainsError::InvalidArgument {
@@ -251,6 +271,7 @@ pub struct ProximityDetector {
     spare: Horizon,
     pre: Option<ForcePipeline>,
     modeled: usize,
+    last_refit_error: Option<GrainsError>,
     alarm: Option<(usize, AlarmReason)>,
     refit_pending: bool,
     last_fit: Option<FitInfo>,
@@ -272,6 +293,7 @@ impl ProximityDetector {
             spare: Horizon { first: 0, mean: vec![0.0; cfg.horizon], std: vec![0.0; cfg.horizon] },
             pre: None,
             modeled: 0,
+            last_refit_error: None,
             alarm: None,
             refit_pending: false,
             last_fit: None,
@@ -316,6 +338,11 @@ impl ProximityDetector {
     pub fn last_fit(&self) -> Option<FitInfo> {
         self.last_fit
     }
+    /// Why the last failed refit failed (kept until reset, so that an intermittent failure stays
+    /// visible).
+    pub fn last_refit_error(&self) -> Option<&GrainsError> {
+        self.last_refit_error.as_ref()
+    }
 
     /// Forgets every sample, model and alarm (the settings stay).
     pub fn reset(&mut self) {
@@ -323,6 +350,7 @@ impl ProximityDetector {
         self.hyper = self.cfg.gp.hyper;
         self.horizon = None;
         self.modeled = 0;
+        self.last_refit_error = None;
         if let Some(p) = &mut self.pre {
             crate::filter::Stage::reset(p);
         }
@@ -333,19 +361,20 @@ impl ProximityDetector {
     }
 
     /// Scores one sample (time in s, horizontal force in N). A rejected sample (non-finite,
-    /// time not increasing, gap too long) is a typed error and changes nothing. If the refit
-    /// this sample triggers fails, the sample is kept, the previous predictions stay in use, the
-    /// refit is retried on the next sample and the error is returned.
+    /// time not increasing, gap too long) is a typed error and changes nothing; every accepted
+    /// sample gets a decision. If a refit fails, the decision says so (`refit_failed`), the
+    /// previous predictions stay in use and the refit is retried at every sample; if they run
+    /// out first, the detector stops with [`AlarmReason::ModelFault`] (fail-safe).
     pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
         let raw = self.check.check(t_s, fx, fy)?;
         let index = self.check.index;
         // k counts the samples that reach the model (all of them without preprocessing; those
         // after the still period with it).
         let k = self.modeled;
-        let to_model = self.pre.as_ref().is_none_or(|p| p.first.is_ready());
-        let covering = self.horizon.as_ref().filter(|h| k >= h.first && k < h.first + h.mean.len());
-        if to_model && covering.is_none() && k >= self.cfg.window {
-            return Err(GrainsError::ModelExpired { index });
+        let mut refit_failed = false;
+        if self.refit_pending {
+            // Retry a failed refit on the latest window before scoring.
+            refit_failed = self.try_refit(k).is_err();
         }
         // The hard limit looks at the raw force, before any zeroing or filtering.
         if self.alarm.is_none() && self.cfg.force_limit_n.is_some_and(|lim| raw >= lim) {
@@ -358,15 +387,8 @@ impl ProximityDetector {
         let Some((px, py)) = processed else {
             self.check.accept(t_s);
             let state = if self.alarm.is_some() { State::Proximity } else { State::WarmingUp };
-            return Ok(Decision {
-                state,
-                index,
-                force_n: raw,
-                z: f64::NAN,
-                mean: f64::NAN,
-                std: f64::NAN,
-                alarm: self.alarm,
-            });
+            let (z, mean, std) = (f64::NAN, f64::NAN, f64::NAN);
+            return Ok(Decision { state, index, force_n: raw, z, mean, std, alarm: self.alarm, refit_failed });
         };
         let force = px.hypot(py); // eq:force_pattern
         let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
@@ -374,8 +396,13 @@ impl ProximityDetector {
             (mean, std) = (h.mean[k - h.first], h.std[k - h.first]);
             z = (force - mean) / std; // eq:z_scores
         }
-        if self.alarm.is_none() && z >= self.cfg.threshold {
-            self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
+        if self.alarm.is_none() {
+            if z >= self.cfg.threshold {
+                self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
+            } else if z.is_nan() && k >= self.cfg.window {
+                // Past the first window every sample must be covered: a fault, so stop.
+                self.alarm = Some((index, AlarmReason::ModelFault));
+            }
         }
         let state = if self.alarm.is_some() {
             State::Proximity
@@ -384,18 +411,28 @@ impl ProximityDetector {
         } else {
             State::Clear
         };
-        let decision = Decision { state, index, force_n: force, z, mean, std, alarm: self.alarm };
         self.ring[k % self.cfg.window] = force;
         self.check.accept(t_s);
         self.modeled += 1;
         let n = self.modeled;
-        if n >= self.cfg.window && ((n - self.cfg.window) % self.cfg.stride == 0 || self.refit_pending) {
-            if let Err(e) = self.refit(n) {
+        if n >= self.cfg.window && (n - self.cfg.window) % self.cfg.stride == 0 && self.try_refit(n).is_err() {
+            refit_failed = true;
+        }
+        Ok(Decision { state, index, force_n: force, z, mean, std, alarm: self.alarm, refit_failed })
+    }
+
+    /// Refits on the latest window; on failure keeps the model, records the error and marks the
+    /// refit pending (retried at the next sample).
+    fn try_refit(&mut self, n: usize) -> Result<()> {
+        let r = self.refit(n);
+        match &r {
+            Ok(()) => self.refit_pending = false,
+            Err(e) => {
                 self.refit_pending = true;
-                return Err(e);
+                self.last_refit_error = Some(e.clone());
             }
         }
-        Ok(decision)
+        r
     }
 
     /// Fits on samples n−M..n−1 as inputs 1..M and predicts samples n..n+M*−1.
@@ -514,7 +551,16 @@ impl ForceThresholdDetector {
         }
         self.check.accept(t_s);
         let state = if self.alarm.is_some() { State::Proximity } else { State::Clear };
-        Ok(Decision { state, index, force_n: force, z: f64::NAN, mean: f64::NAN, std: f64::NAN, alarm: self.alarm })
+        Ok(Decision {
+            state,
+            index,
+            force_n: force,
+            z: f64::NAN,
+            mean: f64::NAN,
+            std: f64::NAN,
+            alarm: self.alarm,
+            refit_failed: false,
+        })
     }
 
     /// Forgets the stream.
@@ -632,12 +678,41 @@ mod tests {
     }
 
     #[test]
+    fn a_failed_refit_is_reported_retried_and_fails_safe() {
+        let mut c = cfg(false);
+        (c.window, c.horizon, c.stride, c.threshold, c.force_limit_n) = (10, 5, 5, 1e300, None);
+        let mut d = ProximityDetector::new(c).unwrap();
+        let mut decisions = Vec::new();
+        for i in 0..40 {
+            // One absurd but finite sample: the likelihood of any window holding it overflows.
+            let f = if i == 12 { 1e160 } else { 1.0 + 0.1 * (i as f64).sin() };
+            decisions.push(d.push(i as f64 / 62.5, f, 0.0).expect("accepted samples always get a decision"));
+        }
+        assert!(!decisions[9].refit_failed && d.refits() >= 1);
+        // The refit due after sample 14 fails, and so do the retries while sample 12 is in the
+        // window (samples 15..=22); the old horizon covers samples 10..=14 only.
+        assert!(decisions[14].refit_failed && decisions[15].refit_failed);
+        assert!(matches!(d.last_refit_error(), Some(GrainsError::NonFiniteObjective { .. })));
+        assert_eq!(decisions[15].alarm, Some((15, AlarmReason::ModelFault)));
+        assert_eq!(decisions[15].state, State::Proximity);
+        // Once sample 12 has left the window the retry succeeds and scoring resumes; the
+        // fail-safe alarm stays latched.
+        assert!(!decisions[30].refit_failed && decisions[30].z.is_finite());
+        assert_eq!(decisions[39].state, State::Proximity);
+        d.reset();
+        assert!(d.last_refit_error().is_none() && d.alarm().is_none());
+    }
+
+    #[test]
     fn bad_settings_are_errors() {
         let mut c = cfg(true);
         c.window = 1;
         assert!(ProximityDetector::new(c).is_err());
         let mut c = cfg(true);
         c.stride = c.horizon + 1;
+        assert!(ProximityDetector::new(c).is_err());
+        let mut c = cfg(true);
+        c.window = MAX_WINDOW + 1;
         assert!(ProximityDetector::new(c).is_err());
         assert!(ForceThresholdDetector::new(-1.0, None).is_err());
     }

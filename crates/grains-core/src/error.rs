@@ -83,16 +83,6 @@ pub enum GrainsError {
         jitter: f64,
     },
 
-    /// The detector's predictions ran out before a new model was fitted (a refit failed).
-    #[error(
-        "no prediction covers sample {index}: the last refit failed and the model's horizon \
-         ran out; stop the probe, then reset the detector"
-    )]
-    ModelExpired {
-        /// Sample index.
-        index: usize,
-    },
-
     /// A model was used before it was fitted.
     #[error("the model is not fitted yet; call `fit` first")]
     NotFitted,

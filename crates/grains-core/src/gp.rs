@@ -36,8 +36,13 @@ pub enum Engine {
 
 /// Largest feature order J the Features engine accepts (l ≳ 0.07).
 pub const MAX_FEATURE_ORDER: usize = 400;
-/// Jitter escalations tried after a failed Cholesky before giving up.
-pub const MAX_JITTER_ATTEMPTS: usize = 6;
+/// Jitter escalations tried after a failed Cholesky before giving up: 1e-12, 1e-10, 1e-8 and
+/// 1e-6 times the mean diagonal. The jitter used is reported ([`FittedGp::jitter`]).
+pub const MAX_JITTER_ATTEMPTS: usize = 4;
+/// Largest feature matrix (M × (2J+1) values) the Features engine builds: 160 MB each.
+pub const MAX_FEATURE_CELLS: usize = 20_000_000;
+/// Test points the dense engine predicts per block (bounds the M × block cross-covariance).
+const PREDICT_BLOCK: usize = 512;
 /// Most training points the dense engine accepts (its M×M matrices take 8·M² bytes each).
 pub const MAX_DENSE_POINTS: usize = 20_000;
 /// scikit-learn's default `alpha`.
@@ -124,6 +129,7 @@ pub struct FittedGp {
     solver: Solver,
     lml: f64,
     evaluations: usize,
+    jitter: f64,
 }
 
 /// Normalises y as scikit-learn does; returns (y', mean, std).
@@ -134,8 +140,8 @@ fn normalize(y: &[f64], on: bool) -> (Vec<f64>, f64, f64) {
     let n = y.len() as f64;
     let mean = y.iter().sum::<f64>() / n;
     let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
-    // scikit-learn's _handle_zeros_in_scale: a zero scale becomes 1.
-    let std = if var.sqrt() < 10.0 * f64::EPSILON * mean.abs().max(1.0) { 1.0 } else { var.sqrt() };
+    // scikit-learn's _handle_zeros_in_scale on the scalar std of a 1-D y: exactly 0 becomes 1.
+    let std = if var == 0.0 { 1.0 } else { var.sqrt() };
     (y.iter().map(|v| (v - mean) / std).collect(), mean, std)
 }
 
@@ -153,8 +159,9 @@ fn check_data(t: &[f64], y: &[f64]) -> Result<()> {
 }
 
 /// Cholesky with bounded jitter escalation: first as given, then adding
-/// 1e-12·mean(diag)·100^k to the diagonal, k = 0..MAX_JITTER_ATTEMPTS.
-fn cholesky(mut a: Mat<f64>) -> Result<Llt<f64>> {
+/// 1e-12·mean(diag)·100^k to the diagonal, k = 0..MAX_JITTER_ATTEMPTS; returns the factor and the
+/// jitter added.
+fn cholesky(mut a: Mat<f64>) -> Result<(Llt<f64>, f64)> {
     let n = a.nrows();
     if let Some(bad) = (0..n).map(|i| a[(i, i)]).position(|v| !v.is_finite()) {
         return Err(GrainsError::NonFinite { name: "kernel diagonal", index: bad, value: a[(bad, bad)] });
@@ -164,7 +171,7 @@ fn cholesky(mut a: Mat<f64>) -> Result<Llt<f64>> {
     let mut last_pivot = 0;
     for attempt in 0..=MAX_JITTER_ATTEMPTS {
         match a.llt(Side::Lower) {
-            Ok(llt) => return Ok(llt),
+            Ok(llt) => return Ok((llt, added)),
             Err(faer::linalg::solvers::LltError::NonPositivePivot { index }) => last_pivot = index,
         }
         if attempt == MAX_JITTER_ATTEMPTS {
@@ -193,6 +200,7 @@ struct Evaluation {
     lml: f64,
     grad: [f64; 4],
     solver: Solver,
+    jitter: f64,
 }
 
 /// Dense engine: LML, optional gradient, and the factorisation.
@@ -210,7 +218,7 @@ fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> R
     }
     // Alg. 2.1, line 2: L = cholesky(K + σ² I)
     let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { h.noise_level + alpha } else { 0.0 });
-    let llt = cholesky(k)?;
+    let (llt, jitter) = cholesky(k)?;
     // line 3: α = Lᵀ \ (L \ y)
     let mut a = col(y);
     llt.solve_in_place(a.as_mut());
@@ -237,7 +245,7 @@ fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> R
         }
         grad = grad.map(|g| 0.5 * g);
     }
-    Ok(Evaluation { lml, grad, solver: Solver::Dense { llt, alpha: alpha_vec } })
+    Ok(Evaluation { lml, grad, solver: Solver::Dense { llt, alpha: alpha_vec }, jitter })
 }
 
 /// Fourier–Bessel features √(σp² w_n)·[1, cos(nωt), sin(nωt)] of the inputs, M × (2J+1).
@@ -288,7 +296,7 @@ fn eval_features(
     for i in 0..d {
         a[(i, i)] += s;
     }
-    let llt = cholesky(a)?;
+    let (llt, jitter) = cholesky(a)?;
     // α = K⁻¹y = (y − Ψ A⁻¹ Ψᵀ y)/s, computed through the residual r = y − Ψβ.
     let ycol = col(y);
     let mut beta = psi.transpose() * &ycol;
@@ -341,7 +349,7 @@ fn eval_features(
         let aa: f64 = alpha_vec.iter().map(|v| v * v).sum();
         grad[3] = 0.5 * h.noise_level * (aa - ((m as f64 - d as f64) / s + tr_ainv));
     }
-    Ok(Evaluation { lml, grad, solver: Solver::Features { weights, llt, psi_alpha, s } })
+    Ok(Evaluation { lml, grad, solver: Solver::Features { weights, llt, psi_alpha, s }, jitter })
 }
 
 /// The engine actually used for `m` training points at this length scale.
@@ -349,6 +357,13 @@ fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>>
     match engine {
         Engine::Dense => Ok(None),
         Engine::Features => match BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER) {
+            Some(w) if m.saturating_mul(2 * w.order() + 1) > MAX_FEATURE_CELLS => Err(GrainsError::InvalidArgument {
+                name: "t",
+                reason: format!(
+                    "{m} training points × {} features exceed {MAX_FEATURE_CELLS} values; use a shorter window",
+                    2 * w.order() + 1
+                ),
+            }),
             Some(w) => Ok(Some(w)),
             None => Err(GrainsError::InvalidArgument {
                 name: "length_scale",
@@ -358,9 +373,10 @@ fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>>
                 ),
             }),
         },
-        Engine::Auto => {
-            Ok(BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER).filter(|w| 2 * (2 * w.order() + 1) <= m))
-        }
+        Engine::Auto => Ok(BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER).filter(|w| {
+            let d = 2 * w.order() + 1;
+            2 * d <= m && m.saturating_mul(d) <= MAX_FEATURE_CELLS
+        })),
     }
 }
 
@@ -425,6 +441,7 @@ impl FittedGp {
             solver: e.solver,
             lml: e.lml,
             evaluations,
+            jitter: e.jitter,
         })
     }
 
@@ -439,6 +456,10 @@ impl FittedGp {
     /// LML evaluations the optimiser used (0 without optimisation).
     pub fn evaluations(&self) -> usize {
         self.evaluations
+    }
+    /// Jitter added to the diagonal of the final factorisation (0 when none was needed).
+    pub fn jitter(&self) -> f64 {
+        self.jitter
     }
     /// Whether the Features engine was used.
     pub fn uses_features(&self) -> bool {
@@ -471,22 +492,26 @@ impl FittedGp {
         match &self.solver {
             Solver::Dense { llt, alpha } => {
                 let n = self.t.len();
-                // K(t*, t), one column per test point.
-                let kt = Mat::from_fn(n, t_star.len(), |i, j| h.ess(t_star[j] - self.t[i]));
-                for (j, m) in mean.iter_mut().enumerate() {
-                    *m = (0..n).map(|i| kt[(i, j)] * alpha[i]).sum();
-                }
-                if let Some(out) = std.as_deref_mut() {
-                    // v = L \ k*, var = k** − vᵀv (clipped at 0, as scikit-learn).
-                    let mut v = kt;
-                    faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-                        llt.L(),
-                        v.as_mut(),
-                        faer::Par::Seq,
-                    );
-                    for (j, o) in out.iter_mut().enumerate() {
-                        let vv: f64 = (0..n).map(|i| v[(i, j)] * v[(i, j)]).sum();
-                        *o = (prior_var - vv).max(0.0);
+                // Blocks of test points keep the n × block cross-covariance small.
+                for start in (0..t_star.len()).step_by(PREDICT_BLOCK) {
+                    let ts = &t_star[start..(start + PREDICT_BLOCK).min(t_star.len())];
+                    // K(t*, t), one column per test point.
+                    let kt = Mat::from_fn(n, ts.len(), |i, j| h.ess(ts[j] - self.t[i]));
+                    for (j, m) in mean[start..start + ts.len()].iter_mut().enumerate() {
+                        *m = (0..n).map(|i| kt[(i, j)] * alpha[i]).sum();
+                    }
+                    if let Some(out) = std.as_deref_mut() {
+                        // v = L \ k*, var = k** − vᵀv (clipped at 0, as scikit-learn).
+                        let mut v = kt;
+                        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                            llt.L(),
+                            v.as_mut(),
+                            faer::Par::Seq,
+                        );
+                        for (j, o) in out[start..start + ts.len()].iter_mut().enumerate() {
+                            let vv: f64 = (0..n).map(|i| v[(i, j)] * v[(i, j)]).sum();
+                            *o = (prior_var - vv).max(0.0);
+                        }
                     }
                 }
             }
@@ -686,7 +711,7 @@ mod property_tests {
             let t: Vec<f64> = (0..n).map(|_| rng.uniform() * 500.0).collect();
             let h = Hyper::new(variance, length_scale, periodicity, noise).unwrap();
             let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { noise } else { 0.0 });
-            let llt = cholesky(k.clone()).unwrap();
+            let (llt, _) = cholesky(k.clone()).unwrap();
             let l = llt.L();
             let rebuilt = l * l.transpose();
             let tol = f64::EPSILON * 8.0 * n as f64 * (variance + noise);

@@ -47,6 +47,23 @@ const GL8: [(f64, f64); 8] = [
 ];
 /// Panels of the arc-length integral inside one loop.
 const ARC_PANELS: usize = 32;
+/// Most points a path may have (160 MB of coordinates): about 44 hours of samples at 62.5 Hz.
+pub const MAX_POINTS: usize = 10_000_000;
+
+/// `floor(x)` as a point count, or an error naming what to change when it is too many.
+fn point_count(x: f64, what: &str) -> Result<usize> {
+    if x.is_finite() && x >= 0.0 && x < MAX_POINTS as f64 {
+        Ok(x.floor() as usize)
+    } else {
+        Err(GrainsError::InvalidArgument {
+            name: "end_xy",
+            reason: format!(
+                "the path would have {x:.3e} {what}, more than {MAX_POINTS}; use a shorter path, a larger advance \
+                 or fewer points per loop"
+            ),
+        })
+    }
+}
 
 /// A spiral trajectory: circle radius CR, advance AV per loop, speed fraction MV.
 #[derive(Debug, Clone, PartialEq)]
@@ -191,7 +208,7 @@ impl SpiralTrajectory {
         let line = line_between(start_xy, end_xy)?;
         let theta_end = self.end_angle(&line);
         let step = 2.0 * PI / points_per_loop as f64;
-        let n = (theta_end / step * (1.0 + 1e-12)).floor() as usize;
+        let n = point_count(theta_end / step * (1.0 + 1e-12), "waypoints")?;
         let mut out: Vec<[f64; 2]> = (0..=n).map(|i| self.point(&line, i as f64 * step)).collect();
         if theta_end - n as f64 * step > 1e-9 * step {
             out.push(self.point(&line, theta_end));
@@ -206,7 +223,7 @@ impl SpiralTrajectory {
         let theta_end = self.end_angle(&line);
         let total = self.arc_length_to(theta_end);
         let ds = self.speed_m_s() / self.sample_rate_hz;
-        let n = (total / ds * (1.0 + 1e-12)).floor() as usize;
+        let n = point_count(total / ds * (1.0 + 1e-12), "samples")?;
         let mut out = Vec::with_capacity(n + 1);
         let mut theta = 0.0_f64;
         for k in 0..=n {
@@ -244,6 +261,12 @@ fn line_between(start: [f64; 2], end: [f64; 2]) -> Result<Line> {
     }
     let (xu, yu) = (end[0] - start[0], end[1] - start[1]);
     let length = xu.hypot(yu);
+    if !length.is_finite() {
+        return Err(GrainsError::InvalidArgument {
+            name: "end_xy",
+            reason: format!("the distance from start_xy to end_xy overflows ({xu}, {yu})"),
+        });
+    }
     if length <= 0.0 {
         return Err(GrainsError::InvalidArgument {
             name: "end_xy",
@@ -346,5 +369,11 @@ mod tests {
         assert!(s.waypoints([0.0, 0.0], [0.0, 0.0], 10).is_err());
         assert!(s.waypoints([0.0, 0.0], [1.0, 0.0], 2).is_err());
         assert!(s.sample_positions([f64::NAN, 0.0], [1.0, 0.0]).is_err());
+        assert!(s.waypoints([0.0, 0.0], [1.0, 0.0], 1_000_000_000).is_err());
+        assert!(s.sample_positions([-1e308, 0.0], [1e308, 0.0]).is_err());
+        let slow = SpiralTrajectory::new(0.02, 0.01, 0.2, 1e-300, 62.5).unwrap();
+        assert!(slow.sample_positions([0.0, 0.0], [0.01, 0.0]).is_err());
+        let tiny = SpiralTrajectory::new(0.02, 1e-300, 0.2, 0.1, 62.5).unwrap();
+        assert!(tiny.waypoints([0.0, 0.0], [0.01, 0.0], 10).is_err());
     }
 }

@@ -54,3 +54,9 @@ pub fn points_2d<'py>(py: Python<'py>, pts: &[[f64; 2]]) -> PyResult<Bound<'py, 
     debug_assert_eq!(shaped.shape(), [pts.len(), 2]);
     Ok(shaped)
 }
+
+/// A count argument taken as a Python int of any sign, so that a negative one is an
+/// `InvalidInputError` (a `ValueError`) rather than pyo3's `OverflowError`.
+pub fn count(v: i64, name: &str) -> PyResult<usize> {
+    usize::try_from(v).map_err(|_| invalid_input(format!("`{name}` must be a non-negative count, got {v}")))
+}

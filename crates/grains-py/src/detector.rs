@@ -1,6 +1,6 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
-use crate::conv::{array_1d, pair, vec_1d};
+use crate::conv::{array_1d, count, pair, vec_1d};
 use crate::errors::IntoPy;
 use crate::filters::PyForcePipeline;
 use crate::gp::engine as parse_engine;
@@ -62,10 +62,16 @@ impl PyDecision {
     fn alarm_index(&self) -> Option<usize> {
         self.inner.alarm.map(|a| a.0)
     }
-    /// "z_score" or "force_limit", or None.
+    /// "z_score", "force_limit" or "model_fault" (no model covered a sample: refits failed
+    /// until the horizon ran out; a fail-safe stop), or None.
     #[getter]
     fn alarm_reason(&self) -> Option<&'static str> {
         self.inner.alarm.map(|a| a.1.as_str())
+    }
+    /// Whether a refit due at this sample failed (see ``ProximityDetector.last_refit_error``).
+    #[getter]
+    fn refit_failed(&self) -> bool {
+        self.inner.refit_failed
     }
     fn __repr__(&self) -> String {
         let d = &self.inner;
@@ -95,7 +101,7 @@ pub struct PyRunResult {
     /// First alarm sample, or None.
     #[pyo3(get)]
     stop_index: Option<usize>,
-    /// "z_score" or "force_limit", or None.
+    /// "z_score", "force_limit" or "model_fault", or None.
     #[pyo3(get)]
     stop_reason: Option<&'static str>,
 }
@@ -158,11 +164,14 @@ pub struct PyProximityDetector {
     inner: ProximityDetector,
 }
 
+// The signature below spells the core's defaults as literals so that Python shows them.
+const _: () = assert!(detector::DEFAULT_WINDOW == 2000 && detector::DEFAULT_HORIZON == 1000);
+
 #[pymethods]
 impl PyProximityDetector {
     #[new]
     #[pyo3(signature = (
-        *, threshold, periodicity, window = detector::DEFAULT_WINDOW, horizon = detector::DEFAULT_HORIZON,
+        *, threshold, periodicity, window = 2000, horizon = 1000,
         stride = None, optimize = true, variance = 1.0, length_scale = 1.0, noise_level = 0.1,
         periodicity_bounds = None, variance_bounds = None, length_scale_bounds = None, noise_level_bounds = None,
         normalize_y = false, engine = "auto", alpha = core_gp::DEFAULT_ALPHA,
@@ -173,9 +182,9 @@ impl PyProximityDetector {
     fn new(
         threshold: f64,
         periodicity: f64,
-        window: usize,
-        horizon: usize,
-        stride: Option<usize>,
+        window: i64,
+        horizon: i64,
+        stride: Option<i64>,
         optimize: bool,
         variance: f64,
         length_scale: f64,
@@ -208,16 +217,12 @@ impl PyProximityDetector {
             }
         }
         let gp = GpConfig { bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..defaults.gp };
-        let cfg = DetectorConfig {
-            threshold,
-            window,
-            horizon,
-            stride: stride.unwrap_or(horizon),
-            optimize,
-            gp,
-            max_gap_s,
-            force_limit_n,
+        let (window, horizon) = (count(window, "window")?, count(horizon, "horizon")?);
+        let stride = match stride {
+            Some(s) => count(s, "stride")?,
+            None => horizon,
         };
+        let cfg = DetectorConfig { threshold, window, horizon, stride, optimize, gp, max_gap_s, force_limit_n };
         let mut inner = ProximityDetector::new(cfg).py()?;
         if let Some(p) = preprocess {
             inner = inner.with_preprocess(p.inner.clone());
@@ -288,6 +293,11 @@ impl PyProximityDetector {
     #[getter]
     fn alarm_index(&self) -> Option<usize> {
         self.inner.alarm().map(|a| a.0)
+    }
+    /// Why the last failed refit failed (kept until ``reset``), or None.
+    #[getter]
+    fn last_refit_error(&self) -> Option<String> {
+        self.inner.last_refit_error().map(|e| e.to_string())
     }
     /// The last refit: a dict with ``at_sample``, ``variance``, ``length_scale``,
     /// ``periodicity``, ``noise_level``, ``log_marginal_likelihood``, ``evaluations``; or None.

@@ -49,9 +49,9 @@ pub fn to_pyerr(e: GrainsError) -> PyErr {
             raise(py, |c| &c.invalid_input, msg)
         }
         GrainsError::TimeNotIncreasing { .. } | GrainsError::SampleGap { .. } => raise(py, |c| &c.timestamp, msg),
-        GrainsError::NotPositiveDefinite { .. }
-        | GrainsError::NonFiniteObjective { .. }
-        | GrainsError::ModelExpired { .. } => raise(py, |c| &c.numerical, msg),
+        GrainsError::NotPositiveDefinite { .. } | GrainsError::NonFiniteObjective { .. } => {
+            raise(py, |c| &c.numerical, msg)
+        }
         GrainsError::NotFitted => raise(py, |c| &c.not_fitted, msg),
     })
 }

@@ -236,7 +236,8 @@ pub struct PyForcePipeline {
 impl PyForcePipeline {
     #[new]
     #[pyo3(signature = (*, n_still, order, cutoff_hz, sample_rate_hz = 62.5))]
-    fn new(n_still: usize, order: usize, cutoff_hz: f64, sample_rate_hz: f64) -> PyResult<Self> {
+    fn new(n_still: i64, order: i64, cutoff_hz: f64, sample_rate_hz: f64) -> PyResult<Self> {
+        let (n_still, order) = (conv::count(n_still, "n_still")?, conv::count(order, "order")?);
         let inner = filter::ForcePipeline::force(n_still, order, cutoff_hz, sample_rate_hz).map_err(to_pyerr)?;
         Ok(Self { inner, settings: (n_still, order, cutoff_hz, sample_rate_hz) })
     }

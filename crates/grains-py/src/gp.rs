@@ -1,6 +1,6 @@
 //! The fitted GP model behind `grains.GaussianProcess` (which holds the estimator API).
 
-use crate::conv::{array_1d, vec_1d};
+use crate::conv::{array_1d, count, vec_1d};
 use crate::errors::{invalid_input, IntoPy};
 use grains_core::gp::{self, Engine, FittedGp, GpConfig};
 use grains_core::kernel::{Bounds, Hyper};
@@ -49,7 +49,7 @@ impl PyFittedGp {
         normalize_y: bool,
         engine: &str,
         optimize: bool,
-        max_iter: usize,
+        max_iter: i64,
     ) -> PyResult<Self> {
         let (t, y) = (vec_1d(t, "t")?, vec_1d(y, "y")?);
         let engine = self::engine(engine)?;
@@ -59,7 +59,7 @@ impl PyFittedGp {
             alpha,
             normalize_y,
             engine,
-            options: Options { max_iter, ..Options::default() },
+            options: Options { max_iter: count(max_iter, "max_iter")?, ..Options::default() },
         };
         let inner = py.detach(move || FittedGp::fit(&cfg, &t, &y, optimize, None)).py()?;
         Ok(Self { inner, engine })
@@ -117,6 +117,11 @@ impl PyFittedGp {
     #[getter]
     fn evaluations(&self) -> usize {
         self.inner.evaluations()
+    }
+    /// Jitter added to the diagonal to factor the kernel matrix (0.0 when none was needed).
+    #[getter]
+    fn jitter(&self) -> f64 {
+        self.inner.jitter()
     }
     /// "features" or "dense": the engine that solved this fit.
     #[getter]

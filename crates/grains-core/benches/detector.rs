@@ -1,5 +1,6 @@
-//! Latency of the real-time loop: one `push`, one dense refit at M = 2000 with fixed
-//! hyperparameters, one Features refit, and tuned refits (warm and cold start).
+//! Latency of the real-time loop: one `push` between refits and the `push` that refits, one
+//! dense refit at M = 2000 with fixed hyperparameters, one Features refit, and tuned refits
+//! (warm and cold start).
 //!
 //! `cargo bench -p grains-core`; the comparison with scikit-learn on the same data is
 //! `benchmarks/gp_vs_sklearn.py`.
@@ -65,12 +66,19 @@ fn benches(c: &mut Criterion) {
     }
     let i = M + 10;
     c.bench_function("push_one_sample", |b| {
-        b.iter_batched(
-            || det.clone(),
-            |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()),
-            BatchSize::LargeInput,
-        )
+        b.iter_batched(|| det.clone(), |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()), BatchSize::LargeInput)
     });
+    // The worst case: the push that completes a stride and refits (tuned, warm-started).
+    for k in M + 10..M + 999 {
+        det.push(k as f64 / 62.5, force(k), 0.0).unwrap();
+    }
+    let k = M + 999;
+    let mut g = c.benchmark_group("push_that_refits");
+    g.sample_size(20);
+    g.bench_function("tuned_M2000", |b| {
+        b.iter_batched(|| det.clone(), |mut d| black_box(d.push(k as f64 / 62.5, force(k), 0.0).unwrap()), BatchSize::LargeInput)
+    });
+    g.finish();
 }
 
 criterion_group!(detector_benches, benches);

@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-testbed = pytest.importorskip("grains.testbed", reason="extension built without the 'testbed' feature")
+testbed = pytest.importorskip(
+    "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
+)
 
 from grains import InvalidInputError  # noqa: E402
 from grains.testbed import (  # noqa: E402
@@ -176,7 +178,7 @@ def test_run_log_fields_stop_and_save_load(tmp_path):
     f = tmp_path / "run.npz"
     log.save(f)
     back = ProbeLog.load(f)
-    for name in ("t_s", "xy_m", "force_n", "force_z_n", "gap_m", "state", "dynamic_grains"):
+    for name in ("t_s", "xy_m", "force_n", "force_z_n", "gap_m", "state", "z", "dynamic_grains"):
         np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
     assert (back.stop_index, back.contact_index, back.collided) == (10, None, False)
     assert back.sensing_range_m == log.sensing_range_m and back.meta == log.meta
@@ -214,3 +216,14 @@ def test_gap_of_shapes_matches_python_geometry():
         want = min(o.distance_m(tuple(p)) for o in objs) - 0.005
         assert g == pytest.approx(want, abs=1e-9)
     assert math.isfinite(log.gap_m[0])
+
+
+def test_drives_the_real_proximity_detector():
+    import grains
+
+    bed = GranularBed(**SMALL)
+    x = np.linspace(0.02, 0.04, 80)
+    det = grains.ProximityDetector(threshold=50.0, periodicity=40.0, window=40, horizon=20)
+    log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=det, progress=False)
+    assert log.state[0] == "warming_up" and log.state[-1] in ("clear", "proximity")
+    assert np.isnan(log.z[:39]).all() and np.isfinite(log.z[45:]).all()

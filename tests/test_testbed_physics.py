@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-testbed = pytest.importorskip("grains.testbed", reason="extension built without the 'testbed' feature")
+testbed = pytest.importorskip(
+    "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
+)
 
 import grains  # noqa: E402
 from grains.testbed import BuriedCylinder, GranularBed  # noqa: E402

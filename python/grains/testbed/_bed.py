@@ -372,6 +372,7 @@ class GranularBed:
         gap = np.full(n, np.inf)
         dyn = np.zeros(n, dtype=np.int64)
         states = [""] * n
+        zs = np.full(n, np.nan)
         contact_index = stop_index = None
         if progress is None:
             progress = sys.stderr.isatty()
@@ -387,6 +388,9 @@ class GranularBed:
                     decision = detector.push(k / SAMPLE_RATE_HZ, fx, fy)
                     state = str(getattr(decision, "state", ""))
                     states[k] = state
+                    z = getattr(decision, "z", None)
+                    if isinstance(z, int | float):
+                        zs[k] = z
                     if state == "proximity" and stop_index is None:
                         stop_index = k
                 if touching and contact_index is None:
@@ -432,6 +436,7 @@ class GranularBed:
             force_z_n=fz[sl],
             gap_m=gap[sl],
             state=np.array(states[:k_end], dtype=str),
+            z=zs[sl],
             dynamic_grains=dyn[sl],
             contact_index=contact_index,
             stop_index=stop_index,

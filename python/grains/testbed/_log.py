@@ -42,6 +42,8 @@ class ProbeLog:
         without an object at the probe's depths).
     state : (N,) str
         The detector's decision state per sample ("" without a detector).
+    z : (N,) float64
+        The detector's z-score per sample, if its decisions have a ``z`` (NaN otherwise).
     dynamic_grains : (N,) int64
         Grains simulated dynamically during each sample.
     contact_index : int or None
@@ -63,6 +65,7 @@ class ProbeLog:
     force_z_n: np.ndarray
     gap_m: np.ndarray
     state: np.ndarray
+    z: np.ndarray
     dynamic_grains: np.ndarray
     contact_index: int | None
     stop_index: int | None
@@ -91,7 +94,7 @@ class ProbeLog:
 
         Format (schema ``grains.testbed.ProbeLog``, version 1): arrays ``t_s`` (N,),
         ``xy_m`` (N, 2), ``force_n`` (N, 2), ``force_z_n`` (N,), ``gap_m`` (N,), ``state``
-        (N,) unicode, ``dynamic_grains`` (N,) int64, and ``header``, a 0-d unicode array
+        (N,) unicode, ``z`` (N,), ``dynamic_grains`` (N,) int64, and ``header``, a 0-d unicode array
         holding JSON: ``{"schema", "version", "contact_index", "stop_index",
         "sensing_range_m", "collided", "meta"}`` (null for None). No pickles: it loads with
         ``np.load(path, allow_pickle=False)``.
@@ -115,6 +118,7 @@ class ProbeLog:
                 force_z_n=self.force_z_n,
                 gap_m=self.gap_m,
                 state=self.state.astype(str),
+                z=self.z,
                 dynamic_grains=self.dynamic_grains,
             )
 
@@ -137,7 +141,7 @@ class ProbeLog:
                     f"{os.fspath(path)!r} is ProbeLog version {header.get('version')}; this GRAINS reads "
                     f"version {SCHEMA_VERSION}"
                 )
-            arrays = {k: z[k] for k in ("t_s", "xy_m", "force_n", "force_z_n", "gap_m", "state", "dynamic_grains")}
+            arrays = {k: z[k] for k in ("t_s", "xy_m", "force_n", "force_z_n", "gap_m", "state", "z", "dynamic_grains")}
         n = len(arrays["t_s"])
         if any(len(a) != n for a in arrays.values()):
             raise GrainsError(f"{os.fspath(path)!r} is corrupt: its arrays differ in length")

@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
 
             replay_generated(args.out, seed=args.seed)
         else:
-            from grains.demo import testbed_demo  # type: ignore[attr-defined]
+            from grains.testbed.demo import testbed_demo
 
             testbed_demo(args.out, seed=args.seed)
     except grains.GrainsError as exc:

@@ -142,3 +142,13 @@ def test_full_cylinder_under_spiral(full_bed):
     fc, fe = with_cyl.force_magnitude_n[last3].mean(), empty.force_magnitude_n[last3].mean()
     print(f"\nfull cylinder (spiral): last 3 cm |f| {fc:.3f} N vs empty {fe:.3f} N ({100 * (fc / fe - 1):+.0f} %)")
     assert fc > fe
+
+
+@pytest.mark.slow
+def test_quick_start_demo(tmp_path):
+    from grains.testbed.demo import testbed_demo
+
+    r = testbed_demo(tmp_path, progress=False)
+    print(f"\ndemo: z̄ = {r['threshold']:.2f}, ζ = {r['sensing_range_m']}, collided = {r['collided']}")
+    assert (tmp_path / "testbed_demo_sand.png").stat().st_size > 1000
+    assert r["stop_index"] is not None or r["collided"]

@@ -5,9 +5,14 @@ wooden-cylinder stand-in, spirals the probe towards it with a :class:`grains.Pro
 listening to the virtual F/T sensor, stops at the alarm, prints the sensing range ζ and whether
 the probe collided, and writes a top-view PNG (like the paper's Fig. 6(f)) and the run's log.
 
-For speed the detector's window is 2 loops (M = 878 samples, 14 s) and its horizon one loop
-(M* = 439) instead of the paper's M = 2000, M* = 1000; the threshold is the paper's sand
-z̄ = 3.9 unless given.
+For speed the detector's window is 2 loops (M = 877 samples, 14 s) and its horizon one loop
+(M* = 439) instead of the paper's M = 2000, M* = 1000.
+
+The threshold z̄ is calibrated first, as the paper does (*Generalization to Various GMs*): the
+same spiral in the same bed without the cylinder, and z̄ = the largest z-score seen there. The
+paper's sand value 3.9 does not carry over to the simulated bed: in the empty simulated sand bed
+z reaches ≈ 4.5 within 35 s, so z̄ = 3.9 raises false alarms. Pass ``threshold=`` to skip the
+calibration.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 import grains
 from grains.testbed._bed import GranularBed, spiral_towards
@@ -28,7 +35,8 @@ def testbed_demo(
     *,
     seed: int = 0,
     material: str = "sand",
-    threshold: float = 3.9,
+    threshold: float | None = None,
+    calibration_s: float = 35.0,
     window: int | None = None,
     horizon: int | None = None,
     progress: bool | None = None,
@@ -47,8 +55,23 @@ def testbed_demo(
     period = traj.period_samples
     window = window or int(round(2 * period))
     horizon = horizon or int(round(period))
-    detector = grains.ProximityDetector(threshold=threshold, periodicity=period, window=window, horizon=horizon)
     path = spiral_towards((0.08, 0.07), (0.20, 0.07))
+    t_cal = 0.0
+    if threshold is None:
+        # Calibration: no object, same path; z̄ = max z (the paper's rule).
+        t2 = time.monotonic()
+        empty = GranularBed(material=material, seed=seed)
+        probe = grains.ProximityDetector(threshold=1e9, periodicity=period, window=window, horizon=horizon)
+        n_cal = int(round(calibration_s * 62.5))
+        print(
+            f"calibrating z̄: {calibration_s:.0f} s of the same spiral in the bed without the cylinder ...",
+            file=sys.stderr,
+        )
+        cal = empty.run_probe(path[:n_cal], depth_m=0.04, detector=probe, stop_on_alarm=False, progress=progress)
+        threshold = float(np.nanmax(cal.z))
+        t_cal = time.monotonic() - t2
+        print(f"calibrated z̄ = {threshold:.2f} (max z over {len(cal)} samples of the empty bed)")
+    detector = grains.ProximityDetector(threshold=threshold, periodicity=period, window=window, horizon=horizon)
     print(
         f"{bed.n_grains_} grains of {material}; probe 4 cm deep spiralling from x = 0.08 m towards the "
         f"cylinder at x = 0.20 m (T = {period:.0f} samples, window {window}, horizon {horizon}, z̄ = {threshold})",
@@ -79,6 +102,8 @@ def testbed_demo(
         "samples": len(log),
         "run_wall_s": t_run,
         "settle_wall_s": t_settle,
+        "calibration_wall_s": t_cal,
+        "threshold": threshold,
         "png": str(png),
         "log": str(npz),
     }

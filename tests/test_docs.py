@@ -13,8 +13,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def readme_blocks(lang: str) -> list[str]:
+    """The README's code blocks in ``lang``, except those marked ``<!-- not run ... -->``."""
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    return re.findall(rf"```{lang}\n(.*?)```", text, flags=re.S)
+    found = re.findall(rf"(<!-- not run[^>]*-->\n)?```{lang}\n(.*?)```", text, flags=re.S)
+    return [code for marker, code in found if not marker]
 
 
 def test_readme_python_examples_run(capsys):

@@ -7,16 +7,22 @@ import numpy.typing as npt
 
 __all__ = [
     "ButterworthLowPass",
-    "DEFAULT_ALPHA",
     "Decision",
+    "DEFAULT_ALPHA",
+    "default_bounds",
     "FittedGp",
     "ForcePipeline",
     "ForceThresholdDetector",
+    "ProbeRun",
     "ProximityDetector",
     "RunResult",
+    "SettledBed",
     "SpiralTrajectory",
+    "testbed_constants",
+    "testbed_material",
+    "testbed_material_names",
+    "testbed_validate",
     "Zeroing",
-    "default_bounds",
 ]
 DEFAULT_ALPHA: float
 
@@ -221,3 +227,84 @@ class ForcePipeline:
     def reset(self) -> None: ...
     @property
     def is_ready(self) -> bool: ...
+
+# --- test bed (built with the cargo feature "testbed") ---
+def testbed_material_names() -> list[str]: ...
+def testbed_material(name: str) -> dict[str, Any]: ...
+def testbed_constants() -> dict[str, Any]: ...
+def testbed_validate(
+    *,
+    material: dict[str, Any],
+    size_m: tuple[float, float, float],
+    fill_height_m: float,
+    seed: int,
+    objects: list[dict[str, Any]],
+) -> None: ...
+
+@final
+class SettledBed:
+    @staticmethod
+    def settle(
+        *,
+        material: dict[str, Any],
+        size_m: tuple[float, float, float],
+        fill_height_m: float,
+        seed: int,
+        objects: list[dict[str, Any]],
+    ) -> SettledBed: ...
+    @staticmethod
+    def from_grains(
+        *,
+        material: dict[str, Any],
+        size_m: tuple[float, float, float],
+        fill_height_m: float,
+        seed: int,
+        objects: list[dict[str, Any]],
+        positions: npt.NDArray[np.float64],
+        rotations: npt.NDArray[np.float64],
+        diameters: npt.NDArray[np.float64],
+        settle_steps: int,
+        final_max_speed_m_s: float,
+    ) -> SettledBed: ...
+    def grains(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    @property
+    def n_grains(self) -> int: ...
+    @property
+    def surface_height_m(self) -> float: ...
+    @property
+    def settle_steps(self) -> int: ...
+    @property
+    def final_max_speed_m_s(self) -> float: ...
+    @property
+    def material(self) -> dict[str, Any]: ...
+    def object_z_ranges(self) -> list[tuple[float, float]]: ...
+
+@final
+class ProbeRun:
+    def __new__(
+        cls,
+        bed: SettledBed,
+        *,
+        depth_m: float,
+        start_xy_m: tuple[float, float],
+        noise_std_n: float = 0.0,
+        zero_offset_n: tuple[float, float] = ...,
+        noise_seed: int = 0,
+        active_radius_m: float | None = None,
+        active_behind_m: float | None = None,
+    ) -> Self: ...
+    def advance(self, x: float, y: float) -> tuple[float, float, float, float, bool, int]: ...
+    def grain_positions(self) -> npt.NDArray[np.float64]: ...
+    def initial_positions(self) -> npt.NDArray[np.float64]: ...
+    def gap_m(self) -> float: ...
+    def probe_position(self) -> tuple[float, float, float]: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def max_dynamic_grains(self) -> int: ...
+    @property
+    def active_radius_m(self) -> float: ...
+    @property
+    def surface_height_m(self) -> float: ...

@@ -146,7 +146,9 @@ class GaussianProcess:
         maximise the log marginal likelihood within the bounds, starting from the constructor's
         values (one start, as scikit-learn with ``n_restarts_optimizer=0``). Returns self."""
         lower, upper = self._bounds()
-        hyper = [_number(getattr(self, name), name) for name in ("variance", "length_scale", "periodicity", "noise_level")]
+        hyper = [
+            _number(getattr(self, name), name) for name in ("variance", "length_scale", "periodicity", "noise_level")
+        ]
         self._model = _grains.FittedGp.fit(
             t,
             y,

@@ -66,7 +66,11 @@ fn benches(c: &mut Criterion) {
     }
     let i = M + 10;
     c.bench_function("push_one_sample", |b| {
-        b.iter_batched(|| det.clone(), |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()), BatchSize::LargeInput)
+        b.iter_batched(
+            || det.clone(),
+            |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()),
+            BatchSize::LargeInput,
+        )
     });
     // The worst case: the push that completes a stride and refits (tuned, warm-started).
     for k in M + 10..M + 999 {
@@ -76,7 +80,11 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("push_that_refits");
     g.sample_size(20);
     g.bench_function("tuned_M2000", |b| {
-        b.iter_batched(|| det.clone(), |mut d| black_box(d.push(k as f64 / 62.5, force(k), 0.0).unwrap()), BatchSize::LargeInput)
+        b.iter_batched(
+            || det.clone(),
+            |mut d| black_box(d.push(k as f64 / 62.5, force(k), 0.0).unwrap()),
+            BatchSize::LargeInput,
+        )
     });
     g.finish();
 }

@@ -10,16 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 /// `grains._errors.InvalidInputError(msg)`, the error of every bad argument here.
-fn invalid(py: Python<'_>, msg: impl Into<String>) -> PyErr {
-    let msg = msg.into();
-    match py
-        .import("grains._errors")
-        .and_then(|m| m.getattr("InvalidInputError"))
-        .and_then(|cls| cls.call1((msg.clone(),)))
-    {
-        Ok(err) => PyErr::from_value(err),
-        Err(e) => e,
-    }
+fn invalid(_py: Python<'_>, msg: impl Into<String>) -> PyErr {
+    crate::errors::invalid_input(msg)
 }
 
 fn to_pyerr(py: Python<'_>, e: tb::TestbedError) -> PyErr {

@@ -1,4 +1,4 @@
-"""Shared fixtures: seeded force-like signals."""
+"""Shared test helpers: seeded force-like signals and an isolated test-bed cache."""
 
 from __future__ import annotations
 
@@ -23,6 +23,10 @@ def periodic_force(
     return t, y
 
 
-@pytest.fixture
-def force_signal():
-    return periodic_force
+@pytest.fixture(scope="module")
+def isolated_bed_cache(tmp_path_factory):
+    """Points the test bed's cache of settled beds at a fresh folder for one test module."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
+    yield
+    mp.undo()

@@ -24,12 +24,8 @@ from grains.testbed import (  # noqa: E402
 SMALL = {"size_m": (0.08, 0.06, 0.05), "fill_height_m": 0.035}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _cache_dir(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
-    yield
-    mp.undo()
+# Settled beds are cached in a folder of this module's own (see conftest.py).
+pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 
 
 class _Never:

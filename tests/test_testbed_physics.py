@@ -21,12 +21,8 @@ SHORT_BED = {"size_m": (0.16, 0.12, 0.09), "fill_height_m": 0.065}
 Y = 0.06
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _cache_dir(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
-    yield
-    mp.undo()
+# Settled beds are cached in a folder of this module's own (see conftest.py).
+pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 
 
 @pytest.fixture(scope="module")

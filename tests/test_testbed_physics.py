@@ -106,7 +106,8 @@ def test_full_depth_exponent_and_speed(full_bed):
 @pytest.mark.slow
 def test_full_wedge(full_bed):
     for h in (0.03, 0.04):
-        reach, n_moved, region = C.wedge_reach_m(full_bed, h, 0.08, 0.2 * C.V_MAX_M_S, 0.05, 0.07)
+        # A region of 2.5 h, so that the front found is the wedge's, not the region's edge.
+        reach, n_moved, region = C.wedge_reach_m(full_bed, h, 0.08, 0.2 * C.V_MAX_M_S, 0.05, 0.07, 2.5 * h)
         print(f"\nfull wedge h = {h}: reach {reach:.4f} m = {reach / h:.2f} h ({n_moved} grains moved)")
         assert reach < region - 0.01
         assert 1.5 * h <= reach <= 2.0 * h
@@ -130,7 +131,8 @@ def test_full_cylinder_under_spiral(full_bed):
     cyl = BuriedCylinder(center_xy_m=(0.17, 0.07), radius_m=0.02, top_depth_m=0.01)
     bed = GranularBed(objects=[cyl], **FULL_BED)
     traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
-    path = np.asarray(traj.sample_positions((0.04, 0.07), (0.20, 0.07)))
+    # The spiral reaches 2 CR beyond its end point: end at x = 0.18 to stay inside the 0.24 m bed.
+    path = np.asarray(traj.sample_positions((0.04, 0.07), (0.18, 0.07)))
     with_cyl = bed.run_probe(path, depth_m=0.04, progress=False)
     assert with_cyl.collided
     empty = full_bed.run_probe(path[: len(with_cyl)], depth_m=0.04, progress=False)

@@ -41,14 +41,22 @@ def depth_exponent(bed: GranularBed, depths_m, length_m, speed_m_s, x0, y) -> tu
 
 
 def wedge_reach_m(
-    bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, x0: float, y: float
+    bed: GranularBed,
+    depth_m: float,
+    length_m: float,
+    speed_m_s: float,
+    x0: float,
+    y: float,
+    active_radius_m: float | None = None,
 ) -> tuple[float, int, float]:
     """Front of the grains displaced by more than a tenth of a diameter during a straight drag,
     ahead of the probe's final axis, within ±1 cm of the drag line. The reference positions
     are those after insertion, so the heave of pushing the probe in does not count.
-    Returns (reach m, grains displaced, reach of the simulated region m)."""
+    ``active_radius_m`` widens the simulated region (default: the bed's own rule) so that the
+    front is not cut off by it. Returns (reach m, grains displaced, reach of the simulated
+    region m)."""
     path = straight_path(x0, x0 + length_m, y, speed_m_s)
-    run = bed.start_run(path[0], depth_m=depth_m)
+    run = bed.start_run(path[0], depth_m=depth_m, active_radius_m=active_radius_m)
     p0 = run.grain_positions()
     for x, yy in path:
         run.advance(x, yy)

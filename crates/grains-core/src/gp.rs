@@ -15,7 +15,7 @@
 //! `normalize_y` (subtract the mean, divide by the standard deviation of y, and scale the
 //! predictions back), and a predictive standard deviation that includes the white-noise level.
 
-use crate::error::{check_finite, check_positive, check_same_len, GrainsError, Result};
+use crate::error::{check_finite, check_same_len, GrainsError, Result};
 use crate::kernel::{BesselWeights, Bounds, Hyper};
 use crate::optimize::{self, Options};
 use faer::linalg::solvers::{Llt, Solve};
@@ -555,11 +555,6 @@ impl FittedGp {
         self.predict_into(t_star, &mut mean, Some(&mut std))?;
         Ok((mean, std))
     }
-}
-
-/// Checks a positive scalar hyperparameter (re-exported for the bindings' messages).
-pub fn check_hyperparameter(name: &'static str, v: f64) -> Result<()> {
-    check_positive(name, v)
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 
 use crate::conv::{array_1d, count, vec_1d};
 use crate::errors::{invalid_input, IntoPy};
-use grains_core::gp::{self, Engine, FittedGp, GpConfig};
+use grains_core::gp::{Engine, FittedGp, GpConfig};
 use grains_core::kernel::{Bounds, Hyper};
 use grains_core::optimize::Options;
 use numpy::PyArray1;
@@ -140,6 +140,3 @@ pub fn default_bounds(periodicity: f64) -> PyResult<([f64; 4], [f64; 4])> {
     let b = Bounds::around_period(periodicity, 0.1).py()?;
     Ok((b.lower, b.upper))
 }
-
-/// scikit-learn's default ``alpha``.
-pub const DEFAULT_ALPHA: f64 = gp::DEFAULT_ALPHA;

@@ -19,7 +19,7 @@ fn _grains(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<spiral::PySpiral>()?;
     m.add_class::<gp::PyFittedGp>()?;
     m.add_function(wrap_pyfunction!(gp::default_bounds, m)?)?;
-    m.add("DEFAULT_ALPHA", gp::DEFAULT_ALPHA)?;
+    m.add("DEFAULT_ALPHA", grains_core::gp::DEFAULT_ALPHA)?;
     m.add_class::<detector::PyDecision>()?;
     m.add_class::<detector::PyRunResult>()?;
     m.add_class::<detector::PyProximityDetector>()?;

@@ -149,8 +149,7 @@ fn testbed_validate(
     seed: u64,
     objects: &Bound<'_, PyList>,
 ) -> PyResult<()> {
-    let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
-    spec.validate().map_err(|e| to_pyerr(py, e))
+    valid_spec(py, material, size_m, fill_height_m, seed, objects).map(|_| ())
 }
 
 /// A poured and settled granular bed (private; see ``grains.testbed.GranularBed``).
@@ -175,6 +174,20 @@ fn spec_from(
     Ok(tb::BedSpec { material, size_m, fill_height_m, seed, objects: objs, sim: tb::SimSettings::default() })
 }
 
+/// [`spec_from`], then the core's validation of the whole spec.
+fn valid_spec(
+    py: Python<'_>,
+    material: &Bound<'_, PyDict>,
+    size_m: [f64; 3],
+    fill_height_m: f64,
+    seed: u64,
+    objects: &Bound<'_, PyList>,
+) -> PyResult<tb::BedSpec> {
+    let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
+    spec.validate().map_err(|e| to_pyerr(py, e))?;
+    Ok(spec)
+}
+
 #[pymethods]
 impl PySettledBed {
     /// Pours and settles a bed (releases the GIL; tens of seconds for tens of thousands of
@@ -189,8 +202,7 @@ impl PySettledBed {
         seed: u64,
         objects: &Bound<'_, PyList>,
     ) -> PyResult<Self> {
-        let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
-        spec.validate().map_err(|e| to_pyerr(py, e))?;
+        let spec = valid_spec(py, material, size_m, fill_height_m, seed, objects)?;
         let bed = py.detach(|| tb::SettledBed::settle(&spec)).map_err(|e| to_pyerr(py, e))?;
         Ok(PySettledBed { inner: bed })
     }

@@ -17,6 +17,7 @@ import numpy as np
 
 import grains
 from grains.testbed import GranularBed
+from grains.testbed._bed import _C, SAMPLE_RATE_HZ
 
 
 def main() -> None:
@@ -38,7 +39,7 @@ def main() -> None:
     n = min(len(path), int(round(args.seconds * 62.5)))
     log = bed.run_probe(path[:n], depth_m=args.depth_m, progress=True)
     wall = log.meta["run_wall_s"]
-    steps = 4 * len(log)
+    steps = len(log) * max(1, round(1.0 / (SAMPLE_RATE_HZ * _C["dt_s"])))  # physics steps while probing
     print(f"material {args.material}: {bed.n_grains_} grains in the bed, settled in {t_settle:.1f} s")
     print(
         f"dynamic grains: median {int(np.median(log.dynamic_grains))}, max {log.meta['max_dynamic_grains']}; "

@@ -12,12 +12,15 @@ Main names:
 * :class:`ProximityDetector` — the streaming detector (``push`` one sample, ``run`` arrays).
 * :class:`ForceThresholdDetector` — the fixed-force baseline.
 * :class:`GaussianProcess` — the GP itself, scikit-learn style.
+* :func:`calibrate` / :class:`Calibration` — D = {MV*, T*, z̄} for a material, its file, and
+  the calibrations shipped for the test bed's presets.
 * :class:`GrainsError` — the base of every error raised here.
 """
 
 from __future__ import annotations
 
 from grains._errors import (
+    CalibrationError,
     GrainsError,
     InvalidInputError,
     NotFittedError,
@@ -31,11 +34,15 @@ from grains._grains import (
     RunResult,
     SpiralTrajectory,
 )
+from grains.calibration import Calibration, CalibrationReport, calibrate
 from grains.gp import GaussianProcess
 from grains.preprocess import ButterworthLowPass, ForcePipeline, Zeroing
 
 __all__ = [
     "ButterworthLowPass",
+    "Calibration",
+    "CalibrationError",
+    "CalibrationReport",
     "Decision",
     "ForcePipeline",
     "ForceThresholdDetector",
@@ -49,5 +56,6 @@ __all__ = [
     "SpiralTrajectory",
     "TimestampError",
     "Zeroing",
+    "calibrate",
 ]
 __version__ = "0.1.0"

@@ -8,6 +8,7 @@ __all__ = [
     "TimestampError",
     "NumericalError",
     "NotFittedError",
+    "CalibrationError",
 ]
 
 
@@ -29,3 +30,8 @@ class NumericalError(GrainsError, ArithmeticError):
 
 class NotFittedError(GrainsError, AttributeError):
     """A model was used before ``fit``."""
+
+
+class CalibrationError(InvalidInputError):
+    """A calibration file that is corrupt, of another schema or version, fails its checksum, or
+    was made for another trajectory, sample rate or material than the one it is used with."""

@@ -1,54 +1,314 @@
-"""The ``grains`` command line: ``grains demo``, ``grains info``."""
+"""The ``grains`` command line.
+
+Commands: ``calibrate``, ``run``, ``replay``, ``plot``, ``demo``, ``info`` (``grains COMMAND
+--help`` explains each option, with units). Exit codes scripts can rely on:
+
+* 0 — done;
+* 2 — a user error (a bad option, a bad or mismatched file, bad data), printed without a
+  traceback;
+* 3 — a numerical failure GRAINS could not recover from;
+* 130 — interrupted (Ctrl-C).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
+from pathlib import Path
 
 import grains
+
+EXIT_OK = 0
+EXIT_USER_ERROR = 2
+EXIT_NUMERICAL = 3
+EXIT_INTERRUPTED = 130
 
 
 def _has_testbed() -> bool:
     return hasattr(grains._grains, "SettledBed")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grains", description="GRAINS: haptic proximity sensing in granular media")
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run a detection demo and write a plot")
-    demo.add_argument(
+def _need_testbed(what: str) -> None:
+    if not _has_testbed():
+        raise grains.InvalidInputError(f"{what} needs the test bed: build the extension with the 'testbed' feature")
+
+
+def _fractions(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _progress(args: argparse.Namespace) -> bool | None:
+    return False if getattr(args, "quiet", False) else None
+
+
+# -- commands ---------------------------------------------------------------------------------
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from grains.calibration import calibrate
+
+    if args.log:
+        from grains.replay import read_force_log
+
+        streams = {}
+        for item in args.log:
+            mv, sep, path = item.partition("=")
+            if not sep:
+                raise grains.InvalidInputError(f"--log takes MV=PATH (e.g. 0.2=run.csv), got {item!r}")
+            try:
+                streams[float(mv)] = read_force_log(path)[1]
+            except ValueError as exc:
+                if isinstance(exc, grains.GrainsError):
+                    raise
+                raise grains.InvalidInputError(f"--log {item!r}: {mv!r} is not a speed fraction") from None
+        source: object = streams
+        fractions = args.speed_fractions or sorted(streams)
+        material = args.material or "unknown"
+    else:
+        _need_testbed("calibrating on a material")
+        source = args.material or "sand"
+        fractions = args.speed_fractions or list(grains.calibration.DEFAULT_SPEED_FRACTIONS)
+        material = None
+    report = calibrate(
+        source,
+        speed_fractions=fractions,
+        circle_radius_m=args.circle_radius_cm / 100,
+        advance_m=args.advance_cm / 100,
+        advance_total_m=args.distance_cm / 100,
+        pattern_loops=args.pattern_loops,
+        depth_m=args.depth_cm / 100,
+        material=material,
+        seed=args.seed,
+        progress=_progress(args),
+    )
+    print(report.table())
+    name = report.calibration.material
+    out = Path(args.out or f"calibration_{name}.toml")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    report.calibration.save(out)
+    csv_path = Path(args.csv) if args.csv else out.with_suffix(".csv")
+    report.to_csv(csv_path)
+    print(f"wrote {out} and {csv_path}")
+    return EXIT_OK
+
+
+def _calibration_for(args: argparse.Namespace, material: str) -> grains.Calibration:
+    if args.calibration:
+        return grains.Calibration.load(args.calibration)
+    return grains.Calibration.for_material(material)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    _need_testbed("grains run")
+    from grains.experiments import TrialSpec, run_trial
+
+    cal = _calibration_for(args, args.material)
+    spec = TrialSpec(
+        material=args.material,
+        seed=args.seed,
+        object_x_m=args.object_x_cm / 100,
+        start_gap_m=args.start_gap_cm / 100,
+        detector="force" if args.force_threshold_n is not None else "grains",
+        force_threshold_n=args.force_threshold_n or 15.0,
+    )
+    out = Path(args.out)
+    result = run_trial(spec, cal, out_dir=out, figure=True, progress=_progress(args))
+    zeta = result["sensing_range_m"]
+    who = "GRAINS" if spec.detector == "grains" else f"the {spec.force_threshold_n:g} N force threshold"
+    if result["stop_index"] is not None:
+        print(f"{who} stopped the probe {result['stop_t_s']:.2f} s into the run: sensing range ζ = {100 * zeta:.1f} cm")
+    else:
+        print(f"{who} raised no alarm")
+    print(f"collided: {'yes' if result['collided'] else 'no'}")
+    for key in ("figure", "log"):
+        if result.get(key):
+            print(f"wrote {result[key]}")
+    return EXIT_OK
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from grains.replay import read_force_log, replay
+
+    t, force, material = read_force_log(args.log)
+    if args.threshold is not None:
+        if args.periodicity is None:
+            raise grains.InvalidInputError("--threshold needs --periodicity (samples)")
+        detector = grains.ProximityDetector(
+            threshold=args.threshold,
+            periodicity=args.periodicity,
+            window=args.window,
+            horizon=args.horizon or args.window // 2,
+        )
+    else:
+        cal = grains.Calibration.load(args.calibration) if args.calibration else None
+        if cal is None:
+            if material is None:
+                raise grains.InvalidInputError(
+                    "the log names no material: give --calibration FILE, or --threshold and --periodicity"
+                )
+            cal = grains.Calibration.for_material(material)
+        detector = cal.detector()
+    result = replay(t, force, detector)
+    if args.out:
+        result.to_csv(args.out)
+        print(f"wrote {args.out}")
+    print(result.summary())
+    return EXIT_OK
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from grains.replay import plot_log
+
+    out = plot_log(args.log, args.out, calibration=args.calibration)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    source = args.source
+    if source == "auto":
+        source = "testbed" if _has_testbed() else "generated"
+    if source == "generated":
+        from grains.demo import replay_generated
+
+        replay_generated(args.out, seed=args.seed)
+    else:
+        from grains.testbed.demo import testbed_demo
+
+        testbed_demo(args.out, seed=args.seed, progress=_progress(args))
+    return EXIT_OK
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    print(f"grains {grains.__version__}; test bed: {'yes' if _has_testbed() else 'no'}")
+    print(f"shipped calibrations: {', '.join(grains.Calibration.shipped_materials()) or 'none'}")
+    return EXIT_OK
+
+
+# -- the parser -------------------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="grains",
+        description="GRAINS: feel a buried object through granules before touching it.",
+        epilog="exit codes: 0 done, 2 user error, 3 numerical failure, 130 interrupted",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    c = sub.add_parser(
+        "calibrate",
+        help="calibrate D = {MV*, T*, z̄} for a material (test bed) or from recorded logs",
+        description="Sweeps the speed fraction MV over empty-container spirals, fits pattern k and "
+        "z-scores pattern k+1, and writes the winner with its context as TOML (and the table as CSV).",
+    )
+    c.add_argument("--material", help="test-bed preset to calibrate in (sand, cat_litter, cassia_seed, soybean)")
+    c.add_argument(
+        "--log",
+        action="append",
+        metavar="MV=PATH",
+        help="a recorded empty-container stream at speed fraction MV (CSV or saved ProbeLog .npz); "
+        "repeat once per MV instead of --material",
+    )
+    c.add_argument("--speed-fractions", type=_fractions, help="comma-separated MV_i (default 0.2,0.3,0.4,0.5,0.6,0.7)")
+    c.add_argument("--distance-cm", type=float, default=20.0, help="spiral advance per MV, cm (default 20)")
+    c.add_argument("--pattern-loops", type=float, default=2.0, help="spiral loops per force pattern (default 2)")
+    c.add_argument("--circle-radius-cm", type=float, default=2.0, help="spiral circle radius CR, cm (default 2)")
+    c.add_argument("--advance-cm", type=float, default=1.0, help="spiral advance per loop AV, cm (default 1)")
+    c.add_argument("--depth-cm", type=float, default=4.0, help="probe depth in the test bed, cm (default 4)")
+    c.add_argument("--seed", type=int, default=0, help="test-bed seed (default 0)")
+    c.add_argument("--out", help="calibration file to write (default calibration_MATERIAL.toml)")
+    c.add_argument("--csv", help="table to write as CSV (default: the --out path with .csv)")
+    c.add_argument("--quiet", action="store_true", help="no progress output")
+    c.set_defaults(func=_cmd_calibrate)
+
+    r = sub.add_parser(
+        "run",
+        help="one detection run on the test bed: prints ζ, writes the figure",
+        description="Spirals the probe towards a buried cylinder (radius 2 cm, top 1 cm deep) with the "
+        "material's calibration, stops at the alarm, prints the sensing range ζ and whether it collided, "
+        "and writes a figure like the paper's Fig. 6 and the run's log.",
+    )
+    r.add_argument("--material", default="sand", help="test-bed preset (default sand)")
+    r.add_argument("--calibration", help="calibration TOML (default: the one shipped for --material)")
+    r.add_argument("--seed", type=int, default=0, help="bed seed (default 0)")
+    r.add_argument("--object-x-cm", type=float, default=20.0, help="cylinder centre along the bed, cm (default 20)")
+    r.add_argument(
+        "--start-gap-cm",
+        type=float,
+        default=10.0,
+        help="gap between the start of the spiral and the cylinder's surface, cm (default 10)",
+    )
+    r.add_argument(
+        "--force-threshold-n",
+        type=float,
+        help="use the baseline fixed force threshold (N) instead of GRAINS (the paper's is 15)",
+    )
+    r.add_argument("--out", default="out", help="folder for the figure and log (default out)")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.set_defaults(func=_cmd_run)
+
+    rp = sub.add_parser(
+        "replay",
+        help="run the detector over a recorded log (CSV or saved ProbeLog)",
+        description="Replays a recorded force stream through a ProximityDetector. CSV columns: t_s (s), "
+        "fx_n (N), fy_n (N), with a header row; a ProbeLog .npz written by the test bed also works.",
+    )
+    rp.add_argument("log", help="the recorded log: .csv (t_s, fx_n, fy_n) or .npz (ProbeLog)")
+    rp.add_argument("--calibration", help="calibration TOML (default: the shipped one for the log's material)")
+    rp.add_argument("--threshold", type=float, help="z̄ instead of a calibration (needs --periodicity)")
+    rp.add_argument("--periodicity", type=float, help="force period T, samples (with --threshold)")
+    rp.add_argument("--window", type=int, default=2000, help="window M, samples (with --threshold; default 2000)")
+    rp.add_argument("--horizon", type=int, help="horizon M*, samples (with --threshold; default M/2)")
+    rp.add_argument("--out", help="write the decisions as CSV")
+    rp.set_defaults(func=_cmd_replay)
+
+    pl = sub.add_parser(
+        "plot", help="plot a saved ProbeLog: force, z-score and top view", description="Plots a saved ProbeLog."
+    )
+    pl.add_argument("log", help="a ProbeLog .npz")
+    pl.add_argument("--calibration", help="calibration TOML to replay the detector with (default: shipped)")
+    pl.add_argument("--out", help="PNG to write (default: the log's path with .png)")
+    pl.set_defaults(func=_cmd_plot)
+
+    d = sub.add_parser("demo", help="the Quick-start run: a detection on the test bed, with a plot")
+    d.add_argument(
         "--source",
         choices=["auto", "testbed", "generated"],
         default="auto",
         help="testbed: a probe spirals towards a buried cylinder in the simulated bed; "
         "generated: a replay on a formula stream (default: testbed when built with it)",
     )
-    demo.add_argument("--out", default="out", help="folder for the plot (default: out)")
-    demo.add_argument("--seed", type=int, default=0)
-    sub.add_parser("info", help="print the version and what the extension was built with")
-    args = parser.parse_args(argv)
-    if args.command == "info":
-        print(f"grains {grains.__version__}; test bed: {'yes' if _has_testbed() else 'no'}")
-        return 0
-    source = args.source
-    if source == "auto":
-        source = "testbed" if _has_testbed() else "generated"
+    d.add_argument("--out", default="out", help="folder for the plot (default out)")
+    d.add_argument("--seed", type=int, default=0, help="bed seed (default 0)")
+    d.add_argument("--quiet", action="store_true", help="no progress output")
+    d.set_defaults(func=_cmd_demo)
+
+    i = sub.add_parser("info", help="print the version, the build and the shipped calibrations")
+    i.set_defaults(func=_cmd_info)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     try:
-        if source == "generated":
-            from grains.demo import replay_generated
-
-            replay_generated(args.out, seed=args.seed)
-        else:
-            from grains.testbed.demo import testbed_demo
-
-            testbed_demo(args.out, seed=args.seed)
+        return int(args.func(args))
+    except grains.NumericalError as exc:
+        print(f"grains: numerical failure: {exc}", file=sys.stderr)
+        return EXIT_NUMERICAL
     except grains.GrainsError as exc:
         print(f"grains: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USER_ERROR
+    except OSError as exc:
+        print(f"grains: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("grains: interrupted", file=sys.stderr)
-        return 130
-    return 0
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -131,6 +131,10 @@ fn testbed_constants<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("probe_length_m", tb::PROBE_LENGTH_M)?;
     d.set_item("dt_s", s.dt_s)?;
     d.set_item("substeps", s.substeps)?;
+    d.set_item("settle_dt_s", s.settle_dt_s)?;
+    d.set_item("settle_substeps", s.settle_substeps)?;
+    d.set_item("prediction_distance", s.prediction_distance)?;
+    d.set_item("quench_every", s.quench_every)?;
     d.set_item("contact_hz", s.contact_hz)?;
     d.set_item("static_contact_hz", s.static_contact_hz)?;
     d.set_item("max_settle_steps", s.max_settle_steps)?;

@@ -18,14 +18,33 @@ pub const PROBE_LENGTH_M: f64 = 0.14;
 /// Solid fraction of a settled random packing of frictional grains, used to choose how many
 /// grains reach the fill height (random loose packing ≈ 0.55–0.60).
 const PACKING_FRACTION: f64 = 0.58;
+/// Contact prediction distance while settling, in grain diameters (Rapier's default).
+const SETTLE_PREDICTION_DISTANCE: f64 = 0.02;
 
 /// The engine settings (DESIGN.md, "The test bed": the measured figures behind each one).
+///
+/// Probing and settling step differently. While the probe moves, grains are slow (cm/s) and
+/// the solver's substep rate, not the collision-detection rate, sets the contact forces: the
+/// mean drag in sand is the same within 1 % at 4 ms x 4, 8 ms x 8 and 16 ms x 16 substeps
+/// (1000 solver substeps per second), and 16 ms x 16 costs 0.42 of 4 ms x 4 in wall time,
+/// because collision detection then runs once per 62.5 Hz sample. While settling, grains fall
+/// at up to 1 m/s, so settling keeps 4 ms steps.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimSettings {
-    /// Physics step, s: 4 ms = exactly 4 steps per 62.5 Hz sample.
+    /// Physics step while probing, s: 16 ms = exactly one step per 62.5 Hz sample.
     pub dt_s: f64,
-    /// Solver substeps per step.
+    /// Solver substeps per probing step (16: 1 ms substeps).
     pub substeps: usize,
+    /// Physics step while settling, s.
+    pub settle_dt_s: f64,
+    /// Solver substeps per settling step.
+    pub settle_substeps: usize,
+    /// Distance at which contacts are predicted before the surfaces touch while probing, in
+    /// grain diameters (Rapier's `normalized_prediction_distance`, default 0.02; settling
+    /// always uses 0.02). A grain moving at 3 cm/s travels 0.1 diameters in a 16 ms step, but
+    /// predicting contacts 0.1 diameters ahead changed the mean drag in sand by 2 % (within
+    /// its noise) and cost 20 % more time, so the default stays.
+    pub prediction_distance: f64,
     /// Contact natural frequency, Hz. Rapier's default 30 Hz lets mm grains sink into each
     /// other (54 % overlap in a 10-grain column); 500 Hz brings it under 1 %.
     pub contact_hz: f64,
@@ -44,8 +63,11 @@ pub struct SimSettings {
 impl Default for SimSettings {
     fn default() -> Self {
         SimSettings {
-            dt_s: 0.004,
-            substeps: 4,
+            dt_s: 0.016,
+            substeps: 16,
+            settle_dt_s: 0.004,
+            settle_substeps: 4,
+            prediction_distance: 0.02,
             contact_hz: 500.0,
             static_contact_hz: 1000.0,
             max_settle_steps: 600,
@@ -104,8 +126,20 @@ impl BedSpec {
             ));
         }
         let s = &self.sim;
-        if !(s.dt_s > 0.0 && s.dt_s <= 0.02 && s.substeps >= 1 && s.contact_hz > 0.0 && s.static_contact_hz > 0.0) {
-            return bad("sim settings must be positive (dt_s <= 0.02)".into());
+        if !(s.dt_s > 0.0
+            && s.dt_s <= 0.02
+            && s.settle_dt_s > 0.0
+            && s.settle_dt_s <= 0.02
+            && s.substeps >= 1
+            && s.settle_substeps >= 1
+            && s.prediction_distance >= 0.0
+            && s.prediction_distance <= 1.0
+            && s.contact_hz > 0.0
+            && s.static_contact_hz > 0.0)
+        {
+            return bad(
+                "sim settings must be positive (dt_s and settle_dt_s <= 0.02, prediction_distance <= 1)".into(),
+            );
         }
         for (i, o) in self.objects.iter().enumerate() {
             o.shape.validate(i, self.size_m, self.fill_height_m)?;
@@ -121,7 +155,7 @@ impl BedSpec {
         Ok(())
     }
 
-    /// Physics steps per F/T sample (4 at dt = 4 ms).
+    /// Physics steps per F/T sample while probing (1 at dt = 16 ms).
     pub fn steps_per_sample(&self) -> usize {
         ((1.0 / SAMPLE_RATE_HZ) / self.sim.dt_s).round().max(1.0) as usize
     }
@@ -167,12 +201,15 @@ fn v3(x: f64, y: f64, z: f64) -> Vector {
 }
 
 impl World {
-    fn new(spec: &BedSpec) -> World {
+    /// A world stepping `dt_s` with `substeps` solver substeps, predicting contacts
+    /// `prediction` grain diameters ahead.
+    fn new(spec: &BedSpec, dt_s: f64, substeps: usize, prediction: f64) -> World {
         let mut w = PhysicsWorld::new();
         w.gravity = Vector::new(0.0, 0.0, -9.81);
         let p = &mut w.integration_parameters;
-        p.dt = spec.sim.dt_s as Real;
-        p.num_solver_iterations = spec.sim.substeps;
+        p.dt = dt_s as Real;
+        p.num_solver_iterations = substeps;
+        p.normalized_prediction_distance = prediction as Real;
         p.length_unit = spec.material.grain_diameter_m as Real;
         p.contact_softness.natural_frequency = spec.sim.contact_hz as Real;
         p.static_contact_softness.natural_frequency = spec.sim.static_contact_hz as Real;
@@ -429,13 +466,13 @@ impl SettledBed {
         // While pouring, the walls reach above the highest grain (the loose pour stands
         // higher than the settled fill).
         let pour_top = grains.iter().map(|g| g.position[2] as f64).fold(0.0, f64::max) + pitch;
-        let mut world = World::new(spec);
+        let mut world = World::new(spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
         world.add_box(spec, lz.max(pour_top));
         world.add_objects(&provisional);
         let handles: Vec<RigidBodyHandle> = grains.iter().map(|g| world.add_grain(m, g, true)).collect();
         let mut steps = 0;
         let mut vmax = f64::INFINITY;
-        let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.dt_s) as usize + 10;
+        let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.settle_dt_s) as usize + 10;
         while steps < spec.sim.max_settle_steps {
             world.w.step();
             steps += 1;
@@ -493,9 +530,10 @@ pub struct RunOptions {
     pub zero_offset_n: [f64; 2],
     /// Seed of the sensor noise.
     pub noise_seed: u64,
-    /// Reach of the dynamic region ahead of the probe, m. `None`: 1.75 x depth + 2 grains
-    /// (8 cm at 4 cm deep in sand), beyond the failure wedge's measured reach (1.57 depths
-    /// in sand); the mean drag is the same within 3 % for reaches of 7 to 13 cm.
+    /// Reach of the dynamic region ahead of the probe, m. `None`: 1.5 x depth + 2 grains
+    /// (7 cm at 4 cm deep in sand), beyond the failure wedge's measured reach (1.56 depths
+    /// in sand, 6.2 cm); the mean drag is the same within 3 % for reaches of 7 to 13 cm, and
+    /// a 7 cm region costs 0.82 of an 8 cm one.
     pub active_radius_m: Option<f64>,
     /// Reach of the dynamic region behind the probe and to its sides at the probe, m.
     /// `None`: depth / 2 + 2 grains (the wake the grains flow back into).
@@ -566,6 +604,7 @@ pub struct ProbeRun {
     samples: u64,
     n_dynamic: usize,
     max_dynamic: usize,
+    switches: u64,
     settle_grain_d: f64,
 }
 
@@ -610,7 +649,7 @@ impl ProbeRun {
         {
             return Err(TestbedError::InvalidOption { what: "insert_speed_m_s must be > 0 and rest_s >= 0".into() });
         }
-        let active_radius = opts.active_radius_m.unwrap_or((1.75 * opts.depth_m + 2.0 * d).max(r_p + 3.0 * d));
+        let active_radius = opts.active_radius_m.unwrap_or((1.5 * opts.depth_m + 2.0 * d).max(r_p + 3.0 * d));
         if !(active_radius.is_finite() && active_radius >= r_p + 2.0 * d) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
@@ -631,7 +670,7 @@ impl ProbeRun {
         }
         check_point(&spec, 0, opts.start_xy_m)?;
 
-        let mut world = World::new(&spec);
+        let mut world = World::new(&spec, spec.sim.dt_s, spec.sim.substeps, spec.sim.prediction_distance);
         world.add_box(&spec, spec.size_m[2]);
         let object_bodies = world.add_objects(&bed.objects);
         let grains: Vec<RigidBodyHandle> =
@@ -670,6 +709,7 @@ impl ProbeRun {
             samples: 0,
             n_dynamic: 0,
             max_dynamic: 0,
+            switches: 0,
             settle_grain_d: d,
         };
         // Push the probe in, then let the grains come to rest around it.
@@ -745,6 +785,7 @@ impl ProbeRun {
                 if !self.is_dynamic[i] {
                     self.world.w.bodies[*h].set_body_type(RigidBodyType::Dynamic, true);
                     self.is_dynamic[i] = true;
+                    self.switches += 1;
                 }
                 n_dyn += 1;
                 self.n_inside += 1;
@@ -754,6 +795,7 @@ impl ProbeRun {
                 if far && (rb.linvel().length() as f64) < 0.02 {
                     self.world.w.bodies[*h].set_body_type(RigidBodyType::Fixed, false);
                     self.is_dynamic[i] = false;
+                    self.switches += 1;
                 } else {
                     n_dyn += 1;
                 }
@@ -789,7 +831,7 @@ impl ProbeRun {
         total
     }
 
-    /// Moves the probe one sample (4 physics steps at dt = 4 ms) in a straight line to `xy`
+    /// Moves the probe one sample (one physics step at dt = 16 ms) in a straight line to `xy`
     /// and returns the F/T reading and the ground truth at the end of the sample.
     pub fn advance(&mut self, xy: [f64; 2]) -> Result<SampleReading, TestbedError> {
         check_point(&self.spec, (self.samples + 1) as usize, xy)?;
@@ -873,6 +915,12 @@ impl ProbeRun {
     /// Probe position (x, y) and tip height z, m.
     pub fn probe_position(&self) -> [f64; 3] {
         [self.xy[0], self.xy[1], self.tip_z]
+    }
+
+    /// Physics steps so far (insertion included).
+    /// Grains switched between dynamic and frozen so far.
+    pub fn switches(&self) -> u64 {
+        self.switches
     }
 
     /// Physics steps so far (insertion included).

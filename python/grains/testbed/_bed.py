@@ -29,7 +29,7 @@ from grains.testbed._objects import (
 __all__ = ["GranularBed", "DEFAULT_SIZE_M", "DEFAULT_FILL_HEIGHT_M", "SAMPLE_RATE_HZ", "PROBE_RADIUS_M"]
 
 _C = _grains.testbed_constants()
-#: The F/T sample rate of the bed, Hz (62.5: four 4 ms physics steps a sample).
+#: The F/T sample rate of the bed, Hz (62.5: one 16 ms physics step of 16 substeps a sample).
 SAMPLE_RATE_HZ: float = _C["sample_rate_hz"]
 #: Probe radius, m (a 1 cm rod, 14 cm long).
 PROBE_RADIUS_M: float = _C["probe_diameter_m"] / 2
@@ -42,7 +42,17 @@ DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 DEFAULT_FILL_HEIGHT_M = 0.065
 
 # Bump when the settling or the grain model changes: old cached beds are then ignored.
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
+#: The engine settings a settled bed depends on (the probing step does not change it).
+_SETTLE_KEYS = (
+    "settle_dt_s",
+    "settle_substeps",
+    "contact_hz",
+    "static_contact_hz",
+    "max_settle_steps",
+    "settle_speed_m_s",
+    "quench_every",
+)
 _MEMORY_CACHE: dict[str, Any] = {}
 
 
@@ -183,7 +193,8 @@ class GranularBed:
         }
 
     def _key(self) -> str:
-        blob = json.dumps({"v": _CACHE_VERSION, "c": _C, **self._spec_kwargs()}, sort_keys=True)
+        settle = {k: _C[k] for k in _SETTLE_KEYS}
+        blob = json.dumps({"v": _CACHE_VERSION, "c": settle, **self._spec_kwargs()}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
     def __repr__(self) -> str:
@@ -320,7 +331,7 @@ class GranularBed:
         noise_std_n, zero_offset_n, noise_seed
             Gaussian sensor noise (σ per axis, N), a constant offset (N), and its seed.
         active_radius_m, active_behind_m : float, optional
-            Reach of the simulated region ahead of / behind the probe (defaults: 1.75·depth +
+            Reach of the simulated region ahead of / behind the probe (defaults: 1.5·depth +
             2 grains, depth/2 + 2 grains). Grains outside are frozen (fixed bodies) once at
             rest; grains inside are dynamic.
         progress : bool, optional

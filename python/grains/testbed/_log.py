@@ -24,7 +24,7 @@ class ProbeLog:
 
     One row a sample at 62.5 Hz. Sample ``k`` moved the probe from ``xy_m[k-1]`` to
     ``xy_m[k]`` (sample 0 holds it still at the insertion point) and the force is the mean
-    over that sample's four physics steps.
+    over that sample's physics step (one 16 ms step of 16 solver substeps by default).
 
     Attributes
     ----------

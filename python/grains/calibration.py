@@ -1,0 +1,765 @@
+"""Autonomous calibration (the paper's *Generalization to Various GMs*): D = {MV*, T*, z̄}.
+
+For a granular material and a spiral (CR, AV), :func:`calibrate` probes an empty container once
+per speed fraction MV_i (default 0.2, 0.3, ..., 0.7) for 20 cm of advance. For each MV_i it takes
+the force period T_i of eq:T_equation (``SpiralTrajectory.period_samples``), cuts the force
+magnitude stream into consecutive patterns of the same number of loops, fits a GP with the
+ESS + White kernel (period initialised at T_i, tuned within ±10 %) on pattern k, z-scores
+pattern k+1 with it, and takes the RMSE of all those z-scores. MV* is the speed with the
+smallest RMSE, T* = T(MV*), and z̄ is the largest z-score seen at MV*: with no object in the
+container, nothing larger is normal.
+
+The pattern length is the one choice the paper leaves open. Here it is ``pattern_loops`` loops
+of the spiral (default 2), the same number of loops for every MV_i, so each pattern holds the
+same stretch of path and the same phases of the force pattern whatever the speed; 20 loops of
+advance give 10 patterns and 9 scored ones per speed. The detector that uses the calibration
+fits a window of one pattern (M = 2 loops) and predicts half a pattern ahead (M* = M/2, the
+paper's ratio), so its z-scores are drawn from the same distribution the threshold was taken
+from, over a horizon no longer than the calibrated one.
+
+The fitting and scoring are exactly the detector's: a :class:`grains.ProximityDetector` with
+window = horizon = stride = one pattern replays each stream, so fit k and score k+1 is its
+refit schedule.
+
+A :class:`Calibration` is saved as TOML with its context (material, trajectory, Vmax, fs,
+window, horizon, the kernel's fitted hyperparameters, the sweep, the software version), a
+schema version and a SHA-256 checksum; :meth:`Calibration.load` refuses a file that is
+corrupt, of another schema, edited, or made for another trajectory, sample rate or material.
+Calibrations of the four test-bed presets ship with the package
+(:meth:`Calibration.for_material`).
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grains import _grains
+from grains._errors import CalibrationError, GrainsError, InvalidInputError
+
+__all__ = [
+    "Calibration",
+    "CalibrationReport",
+    "SweepRow",
+    "calibrate",
+    "score_stream",
+    "DEFAULT_SPEED_FRACTIONS",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+]
+
+#: The paper's sweep MV_1..MV_6.
+DEFAULT_SPEED_FRACTIONS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+#: Written into every calibration file; :meth:`Calibration.load` refuses other schemas.
+SCHEMA = "grains.Calibration"
+SCHEMA_VERSION = 1
+_KERNEL_NAMES = ("variance", "length_scale", "periodicity", "noise_level")
+_SHIPPED = Path(__file__).with_name("calibrations")
+# Relative tolerance when comparing a file's trajectory and sample rate with the caller's.
+_MATCH_RTOL = 1e-9
+
+
+def _version() -> str:
+    import grains
+
+    return grains.__version__
+
+
+# ---------------------------------------------------------------------------------------------
+# Scoring one stream
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One speed of the sweep: a column of the paper's Table 1."""
+
+    speed_fraction: float
+    period_samples: float
+    pattern_samples: int
+    rmse: float
+    max_z: float
+    n_scored: int
+    n_samples: int
+    hyperparameters: dict[str, float]
+    best: bool = False
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "speed_fraction": self.speed_fraction,
+            "period_samples": self.period_samples,
+            "pattern_samples": self.pattern_samples,
+            "rmse": self.rmse,
+            "max_z": self.max_z,
+            "n_scored": self.n_scored,
+            "n_samples": self.n_samples,
+            "best": self.best,
+            **{f"kernel_{k}": v for k, v in self.hyperparameters.items()},
+        }
+
+
+def _pattern_samples(period: float, pattern_loops: float) -> int:
+    return max(8, int(round(pattern_loops * period)))
+
+
+def score_stream(
+    force_n: Any,
+    *,
+    period_samples: float,
+    pattern_loops: float = 2.0,
+    sample_rate_hz: float = 62.5,
+    speed_fraction: float = float("nan"),
+    optimize: bool = True,
+) -> SweepRow:
+    """Fit pattern k, z-score pattern k+1 over one recorded empty-container stream.
+
+    ``force_n`` is (N, 2) (fx, fy) or (N,) force magnitudes, one row a sample. Returns the
+    RMSE and the largest of the z-scores, and the kernel fitted last. Raises
+    :class:`InvalidInputError` if the stream holds fewer than two patterns.
+    """
+    f = np.asarray(force_n, dtype=np.float64)
+    if f.ndim == 1:
+        fx, fy = f, np.zeros_like(f)
+    elif f.ndim == 2 and f.shape[1] == 2:
+        fx, fy = f[:, 0], f[:, 1]
+    else:
+        raise InvalidInputError(f"force_n must be (N, 2) or (N,), got shape {f.shape}")
+    if not np.isfinite(f).all():
+        raise InvalidInputError("force_n holds NaN or Inf")
+    if not (math.isfinite(period_samples) and period_samples > 1):
+        raise InvalidInputError(f"period_samples must be > 1, got {period_samples}")
+    if not (math.isfinite(pattern_loops) and pattern_loops > 0):
+        raise InvalidInputError(f"pattern_loops must be > 0, got {pattern_loops}")
+    p = _pattern_samples(period_samples, pattern_loops)
+    if len(f) < 2 * p:
+        raise InvalidInputError(
+            f"the stream has {len(f)} samples, fewer than two patterns of {p} samples "
+            f"({pattern_loops} loops of T = {period_samples:.1f}); probe longer or use fewer loops"
+        )
+    det = _grains.ProximityDetector(
+        threshold=1e12,
+        periodicity=float(period_samples),
+        window=p,
+        horizon=p,
+        stride=p,
+        optimize=optimize,
+        max_gap_s=None,
+        force_limit_n=None,
+    )
+    t = np.arange(len(f)) / float(sample_rate_hz)
+    res = det.run(t, np.ascontiguousarray(fx), np.ascontiguousarray(fy))
+    z = np.asarray(res.z, dtype=np.float64)
+    z = z[np.isfinite(z)]
+    if len(z) == 0:
+        raise GrainsError("no sample was scored: every refit failed (see last_refit_error)")
+    fit = det.last_fit or {}
+    hyper = {k: float(fit[k]) for k in _KERNEL_NAMES if k in fit}
+    return SweepRow(
+        speed_fraction=float(speed_fraction),
+        period_samples=float(period_samples),
+        pattern_samples=p,
+        rmse=float(np.sqrt(np.mean(z**2))),
+        max_z=float(z.max()),
+        n_scored=int(len(z)),
+        n_samples=int(len(f)),
+        hyperparameters=hyper,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The calibration file
+
+
+def _canonical(content: Mapping[str, Any]) -> bytes:
+    return json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _checksum(content: Mapping[str, Any]) -> str:
+    try:
+        blob = _canonical(content)
+    except ValueError:
+        raise InvalidInputError("a calibration cannot hold non-finite numbers (NaN or Inf)") from None
+    return "sha256:" + hashlib.sha256(blob).hexdigest()
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise InvalidInputError(f"cannot write a non-finite number ({v}) into a calibration file")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # JSON's string escapes are valid TOML basic-string escapes
+    raise TypeError(f"no TOML form for {type(v).__name__}")
+
+
+def _to_toml(content: Mapping[str, Any], checksum: str) -> str:
+    out = io.StringIO()
+    out.write("# GRAINS calibration D = {MV*, T*, z̄} for one granular material and spiral trajectory.\n")
+    out.write("# Written by grains.calibrate; do not edit: the checksum covers every value.\n")
+    for key in ("schema", "schema_version"):
+        out.write(f"{key} = {_toml_value(content[key])}\n")
+    out.write(f"checksum = {_toml_value(checksum)}\n")
+    for table in ("calibration", "trajectory", "detector", "kernel", "context"):
+        out.write(f"\n[{table}]\n")
+        for k, v in content[table].items():
+            out.write(f"{k} = {_toml_value(v)}\n")
+    for row in content["sweep"]:
+        out.write("\n[[sweep]]\n")
+        for k, v in row.items():
+            out.write(f"{k} = {_toml_value(v)}\n")
+    return out.getvalue()
+
+
+def _get(d: Mapping[str, Any], table: str, key: str, kind: type | tuple[type, ...], where: str) -> Any:
+    try:
+        v = d[table][key] if table else d[key]
+    except (KeyError, TypeError):
+        raise CalibrationError(f"{where}: missing {table + '.' if table else ''}{key}") from None
+    if kind is float and isinstance(v, int) and not isinstance(v, bool):
+        v = float(v)
+    if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
+        raise CalibrationError(f"{where}: {table + '.' if table else ''}{key} has the wrong type ({v!r})")
+    return v
+
+
+def _close(a: float, b: float) -> bool:
+    return abs(a - b) <= _MATCH_RTOL * max(abs(a), abs(b), 1e-300)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """D = {MV*, T*, z̄} with its context, as calibrated for one material and spiral.
+
+    Attributes
+    ----------
+    speed_fraction : float
+        MV*, the speed fraction with the smallest z-score RMSE.
+    period_samples : float
+        T* = T(MV*) of eq:T_equation, samples: the detector's initial period.
+    threshold : float
+        z̄, the largest z-score seen at MV* in the empty container.
+    material : str
+        The granular material it was calibrated in.
+    circle_radius_m, advance_m, max_speed_m_s, sample_rate_hz : float
+        The trajectory (CR, AV, Vmax) and the F/T sample rate fs it is valid for.
+    window, horizon : int
+        The detector's M (one calibration pattern at MV*) and M* (half of it).
+    pattern_loops : float
+        Loops of the spiral per calibration pattern.
+    kernel : dict
+        The kernel fitted last at MV* (variance, length_scale, periodicity, noise_level).
+    sweep : tuple of SweepRow
+        The table: RMSE and max z per MV_i.
+    source, software_version, created_utc : str
+        Where the streams came from, the GRAINS version, and when.
+    """
+
+    speed_fraction: float
+    period_samples: float
+    threshold: float
+    material: str
+    circle_radius_m: float
+    advance_m: float
+    max_speed_m_s: float
+    sample_rate_hz: float
+    window: int
+    horizon: int
+    pattern_loops: float
+    kernel: dict[str, float] = field(default_factory=dict)
+    sweep: tuple[SweepRow, ...] = ()
+    source: str = ""
+    software_version: str = ""
+    created_utc: str = ""
+
+    # -- use ----------------------------------------------------------------------------------
+
+    def trajectory(self) -> Any:
+        """The calibrated spiral: a :class:`grains.SpiralTrajectory` at MV*."""
+        return _grains.SpiralTrajectory(
+            circle_radius_m=self.circle_radius_m,
+            advance_m=self.advance_m,
+            speed_fraction=self.speed_fraction,
+            max_speed_m_s=self.max_speed_m_s,
+            sample_rate_hz=self.sample_rate_hz,
+        )
+
+    def detector(self, **overrides: Any) -> Any:
+        """A :class:`grains.ProximityDetector` with z̄, T*, M and M* of this calibration (and the
+        fitted kernel as its starting point); keyword arguments override any of its options."""
+        kw: dict[str, Any] = {
+            "threshold": self.threshold,
+            "periodicity": self.period_samples,
+            "window": self.window,
+            "horizon": self.horizon,
+        }
+        for k in ("variance", "length_scale", "noise_level"):
+            if k in self.kernel:
+                kw[k] = self.kernel[k]
+        kw.update(overrides)
+        return _grains.ProximityDetector(**kw)
+
+    def check_compatible(
+        self, trajectory: Any = None, *, sample_rate_hz: float | None = None, material: str | None = None
+    ) -> None:
+        """Raises :class:`CalibrationError` unless this calibration was made for ``trajectory``
+        (CR, AV, Vmax, fs and MV*), ``sample_rate_hz`` and ``material``, where given."""
+        problems = []
+        if trajectory is not None:
+            for name in ("circle_radius_m", "advance_m", "max_speed_m_s", "sample_rate_hz", "speed_fraction"):
+                mine, theirs = float(getattr(self, name)), float(getattr(trajectory, name))
+                if not _close(mine, theirs):
+                    problems.append(f"{name} {theirs} (calibrated for {mine})")
+        if sample_rate_hz is not None and not _close(self.sample_rate_hz, float(sample_rate_hz)):
+            problems.append(f"sample rate {sample_rate_hz} Hz (calibrated for {self.sample_rate_hz} Hz)")
+        if material is not None and material != self.material:
+            problems.append(f"material {material!r} (calibrated for {self.material!r})")
+        if problems:
+            raise CalibrationError("this calibration does not fit: " + "; ".join(problems))
+
+    # -- files --------------------------------------------------------------------------------
+
+    def _content(self) -> dict[str, Any]:
+        return {
+            "schema": SCHEMA,
+            "schema_version": SCHEMA_VERSION,
+            "calibration": {
+                "speed_fraction": float(self.speed_fraction),
+                "period_samples": float(self.period_samples),
+                "threshold": float(self.threshold),
+            },
+            "trajectory": {
+                "circle_radius_m": float(self.circle_radius_m),
+                "advance_m": float(self.advance_m),
+                "max_speed_m_s": float(self.max_speed_m_s),
+                "sample_rate_hz": float(self.sample_rate_hz),
+            },
+            "detector": {
+                "window": int(self.window),
+                "horizon": int(self.horizon),
+                "pattern_loops": float(self.pattern_loops),
+            },
+            "kernel": {k: float(v) for k, v in self.kernel.items()},
+            "context": {
+                "material": str(self.material),
+                "source": str(self.source),
+                "software_version": str(self.software_version),
+                "created_utc": str(self.created_utc),
+            },
+            "sweep": [r.as_dict() for r in self.sweep],
+        }
+
+    def to_toml(self) -> str:
+        """The file's text (what :meth:`save` writes)."""
+        content = self._content()
+        return _to_toml(content, _checksum(content))
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Writes the calibration as TOML (atomically: a temporary file, then a rename)."""
+        p = Path(path)
+        text = self.to_toml()
+        tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, p)
+        return p
+
+    @classmethod
+    def from_toml(cls, text: str, *, where: str = "calibration") -> Calibration:
+        """Parses and checks a calibration file's text (see :meth:`load`)."""
+        import tomllib
+
+        try:
+            d = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise CalibrationError(f"{where}: not a valid TOML file ({exc})") from None
+        schema = d.get("schema")
+        if schema != SCHEMA:
+            raise CalibrationError(f"{where}: not a GRAINS calibration (schema {schema!r}, expected {SCHEMA!r})")
+        version = d.get("schema_version")
+        if version != SCHEMA_VERSION:
+            raise CalibrationError(
+                f"{where}: calibration schema version {version!r}; this GRAINS reads version {SCHEMA_VERSION}"
+            )
+        stored = _get(d, "", "checksum", str, where)
+        content = {k: v for k, v in d.items() if k != "checksum"}
+        content.setdefault("sweep", [])
+        try:
+            actual = _checksum(content)
+        except ValueError:
+            raise CalibrationError(f"{where}: the file holds non-finite numbers") from None
+        if stored != actual:
+            raise CalibrationError(f"{where}: checksum mismatch: the file was edited or damaged after it was written")
+        f, i, s = float, int, str
+        kernel = {}
+        for k in _KERNEL_NAMES:
+            if k in d.get("kernel", {}):
+                kernel[k] = _get(d, "kernel", k, f, where)
+        try:
+            sweep = tuple(
+                SweepRow(
+                    speed_fraction=float(r["speed_fraction"]),
+                    period_samples=float(r["period_samples"]),
+                    pattern_samples=int(r["pattern_samples"]),
+                    rmse=float(r["rmse"]),
+                    max_z=float(r["max_z"]),
+                    n_scored=int(r["n_scored"]),
+                    n_samples=int(r["n_samples"]),
+                    best=bool(r["best"]),
+                    hyperparameters={k: float(r[f"kernel_{k}"]) for k in _KERNEL_NAMES if f"kernel_{k}" in r},
+                )
+                for r in content["sweep"]
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CalibrationError(f"{where}: a sweep row is incomplete ({exc})") from None
+        cal = cls(
+            speed_fraction=_get(d, "calibration", "speed_fraction", f, where),
+            period_samples=_get(d, "calibration", "period_samples", f, where),
+            threshold=_get(d, "calibration", "threshold", f, where),
+            circle_radius_m=_get(d, "trajectory", "circle_radius_m", f, where),
+            advance_m=_get(d, "trajectory", "advance_m", f, where),
+            max_speed_m_s=_get(d, "trajectory", "max_speed_m_s", f, where),
+            sample_rate_hz=_get(d, "trajectory", "sample_rate_hz", f, where),
+            window=_get(d, "detector", "window", i, where),
+            horizon=_get(d, "detector", "horizon", i, where),
+            pattern_loops=_get(d, "detector", "pattern_loops", f, where),
+            material=_get(d, "context", "material", s, where),
+            source=_get(d, "context", "source", s, where),
+            software_version=_get(d, "context", "software_version", s, where),
+            created_utc=_get(d, "context", "created_utc", s, where),
+            kernel=kernel,
+            sweep=sweep,
+        )
+        cal._validate(where)
+        return cal
+
+    def _validate(self, where: str) -> None:
+        bad = []
+        if not (0.0 < self.speed_fraction <= 1.0):
+            bad.append(f"speed_fraction {self.speed_fraction} is not in (0, 1]")
+        for name in ("period_samples", "circle_radius_m", "advance_m", "max_speed_m_s", "sample_rate_hz"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                bad.append(f"{name} {v} is not > 0")
+        if not math.isfinite(self.threshold):
+            bad.append(f"threshold {self.threshold} is not finite")
+        if not (self.window >= 2 and 1 <= self.horizon <= self.window):
+            bad.append(f"window {self.window} / horizon {self.horizon} are not 2 <= M, 1 <= M* <= M")
+        if bad:
+            raise CalibrationError(f"{where}: " + "; ".join(bad))
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        trajectory: Any = None,
+        sample_rate_hz: float | None = None,
+        material: str | None = None,
+    ) -> Calibration:
+        """Reads a calibration file written by :meth:`save`.
+
+        Raises :class:`CalibrationError` (a :class:`grains.GrainsError` and a ``ValueError``)
+        if the file is not valid TOML, is of another schema or schema version, fails its
+        checksum, lacks a value, or, where ``trajectory`` / ``sample_rate_hz`` / ``material``
+        are given, was made for other ones. Nothing falls back to defaults.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise CalibrationError(f"{p}: not a text file") from None
+        except OSError as exc:
+            raise CalibrationError(f"{p}: cannot read the calibration file ({exc.strerror or exc})") from None
+        cal = cls.from_toml(text, where=str(p))
+        cal.check_compatible(trajectory, sample_rate_hz=sample_rate_hz, material=material)
+        return cal
+
+    @classmethod
+    def for_material(cls, name: str) -> Calibration:
+        """The calibration shipped with GRAINS for a test-bed preset (``grains.testbed.MATERIALS``),
+        made by ``grains calibrate --material NAME`` on the default bed."""
+        path = _SHIPPED / f"{name}.toml"
+        if not path.exists():
+            have = sorted(p.stem for p in _SHIPPED.glob("*.toml"))
+            raise CalibrationError(f"no shipped calibration for material {name!r}; shipped: {', '.join(have)}")
+        return cls.load(path, material=name)
+
+    @classmethod
+    def shipped_materials(cls) -> list[str]:
+        """Materials with a shipped calibration."""
+        return sorted(p.stem for p in _SHIPPED.glob("*.toml"))
+
+
+# ---------------------------------------------------------------------------------------------
+# The sweep
+
+
+@dataclass
+class CalibrationReport:
+    """What :func:`calibrate` measured: the table (one :class:`SweepRow` per MV_i), the winning
+    :class:`Calibration`, and the streams probed (speed fraction -> (N, 2) force, N)."""
+
+    rows: list[SweepRow]
+    calibration: Calibration
+    streams: dict[float, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def table(self) -> str:
+        """The table as text, like the paper's Table 1 (the winner marked with *)."""
+        head = f"{'MV':>5} {'T (samples)':>12} {'pattern':>8} {'RMSE':>8} {'max z':>7} {'scored':>7}"
+        lines = [f"calibration in {self.calibration.material} (source: {self.calibration.source})", head]
+        for r in self.rows:
+            mark = " *" if r.best else ""
+            lines.append(
+                f"{r.speed_fraction:>5.2f} {r.period_samples:>12.1f} {r.pattern_samples:>8d} "
+                f"{r.rmse:>8.4f} {r.max_z:>7.2f} {r.n_scored:>7d}{mark}"
+            )
+        c = self.calibration
+        lines.append(
+            f"D = {{MV*: {c.speed_fraction:g}, T*: {c.period_samples:.0f}, z̄: {c.threshold:.2f}}}  "
+            f"(window M = {c.window}, horizon M* = {c.horizon})"
+        )
+        return "\n".join(lines)
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Writes the table as CSV (one row per MV_i; ``best`` marks MV*)."""
+        p = Path(path)
+        rows = [r.as_dict() for r in self.rows]
+        with p.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        return p
+
+
+#: A source of empty-container force streams: given the (N, 2) planned path at fs, returns the
+#: measured (N, 2) horizontal force (fx, fy), N, one row a sample (a robot, a simulator, ...).
+ProbeSource = Callable[[np.ndarray], Any]
+
+
+def _check_fractions(speed_fractions: Iterable[float]) -> list[float]:
+    try:
+        mvs = [float(v) for v in speed_fractions]
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"speed_fractions must be numbers, got {speed_fractions!r}") from None
+    if not mvs:
+        raise InvalidInputError("speed_fractions is empty")
+    for v in mvs:
+        if not (math.isfinite(v) and 0.0 < v <= 1.0):
+            raise InvalidInputError(f"speed fraction {v} is not in (0, 1]")
+    if len(set(mvs)) != len(mvs):
+        raise InvalidInputError(f"speed_fractions has duplicates: {mvs}")
+    return mvs
+
+
+def _recorded_stream(value: Any, mv: float) -> np.ndarray:
+    f = getattr(value, "force_n", value)
+    arr = np.asarray(f, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidInputError(f"the recorded stream at MV {mv} must be (N, 2) (fx, fy), got shape {arr.shape}")
+    return arr
+
+
+def calibrate(
+    source: Any,
+    *,
+    speed_fractions: Sequence[float] = DEFAULT_SPEED_FRACTIONS,
+    circle_radius_m: float = 0.02,
+    advance_m: float = 0.01,
+    advance_total_m: float = 0.20,
+    pattern_loops: float = 2.0,
+    depth_m: float = 0.04,
+    max_speed_m_s: float | None = None,
+    sample_rate_hz: float | None = None,
+    material: str | None = None,
+    seed: int = 0,
+    optimize: bool = True,
+    progress: bool | None = None,
+) -> CalibrationReport:
+    """Calibrates D = {MV*, T*, z̄} for one material (see the module's docs for the method).
+
+    Parameters
+    ----------
+    source
+        Where the empty-container force streams come from:
+
+        * a material name (``"sand"``, ...: a :class:`grains.testbed.GranularBed` of that
+          preset with ``seed``, no objects) or a ``GranularBed`` without objects;
+        * a callable ``source(path_xy) -> (N, 2) force`` that drives a real probe along the
+          planned (N, 2) path at ``sample_rate_hz`` and returns fx, fy (N) per sample;
+        * a mapping ``{speed_fraction: (N, 2) force or ProbeLog}`` of recorded streams (one per
+          speed fraction, each from a spiral of this trajectory).
+    speed_fractions : sequence of float, default 0.2, 0.3, ..., 0.7
+        MV_i to sweep.
+    circle_radius_m, advance_m : float, default 0.02, 0.01
+        The spiral's CR and AV, m.
+    advance_total_m : float, default 0.20
+        How far each calibration spiral advances, m (the paper's 20 cm = 20 loops at AV 1 cm).
+    pattern_loops : float, default 2
+        Loops of the spiral per force pattern (the same for every MV_i). The detector's window
+        M is one pattern at MV*, its horizon M/2.
+    depth_m : float, default 0.04
+        Probe depth in a test bed, m.
+    max_speed_m_s, sample_rate_hz : float, optional
+        Vmax and fs of eq:T_equation (defaults: the paper's 0.08968 m/s and 62.5 Hz).
+    material : str, optional
+        Name recorded in the calibration (default: the test bed's material, else "unknown").
+    seed : int, default 0
+        Seed of the test bed made from a material name.
+    optimize : bool, default True
+        Tune the kernel at each fit (warm-started), as the detector does.
+    progress : bool, optional
+        Progress on stderr. Default: when stderr is a terminal.
+
+    Returns
+    -------
+    CalibrationReport
+        ``.rows`` (the table), ``.calibration`` (D with its context), ``.table()``, ``.to_csv()``.
+    """
+    mvs = _check_fractions(speed_fractions)
+    for name, v in (
+        ("circle_radius_m", circle_radius_m),
+        ("advance_m", advance_m),
+        ("advance_total_m", advance_total_m),
+    ):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise InvalidInputError(f"{name} must be > 0 m, got {v!r}")
+    if not (isinstance(pattern_loops, int | float) and math.isfinite(pattern_loops) and pattern_loops > 0):
+        raise InvalidInputError(f"pattern_loops must be > 0, got {pattern_loops!r}")
+    if progress is None:
+        progress = sys.stderr.isatty()
+    traj_kw: dict[str, Any] = {"circle_radius_m": float(circle_radius_m), "advance_m": float(advance_m)}
+    if max_speed_m_s is not None:
+        traj_kw["max_speed_m_s"] = float(max_speed_m_s)
+    if sample_rate_hz is not None:
+        traj_kw["sample_rate_hz"] = float(sample_rate_hz)
+    trajs = {mv: _grains.SpiralTrajectory(speed_fraction=mv, **traj_kw) for mv in mvs}
+    fs = float(trajs[mvs[0]].sample_rate_hz)
+
+    probe: Callable[[float, np.ndarray], np.ndarray]
+    planned_start = planned_end = None
+    if isinstance(source, Mapping):
+        recorded = {}
+        for k, v in source.items():
+            try:
+                recorded[float(k)] = v
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"recorded streams must be keyed by speed fraction, got key {k!r}") from None
+        missing = [mv for mv in mvs if mv not in recorded]
+        if missing:
+            raise InvalidInputError(f"no recorded stream for speed fraction(s) {missing}; have {sorted(recorded)}")
+        source_name = "recorded streams"
+
+        def probe(mv: float, path: np.ndarray) -> np.ndarray:
+            return _recorded_stream(recorded[mv], mv)
+
+    else:
+        bed = None
+        if isinstance(source, str):
+            from grains.testbed import GranularBed
+
+            bed = GranularBed(material=source, seed=seed)
+        elif hasattr(source, "run_probe") and hasattr(source, "size_m"):
+            bed = source
+        if bed is not None:
+            if bed.objects:
+                raise InvalidInputError("calibration needs an empty container: the bed has buried objects")
+            material = material or bed.material.name
+            source_name = f"testbed {bed.material.name} seed {bed.seed}"
+            # The spiral starts on its first circle and covers advance + 2 CR along x: centred.
+            sx, sy = bed.size_m[0], bed.size_m[1]
+            x0 = 0.5 * (sx - advance_total_m - 2 * circle_radius_m)
+            planned_start, planned_end = (x0, 0.5 * sy), (x0 + advance_total_m, 0.5 * sy)
+            if x0 < 0.02:
+                raise InvalidInputError(
+                    f"the bed is {sx} m long: too short for {advance_total_m} m of advance with CR "
+                    f"{circle_radius_m} m and 2 cm to the end walls"
+                )
+            bed.settle()
+
+            def probe(mv: float, path: np.ndarray) -> np.ndarray:
+                log = bed.run_probe(path, depth_m=depth_m, progress=progress)
+                return log.force_n
+
+        elif callable(source):
+            source_name = getattr(source, "__name__", type(source).__name__)
+            planned_start, planned_end = (0.0, 0.0), (float(advance_total_m), 0.0)
+
+            def probe(mv: float, path: np.ndarray) -> np.ndarray:
+                out = np.asarray(source(path), dtype=np.float64)
+                if out.shape != path.shape:
+                    raise InvalidInputError(
+                        f"the source returned shape {out.shape} for a path of shape {path.shape}; expected (N, 2)"
+                    )
+                return out
+
+        else:
+            raise InvalidInputError(
+                "source must be a material name, a GranularBed, a callable path -> force, or a mapping "
+                f"{{speed_fraction: force}}; got {type(source).__name__}"
+            )
+
+    rows: list[SweepRow] = []
+    streams: dict[float, np.ndarray] = {}
+    for i, mv in enumerate(mvs):
+        traj = trajs[mv]
+        path = np.empty((0, 2))
+        if planned_start is not None:
+            path = np.asarray(traj.sample_positions(planned_start, planned_end))
+        if progress:
+            print(
+                f"[{i + 1}/{len(mvs)}] MV {mv:g}: T = {traj.period_samples:.1f} samples, "
+                f"{len(path) / fs if len(path) else 0:.0f} s of probing",
+                file=sys.stderr,
+            )
+        force = probe(mv, path)
+        streams[mv] = force
+        row = score_stream(
+            force,
+            period_samples=traj.period_samples,
+            pattern_loops=pattern_loops,
+            sample_rate_hz=fs,
+            speed_fraction=mv,
+            optimize=optimize,
+        )
+        rows.append(row)
+        if progress:
+            print(
+                f"      RMSE {row.rmse:.4f}, max z {row.max_z:.2f} over {row.n_scored} scored samples", file=sys.stderr
+            )
+    best = min(range(len(rows)), key=lambda k: rows[k].rmse)
+    rows = [SweepRow(**{**r.__dict__, "best": k == best}) for k, r in enumerate(rows)]
+    win = rows[best]
+    t_best = trajs[win.speed_fraction]
+    cal = Calibration(
+        speed_fraction=win.speed_fraction,
+        period_samples=float(t_best.period_samples),
+        threshold=win.max_z,
+        material=material or "unknown",
+        circle_radius_m=float(t_best.circle_radius_m),
+        advance_m=float(t_best.advance_m),
+        max_speed_m_s=float(t_best.max_speed_m_s),
+        sample_rate_hz=float(t_best.sample_rate_hz),
+        window=win.pattern_samples,
+        horizon=max(1, win.pattern_samples // 2),
+        pattern_loops=float(pattern_loops),
+        kernel=dict(win.hyperparameters),
+        sweep=tuple(rows),
+        source=source_name,
+        software_version=_version(),
+        created_utc=_dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+    )
+    return CalibrationReport(rows=rows, calibration=cal, streams=streams)

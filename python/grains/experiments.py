@@ -1,0 +1,348 @@
+"""The paper's experiments on the test bed: detection trials, baselines, and studies over
+materials, run in parallel and resumable.
+
+A *trial* is one probe run in a fresh bed (its own seed: its own packing) with a buried
+cylinder (the paper's wooden cylinder: radius 2 cm, top 1 cm below the surface, fixed), or an
+empty bed over the same path (a false-alarm control). The probe spirals (CR 2 cm, AV 1 cm, MV*
+of the material's calibration) from ``start_gap_m`` before the cylinder's surface straight at
+it, with the calibrated :class:`grains.ProximityDetector` (or the fixed-force baseline) on the
+virtual F/T sensor, and stops at the alarm; a run ends at contact (a collision) or at the end
+of the path.
+
+A *study* is a list of trials. :func:`run_study` runs them through a ``concurrent.futures``
+executor — a process pool with one worker per core by default, or a Dask cluster given its
+scheduler address — writes each trial's result (JSON) as it finishes, and skips the trials whose
+result is already on disk, so an interrupted study resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import grains
+from grains._errors import InvalidInputError
+
+__all__ = ["TrialSpec", "run_trial", "run_study", "material_trials", "make_executor", "summarize"]
+
+#: The paper's wooden cylinder (stand-in): radius and burial depth of its top, m.
+CYLINDER_RADIUS_M = 0.02
+CYLINDER_TOP_DEPTH_M = 0.01
+PROBE_DEPTH_M = 0.04
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial. Lengths in metres.
+
+    ``trial_id`` names its result file. ``object_x_m`` / ``object_dy_m``: the cylinder's centre
+    along the bed and its offset across from the bed's mid-line (the path runs along the mid-
+    line). ``empty``: the same path with no cylinder (a false-alarm control). ``detector``:
+    ``"grains"`` (the calibrated ProximityDetector) or ``"force"`` (the fixed threshold
+    ``force_threshold_n``). ``speed_fraction``: None = the calibration's MV*; another value
+    runs the detector at that MV with T from eq:T_equation and the calibration's z̄ (the paper's
+    non-optimal-MV test).
+    """
+
+    material: str
+    seed: int = 0
+    trial_id: str = ""
+    object_x_m: float = 0.20
+    object_dy_m: float = 0.0
+    start_gap_m: float = 0.10
+    empty: bool = False
+    detector: str = "grains"
+    force_threshold_n: float = 15.0
+    speed_fraction: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.detector not in ("grains", "force"):
+            raise InvalidInputError(f"detector must be 'grains' or 'force', got {self.detector!r}")
+        for name in ("object_x_m", "start_gap_m", "force_threshold_n"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise InvalidInputError(f"{name} must be > 0, got {v!r}")
+        if self.speed_fraction is not None and not (0 < self.speed_fraction <= 1):
+            raise InvalidInputError(f"speed_fraction must be in (0, 1], got {self.speed_fraction}")
+
+    def name(self) -> str:
+        return self.trial_id or (
+            f"{self.material}-{'empty' if self.empty else 'object'}-{self.detector}-seed{self.seed}"
+        )
+
+
+def _detector_for(spec: TrialSpec, cal: grains.Calibration) -> tuple[Any, float, float]:
+    """The detector, its speed fraction, and the threshold it alarms at."""
+    mv = cal.speed_fraction if spec.speed_fraction is None else float(spec.speed_fraction)
+    if spec.detector == "force":
+        return grains.ForceThresholdDetector(threshold_n=spec.force_threshold_n), mv, spec.force_threshold_n
+    if mv == cal.speed_fraction:
+        return cal.detector(), mv, cal.threshold
+    traj = dataclasses.replace(cal, speed_fraction=mv).trajectory()
+    window = max(8, int(round(cal.pattern_loops * traj.period_samples)))
+    det = cal.detector(periodicity=traj.period_samples, window=window, horizon=max(1, window // 2))
+    return det, mv, cal.threshold
+
+
+def run_trial(
+    spec: TrialSpec,
+    calibration: grains.Calibration,
+    *,
+    out_dir: str | os.PathLike[str] | None = None,
+    figure: bool = False,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Runs one trial; returns its result (plain JSON types): ``sensing_range_m`` (ζ, None
+    without a stop), ``collided``, ``false_alarm`` (an alarm in an empty bed), ``stop_index``,
+    ``stop_t_s``, ``contact_index``, ``max_z``, ``gap_at_stop_m``, samples and wall times. With
+    ``out_dir`` it also saves the run's ProbeLog, and with ``figure`` a Fig. 6-like PNG."""
+    from grains.testbed import BuriedCylinder, GranularBed
+
+    calibration.check_compatible(material=spec.material)
+    t0 = time.monotonic()
+    probe_bed = GranularBed(material=spec.material, seed=spec.seed)
+    sx, sy, _ = probe_bed.size_m
+    y = 0.5 * sy
+    cyl = BuriedCylinder(
+        center_xy_m=(spec.object_x_m, y + spec.object_dy_m),
+        radius_m=CYLINDER_RADIUS_M,
+        top_depth_m=CYLINDER_TOP_DEPTH_M,
+    )
+    bed = probe_bed if spec.empty else GranularBed(material=spec.material, seed=spec.seed, objects=[cyl])
+    detector, mv, threshold = _detector_for(spec, calibration)
+    cr = calibration.circle_radius_m
+    # The spiral starts on the near side of its first circle; its front is 2 CR ahead.
+    x_start = spec.object_x_m - CYLINDER_RADIUS_M - spec.start_gap_m - 2 * cr
+    if x_start < 0.02:
+        raise InvalidInputError(
+            f"start_gap_m {spec.start_gap_m} puts the start of the spiral at x = {x_start:.3f} m, outside the bed"
+        )
+    traj = dataclasses.replace(calibration, speed_fraction=mv).trajectory()
+    path = np.asarray(traj.sample_positions((x_start, y), (spec.object_x_m, y)))
+    log = bed.run_probe(path, depth_m=PROBE_DEPTH_M, detector=detector, progress=progress)
+    wall = time.monotonic() - t0
+    z = np.asarray(log.z)
+    stop = log.stop_index
+    result: dict[str, Any] = {
+        "trial": spec.name(),
+        "spec": dataclasses.asdict(spec),
+        "speed_fraction": mv,
+        "threshold": threshold,
+        "sensing_range_m": log.sensing_range_m,
+        "collided": bool(log.collided),
+        "false_alarm": bool(spec.empty and stop is not None),
+        "stop_index": stop,
+        "stop_t_s": None if stop is None else float(log.t_s[stop]),
+        "contact_index": log.contact_index,
+        "gap_at_stop_m": None if stop is None or not np.isfinite(log.gap_m[stop]) else float(log.gap_m[stop]),
+        "max_z": float(np.nanmax(z)) if np.isfinite(z).any() else None,
+        "max_force_n": float(log.force_magnitude_n.max()),
+        "samples": len(log),
+        "planned_samples": int(len(path)),
+        "wall_s": wall,
+        "run_wall_s": float(log.meta["run_wall_s"]),
+        "software_version": grains.__version__,
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        log_path = out / f"{spec.name()}.npz"
+        log.save(log_path)
+        result["log"] = str(log_path)
+        if figure:
+            from grains.replay import plot_run, replay
+
+            det2, _, _ = _detector_for(spec, calibration)
+            rr = replay(log.t_s, log.force_n, det2)
+            sr = log.sensing_range_m
+            title = (
+                f"GRAINS on the test bed ({spec.material}, MV {mv:g}, z̄ = {threshold:.2f}): "
+                + (f"stop with ζ = {100 * sr:.1f} cm" if sr is not None else "no stop")
+                + (", collided" if log.collided else "")
+            )
+            if spec.detector == "force":
+                rr.threshold = float("nan")
+            window = getattr(det2, "window", None)
+            png = plot_run(
+                log,
+                rr,
+                out / f"{spec.name()}.png",
+                window=window,
+                force_threshold_n=spec.force_threshold_n,
+                title=title,
+            )
+            result["figure"] = str(png)
+    return result
+
+
+# -- studies ----------------------------------------------------------------------------------
+
+
+def material_trials(
+    material: str,
+    *,
+    n: int = 20,
+    start_gap_m: float = 0.10,
+    seed0: int = 1000,
+    empty: bool = True,
+    speed_fraction: float | None = None,
+    tag: str = "",
+) -> list[TrialSpec]:
+    """``n`` trials in ``material`` with seeded variation — bed packing (the seed) and the
+    cylinder's position (±1 cm along and across the path) — and, with ``empty``, ``n`` empty-bed
+    runs of the same paths (false-alarm controls)."""
+    rng = np.random.default_rng(seed0)
+    out = []
+    for i in range(n):
+        dx, dy = rng.uniform(-0.01, 0.01, size=2)
+        seed = seed0 + i
+        base = f"{material}{tag}-{i:02d}"
+        common = dict(material=material, seed=seed, start_gap_m=start_gap_m, speed_fraction=speed_fraction)
+        out.append(TrialSpec(trial_id=f"{base}-object", object_x_m=0.20 + dx, object_dy_m=dy, **common))
+        if empty:
+            out.append(TrialSpec(trial_id=f"{base}-empty", object_x_m=0.20 + dx, empty=True, **common))
+    return out
+
+
+def _job(spec_dict: dict[str, Any], calibration_toml: str) -> dict[str, Any]:
+    """What a worker runs (module-level, picklable; the calibration travels as its file text)."""
+    spec = TrialSpec(**spec_dict)
+    cal = grains.Calibration.from_toml(calibration_toml, where=f"calibration of {spec.material}")
+    return run_trial(spec, cal, progress=False)
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[cf.Executor, Callable[[], None]]:
+    """A ``concurrent.futures`` executor and its closer: a process pool of ``workers``
+    (default: one per core), or, given a Dask ``scheduler`` address (``tcp://host:8786``), that
+    cluster's executor (needs ``dask.distributed``)."""
+    if scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InvalidInputError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+        client = Client(scheduler)
+        ex = client.get_executor(pure=False)
+        return ex, client.close
+    n = workers or os.cpu_count() or 1
+    if n < 1:
+        raise InvalidInputError(f"workers must be >= 1, got {workers}")
+    ex = cf.ProcessPoolExecutor(max_workers=n)
+    return ex, lambda: ex.shutdown(wait=True, cancel_futures=True)
+
+
+def run_study(
+    trials: Sequence[TrialSpec],
+    calibrations: dict[str, grains.Calibration],
+    out_dir: str | os.PathLike[str],
+    *,
+    executor: cf.Executor | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    on_result: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Runs ``trials`` in parallel; each result is written to ``out_dir/<trial>.json`` as it
+    finishes. Trials whose file exists are not run again (their stored result is returned).
+    Returns the results in the order of ``trials``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = [t.name() for t in trials]
+    if len(set(names)) != len(names):
+        raise InvalidInputError("trial names must be unique")
+    results: dict[str, dict[str, Any]] = {}
+    todo = []
+    for t in trials:
+        f = out / f"{t.name()}.json"
+        if f.exists():
+            try:
+                results[t.name()] = json.loads(f.read_text())
+                continue
+            except (OSError, ValueError):
+                pass  # a damaged result is run again
+        if t.material not in calibrations:
+            raise InvalidInputError(f"no calibration given for material {t.material!r}")
+        todo.append(t)
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if progress or todo:
+        print(f"{len(trials)} trials: {len(results)} done before, {len(todo)} to run", file=sys.stderr)
+    if todo:
+        close: Callable[[], None] = lambda: None  # noqa: E731
+        if executor is None:
+            executor, close = make_executor(workers, scheduler)
+        t0 = time.monotonic()
+        try:
+            futures = {
+                executor.submit(_job, dataclasses.asdict(t), calibrations[t.material].to_toml()): t for t in todo
+            }
+            for k, fut in enumerate(cf.as_completed(futures), 1):
+                t = futures[fut]
+                res = fut.result()
+                tmp = out / f".{t.name()}.json.tmp"
+                tmp.write_text(json.dumps(res, indent=1))
+                os.replace(tmp, out / f"{t.name()}.json")
+                results[t.name()] = res
+                if on_result is not None:
+                    on_result(res)
+                zeta = res["sensing_range_m"]
+                print(
+                    f"[{k}/{len(todo)}] {t.name()}: "
+                    + ("collided" if res["collided"] else f"ζ = {100 * zeta:.1f} cm" if zeta is not None else "no stop")
+                    + (" (false alarm)" if res["false_alarm"] else "")
+                    + f", {time.monotonic() - t0:.0f} s elapsed",
+                    file=sys.stderr,
+                )
+        finally:
+            close()
+    return [results[n] for n in names]
+
+
+def summarize(results: Iterable[dict[str, Any]]) -> dict[str, Any]:
+    """Per material (and speed fraction): ζ of every object trial, collisions, stops, and
+    false alarms in the empty runs."""
+    groups: dict[str, dict[str, Any]] = {}
+    for r in results:
+        spec = r["spec"]
+        key = spec["material"] + ("" if spec.get("speed_fraction") is None else f"@MV{r['speed_fraction']:g}")
+        if spec["detector"] == "force":
+            key += f"@force{spec['force_threshold_n']:g}N"
+        g = groups.setdefault(
+            key,
+            {
+                "material": spec["material"],
+                "speed_fraction": r["speed_fraction"],
+                "threshold": r["threshold"],
+                "detector": spec["detector"],
+                "zeta_m": [],
+                "trials": 0,
+                "collisions": 0,
+                "no_stop": 0,
+                "empty_runs": 0,
+                "false_alarms": 0,
+            },
+        )
+        if spec["empty"]:
+            g["empty_runs"] += 1
+            g["false_alarms"] += int(r["false_alarm"])
+            continue
+        g["trials"] += 1
+        g["collisions"] += int(r["collided"])
+        if r["sensing_range_m"] is not None:
+            g["zeta_m"].append(r["sensing_range_m"])
+        elif not r["collided"]:
+            g["no_stop"] += 1
+    for g in groups.values():
+        z = np.asarray(g["zeta_m"])
+        g["zeta_median_m"] = float(np.median(z)) if len(z) else None
+    return groups

@@ -1,0 +1,274 @@
+"""Autonomous calibration D = {MV*, T*, z̄}: the sweep, the file format, bad files."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import grains
+from grains import Calibration, CalibrationError, GrainsError, InvalidInputError, calibrate
+from grains.calibration import SCHEMA, SCHEMA_VERSION, _checksum, _to_toml, score_stream
+
+
+def _stream(n: int, period: float, noise: float, seed: int, bursts: int = 0) -> np.ndarray:
+    """A rotating periodic force (fx, fy) whose magnitude repeats every ``period`` samples, with
+    white noise and optionally a few short bursts (a stream the GP explains badly)."""
+    rng = np.random.default_rng(seed)
+    k = np.arange(n)
+    ph = 2 * np.pi * k / period
+    mag = 1.5 + 0.4 * np.sin(ph) + 0.15 * np.cos(2 * ph + 0.3) + noise * rng.standard_normal(n)
+    for j in rng.choice(np.arange(n // 3, n - 20), size=bursts, replace=False):
+        mag[j : j + 5] += 1.0
+    return np.column_stack([mag * np.cos(ph), mag * np.sin(ph)])
+
+
+def _traj(mv: float) -> grains.SpiralTrajectory:
+    return grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=mv)
+
+
+def _recorded(mvs, loops=6, bursty=()):
+    out = {}
+    for i, mv in enumerate(mvs):
+        T = _traj(mv).period_samples
+        out[mv] = _stream(int(loops * T), T, 0.05, seed=i, bursts=6 if mv in bursty else 0)
+    return out
+
+
+def test_score_stream_on_a_clean_periodic_stream():
+    T = _traj(0.5).period_samples
+    n = int(6 * T)
+    row = score_stream(_stream(n, T, 0.05, 1), period_samples=T, pattern_loops=2)
+    assert row.pattern_samples == round(2 * T)
+    # fit pattern k, score k+1: everything after the first pattern is scored (the last
+    # pattern of six loops' stream is one sample short)
+    assert row.n_scored == n - row.pattern_samples and row.n_samples == n
+    assert 0.5 < row.rmse < 2.0
+    assert 1.5 < row.max_z < 6.0
+    assert math.isclose(row.hyperparameters["periodicity"], T, rel_tol=0.1)
+
+
+def test_score_stream_bad_input():
+    T = 175.4
+    with pytest.raises(InvalidInputError, match="fewer than two patterns"):
+        score_stream(np.ones((300, 2)), period_samples=T, pattern_loops=1)
+    with pytest.raises(InvalidInputError, match="NaN"):
+        score_stream(np.full((1000, 2), np.nan), period_samples=T)
+    with pytest.raises(InvalidInputError, match="shape"):
+        score_stream(np.ones((1000, 3)), period_samples=T)
+    with pytest.raises(InvalidInputError, match="pattern_loops"):
+        score_stream(np.ones((1000, 2)), period_samples=T, pattern_loops=0)
+
+
+def test_sweep_picks_the_smallest_rmse_and_its_max_z():
+    mvs = (0.4, 0.5, 0.7)
+    rep = calibrate(_recorded(mvs, bursty=(0.4, 0.7)), speed_fractions=mvs, material="generated", progress=False)
+    rmse = {r.speed_fraction: r.rmse for r in rep.rows}
+    assert min(rmse, key=rmse.get) == 0.5
+    cal = rep.calibration
+    best = next(r for r in rep.rows if r.best)
+    assert [r.best for r in rep.rows].count(True) == 1
+    assert cal.speed_fraction == 0.5 == best.speed_fraction
+    assert cal.threshold == best.max_z
+    assert math.isclose(cal.period_samples, _traj(0.5).period_samples)
+    assert cal.window == best.pattern_samples and cal.horizon == cal.window // 2
+    assert cal.material == "generated" and cal.source == "recorded streams"
+    assert set(cal.kernel) == {"variance", "length_scale", "periodicity", "noise_level"}
+    text = rep.table()
+    assert "0.50" in text and "*" in text and "z̄" in text
+
+
+def test_callable_source_gets_the_planned_spiral(tmp_path):
+    seen = []
+
+    def robot(path_xy):
+        seen.append(np.asarray(path_xy).copy())
+        # the force turns with the probe around its circle: magnitude periodic with the loop
+        n = len(path_xy)
+        T = _traj(0.7).period_samples if len(seen) == 2 else _traj(0.6).period_samples
+        return _stream(n, T, 0.05, seed=len(seen))
+
+    rep = calibrate(robot, speed_fractions=(0.6, 0.7), advance_total_m=0.06, progress=False)
+    assert len(seen) == 2
+    for path, mv in zip(seen, (0.6, 0.7), strict=True):
+        # 6 loops of the spiral at MV: 6 periods of samples (the end may round by a sample)
+        assert abs(len(path) - 6 * _traj(mv).period_samples) <= 2
+        # it starts on its first circle: the footprint is about advance + 2 CR long
+        assert 0.06 + 0.03 < path[:, 0].max() - path[:, 0].min() < 0.06 + 0.04 + 1e-6
+    csv_path = rep.to_csv(tmp_path / "sweep.csv")
+    lines = csv_path.read_text().splitlines()
+    assert lines[0].startswith("speed_fraction,period_samples,pattern_samples,rmse,max_z")
+    assert len(lines) == 3
+
+
+def test_bad_sources_and_options():
+    with pytest.raises(InvalidInputError, match="no recorded stream"):
+        calibrate({0.2: np.ones((10, 2))}, speed_fractions=(0.2, 0.3))
+    with pytest.raises(InvalidInputError, match="speed fraction"):
+        calibrate({}, speed_fractions=(0.2, 1.5))
+    with pytest.raises(InvalidInputError, match="duplicates"):
+        calibrate({}, speed_fractions=(0.2, 0.2))
+    with pytest.raises(InvalidInputError, match="source must be"):
+        calibrate(42, speed_fractions=(0.2,))
+    with pytest.raises(InvalidInputError, match="returned shape"):
+        calibrate(lambda p: np.ones(3), speed_fractions=(0.7,), advance_total_m=0.03)
+    with pytest.raises(InvalidInputError, match="pattern_loops"):
+        calibrate({}, speed_fractions=(0.2,), pattern_loops=-1)
+
+
+# -- the file ---------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cal() -> Calibration:
+    mvs = (0.5, 0.7)
+    return calibrate(_recorded(mvs), speed_fractions=mvs, material="sand", progress=False).calibration
+
+
+def test_round_trip(tmp_path, cal):
+    p = cal.save(tmp_path / "sand.toml")
+    back = Calibration.load(p)
+    assert back == cal
+    text = p.read_text()
+    assert f'schema = "{SCHEMA}"' in text and "checksum = " in text and "[kernel]" in text
+    # what the detector is built from
+    det = back.detector()
+    assert det.threshold == cal.threshold and det.window == cal.window and det.horizon == cal.horizon
+    traj = back.trajectory()
+    assert traj.speed_fraction == cal.speed_fraction
+    assert math.isclose(traj.period_samples, cal.period_samples)
+    Calibration.load(p, trajectory=traj, sample_rate_hz=62.5, material="sand")
+
+
+def test_mismatched_trajectory_rate_or_material_is_an_error(tmp_path, cal):
+    p = cal.save(tmp_path / "c.toml")
+    other = grains.SpiralTrajectory(circle_radius_m=0.03, advance_m=0.01, speed_fraction=cal.speed_fraction)
+    with pytest.raises(CalibrationError, match="circle_radius_m"):
+        Calibration.load(p, trajectory=other)
+    with pytest.raises(CalibrationError, match="sample rate"):
+        Calibration.load(p, sample_rate_hz=100.0)
+    with pytest.raises(CalibrationError, match="material"):
+        Calibration.load(p, material="soybean")
+    slow = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2)
+    with pytest.raises(CalibrationError, match="speed_fraction"):
+        cal.check_compatible(slow)
+
+
+def _rewrite(cal: Calibration, mutate) -> str:
+    content = cal._content()
+    mutate(content)
+    return _to_toml(content, _checksum(content))
+
+
+@pytest.mark.parametrize(
+    ("text_of", "match"),
+    [
+        (lambda c: "schema = [unclosed", "not a valid TOML"),
+        (lambda c: c.to_toml().replace(f'"{SCHEMA}"', '"someone.else"'), "not a GRAINS calibration"),
+        (
+            lambda c: c.to_toml().replace(f"schema_version = {SCHEMA_VERSION}", "schema_version = 99"),
+            "schema version 99",
+        ),
+        (lambda c: c.to_toml().replace("threshold = ", "threshold = 1"), "checksum mismatch"),
+        (lambda c: "\n".join(ln for ln in c.to_toml().splitlines() if not ln.startswith("checksum")), "checksum"),
+        (lambda c: _rewrite(c, lambda d: d["calibration"].pop("threshold")), "missing calibration.threshold"),
+        (lambda c: _rewrite(c, lambda d: d["detector"].update(window="big")), "wrong type"),
+        (lambda c: _rewrite(c, lambda d: d["calibration"].update(speed_fraction=1.5)), "not in"),
+        (lambda c: _rewrite(c, lambda d: d["detector"].update(horizon=10**6)), "horizon"),
+        (lambda c: _rewrite(c, lambda d: d["sweep"][0].pop("rmse")), "sweep row"),
+    ],
+)
+def test_bad_files_are_rejected(tmp_path, cal, text_of, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(text_of(cal))
+    with pytest.raises(CalibrationError, match=match) as info:
+        Calibration.load(p)
+    assert isinstance(info.value, GrainsError) and isinstance(info.value, ValueError)
+
+
+def test_unreadable_files_are_rejected(tmp_path):
+    with pytest.raises(CalibrationError, match="cannot read"):
+        Calibration.load(tmp_path / "missing.toml")
+    p = tmp_path / "binary.toml"
+    p.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(CalibrationError):
+        Calibration.load(p)
+
+
+def test_non_finite_values_are_not_written(cal, tmp_path):
+    import dataclasses
+
+    bad = dataclasses.replace(cal, threshold=float("inf"))
+    with pytest.raises(InvalidInputError):
+        bad.save(tmp_path / "x.toml")
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_checksum_covers_the_sweep(tmp_path, cal):
+    text = cal.to_toml()
+    row_rmse = f"rmse = {cal.sweep[0].rmse!r}"
+    assert row_rmse in text
+    p = tmp_path / "s.toml"
+    p.write_text(text.replace(row_rmse, "rmse = 0.0", 1))
+    with pytest.raises(CalibrationError, match="checksum"):
+        Calibration.load(p)
+
+
+# -- shipped calibrations ----------------------------------------------------------------------
+
+
+def test_shipped_calibrations_load_for_every_preset():
+    from grains.testbed import MATERIALS
+
+    assert Calibration.shipped_materials() == sorted(MATERIALS)
+    for name in MATERIALS:
+        c = Calibration.for_material(name)
+        assert c.material == name
+        assert c.speed_fraction in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+        assert c.threshold > 2.0
+        assert len(c.sweep) == 6 and sum(r.best for r in c.sweep) == 1
+        assert c.source.startswith(f"testbed {name}")
+        c.check_compatible(c.trajectory(), sample_rate_hz=62.5, material=name)
+
+
+def test_unknown_shipped_material():
+    with pytest.raises(CalibrationError, match="no shipped calibration"):
+        Calibration.for_material("gravel")
+
+
+def test_summary_is_json_serialisable(cal):
+    json.dumps(cal._content())
+
+
+# -- on the test bed ---------------------------------------------------------------------------
+
+
+@pytest.mark.usefixtures("isolated_bed_cache")
+def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
+    testbed = pytest.importorskip("grains.testbed", exc_type=ImportError)
+    bed = testbed.GranularBed(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
+    rep = calibrate(
+        bed, speed_fractions=(0.6, 0.7), advance_total_m=0.03, pattern_loops=1, depth_m=0.03, progress=False
+    )
+    assert [r.speed_fraction for r in rep.rows] == [0.6, 0.7]
+    for r in rep.rows:
+        assert r.n_scored >= 2 * r.pattern_samples and np.isfinite(r.rmse) and r.max_z > 0
+    cal = rep.calibration
+    assert cal.material == "sand" and cal.source == "testbed sand seed 3"
+    # the force streams are the bed's, one per speed, three loops each
+    for mv, f in rep.streams.items():
+        assert abs(len(f) - 3 * _traj(mv).period_samples) <= 2 and np.abs(f).max() > 0.05
+    back = Calibration.load(cal.save(tmp_path / "sand.toml"), material="sand")
+    assert back == cal
+    with pytest.raises(InvalidInputError, match="empty container"):
+        calibrate(
+            testbed.GranularBed(
+                material="sand",
+                size_m=(0.13, 0.09, 0.07),
+                fill_height_m=0.045,
+                objects=[testbed.BuriedSphere(center_xy_m=(0.06, 0.045), radius_m=0.01, top_depth_m=0.01)],
+            ),
+            speed_fractions=(0.7,),
+        )

@@ -148,5 +148,5 @@ def test_quick_start_demo(tmp_path):
 
     r = testbed_demo(tmp_path, progress=False)
     print(f"\ndemo: z̄ = {r['threshold']:.2f}, ζ = {r['sensing_range_m']}, collided = {r['collided']}")
-    assert (tmp_path / "testbed_demo_sand.png").stat().st_size > 1000
+    assert (tmp_path / "demo_sand.png").stat().st_size > 1000
     assert r["stop_index"] is not None or r["collided"]

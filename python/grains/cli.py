@@ -168,6 +168,71 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    _need_testbed("grains experiment")
+    from grains import experiments as ex
+
+    profile = ex.Profile.named(args.quick)
+    if args.materials:
+        profile = ex.Profile(trials=profile.trials, start_gap_m=profile.start_gap_m, materials=tuple(args.materials))
+    if args.trials is not None:
+        if args.trials < 1:
+            raise grains.InvalidInputError(f"--trials must be >= 1, got {args.trials}")
+        profile = ex.Profile(trials=args.trials, start_gap_m=profile.start_gap_m, materials=profile.materials)
+    if args.start_gap_cm is not None:
+        profile = ex.Profile(trials=profile.trials, start_gap_m=args.start_gap_cm / 100, materials=profile.materials)
+    out = Path(args.out)
+    trials_dir = out / "trials"
+    log_dir = None if args.scheduler else out / "logs"
+
+    def cal_of(m: str) -> grains.Calibration:
+        if args.calibration_dir:
+            return grains.Calibration.load(Path(args.calibration_dir) / f"{m}.toml", material=m)
+        return grains.Calibration.for_material(m)
+
+    needed = set(profile.materials) | ({args.tune_on} if args.tune_on else set())
+    cals = {m: cal_of(m) for m in sorted(needed)}
+    tuned = None
+    if args.tune_on and "sand" in profile.materials:
+        # The baseline's threshold tuned on another material: 1.1 x the largest force of an
+        # empty run there (the smallest threshold that would not stop at once in it).
+        probe = ex.TrialSpec(
+            material=args.tune_on,
+            trial_id=f"tune-{args.tune_on}-empty",
+            seed=999,
+            empty=True,
+            detector="force",
+            force_threshold_n=1e9,
+            start_gap_m=profile.start_gap_m,
+        )
+        (res,) = ex.run_study([probe], cals, trials_dir, workers=1, scheduler=args.scheduler)
+        tuned = round(1.1 * res["max_force_n"], 3)
+        print(f"force threshold tuned on {args.tune_on}: {tuned:g} N (1.1 x its largest empty-run force)")
+    trials = ex.study_trials(profile, tuned_force_n=tuned)
+    results = ex.run_study(
+        trials,
+        cals,
+        trials_dir,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        log_dir=log_dir,
+        progress=_progress(args),
+    )
+    doc = ex.write_summary(results, {m: cals[m] for m in profile.materials}, out / "summary.json")
+    print(ex.format_groups(doc["groups"]))
+    png = ex.plot_zeta_boxplot(doc["groups"], out / "zeta_boxplot.png")
+    print(f"wrote {out / 'summary.json'} and {png}")
+    if log_dir is not None:
+        from grains.replay import plot_log
+
+        first = next((r for r in results if r["spec"]["material"] == "sand" and not r["spec"]["empty"]), None)
+        for r in [first] + [r for r in results if r["spec"]["detector"] == "force"]:
+            if r is not None and (log_dir / f"{r['trial']}.npz").exists():
+                fig = plot_log(log_dir / f"{r['trial']}.npz", out / f"{r['trial']}.png", calibration=cals["sand"])
+                print(f"wrote {fig}")
+    return EXIT_OK
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     source = args.source
     if source == "auto":
@@ -274,6 +339,29 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--calibration", help="calibration TOML to replay the detector with (default: shipped)")
     pl.add_argument("--out", help="PNG to write (default: the log's path with .png)")
     pl.set_defaults(func=_cmd_plot)
+
+    e = sub.add_parser(
+        "experiment",
+        help="the paper's experiments on the test bed (trials in parallel, resumable)",
+        description="Runs the studies: per material N detection trials towards a buried cylinder with seeded "
+        "variation (bed packing, cylinder position +-1 cm) and N empty-bed runs (false alarms); cat litter "
+        "also at the non-optimal MV 0.5; in sand the fixed-force baselines. Each trial's result is written "
+        "as it finishes (OUT/trials/*.json); finished trials are skipped when run again. Writes "
+        "OUT/summary.json, OUT/zeta_boxplot.png and the detection figures.",
+    )
+    e.add_argument("--quick", action="store_true", help="a short profile: 1 trial + 1 empty run in sand, 6 cm approach")
+    e.add_argument("--trials", type=int, help="trials per material (default 20; --quick 1)")
+    e.add_argument(
+        "--materials", type=lambda s: [m for m in s.split(",") if m], help="comma-separated presets (default: all four)"
+    )
+    e.add_argument("--start-gap-cm", type=float, help="approach: spiral front to cylinder surface at start, cm")
+    e.add_argument("--tune-on", help="also run the force baseline with a threshold tuned on this material")
+    e.add_argument("--calibration-dir", help="folder of MATERIAL.toml calibrations (default: the shipped ones)")
+    e.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    e.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) to run the trials on instead")
+    e.add_argument("--out", default="out/experiments", help="output folder (default out/experiments)")
+    e.add_argument("--quiet", action="store_true", help="no progress output")
+    e.set_defaults(func=_cmd_experiment)
 
     d = sub.add_parser("demo", help="the Quick-start run: a detection on the test bed, with a plot")
     d.add_argument(

@@ -40,6 +40,8 @@ __all__ = ["TrialSpec", "run_trial", "run_study", "material_trials", "make_execu
 CYLINDER_RADIUS_M = 0.02
 CYLINDER_TOP_DEPTH_M = 0.01
 PROBE_DEPTH_M = 0.04
+#: How far the path advances beyond the point where its front meets the cylinder, m.
+PATH_OVERSHOOT_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,8 @@ class TrialSpec:
     ``"grains"`` (the calibrated ProximityDetector) or ``"force"`` (the fixed threshold
     ``force_threshold_n``). ``speed_fraction``: None = the calibration's MV*; another value
     runs the detector at that MV with T from eq:T_equation and the calibration's z̄ (the paper's
-    non-optimal-MV test).
+    non-optimal-MV test). ``bed_size_m`` / ``fill_height_m``: None = the test bed's defaults;
+    ``depth_m``: the probe tip's depth.
     """
 
     material: str
@@ -65,8 +68,13 @@ class TrialSpec:
     detector: str = "grains"
     force_threshold_n: float = 15.0
     speed_fraction: float | None = None
+    bed_size_m: tuple[float, float, float] | None = None
+    fill_height_m: float | None = None
+    depth_m: float = PROBE_DEPTH_M
 
     def __post_init__(self) -> None:
+        if self.bed_size_m is not None:
+            object.__setattr__(self, "bed_size_m", tuple(float(v) for v in self.bed_size_m))
         if self.detector not in ("grains", "force"):
             raise InvalidInputError(f"detector must be 'grains' or 'force', got {self.detector!r}")
         for name in ("object_x_m", "start_gap_m", "force_threshold_n"):
@@ -111,15 +119,20 @@ def run_trial(
 
     calibration.check_compatible(material=spec.material)
     t0 = time.monotonic()
-    probe_bed = GranularBed(material=spec.material, seed=spec.seed)
-    sx, sy, _ = probe_bed.size_m
+    bed_kw: dict[str, Any] = {"material": spec.material, "seed": spec.seed}
+    if spec.bed_size_m is not None:
+        bed_kw["size_m"] = spec.bed_size_m
+    if spec.fill_height_m is not None:
+        bed_kw["fill_height_m"] = spec.fill_height_m
+    empty_bed = GranularBed(**bed_kw)
+    sx, sy, _ = empty_bed.size_m
     y = 0.5 * sy
     cyl = BuriedCylinder(
         center_xy_m=(spec.object_x_m, y + spec.object_dy_m),
         radius_m=CYLINDER_RADIUS_M,
         top_depth_m=CYLINDER_TOP_DEPTH_M,
     )
-    bed = probe_bed if spec.empty else GranularBed(material=spec.material, seed=spec.seed, objects=[cyl])
+    bed = empty_bed if spec.empty else GranularBed(**bed_kw, objects=[cyl])
     detector, mv, threshold = _detector_for(spec, calibration)
     cr = calibration.circle_radius_m
     # The spiral starts on the near side of its first circle; its front is 2 CR ahead.
@@ -129,8 +142,11 @@ def run_trial(
             f"start_gap_m {spec.start_gap_m} puts the start of the spiral at x = {x_start:.3f} m, outside the bed"
         )
     traj = dataclasses.replace(calibration, speed_fraction=mv).trajectory()
-    path = np.asarray(traj.sample_positions((x_start, y), (spec.object_x_m, y)))
-    log = bed.run_probe(path, depth_m=PROBE_DEPTH_M, detector=detector, progress=progress)
+    # The spiral's front reaches the cylinder's near surface after start_gap of advance; the
+    # path goes 1 cm further so an undetected cylinder is hit. An empty run takes the same path.
+    x_end = x_start + spec.start_gap_m + PATH_OVERSHOOT_M
+    path = np.asarray(traj.sample_positions((x_start, y), (x_end, y)))
+    log = bed.run_probe(path, depth_m=spec.depth_m, detector=detector, progress=progress)
     wall = time.monotonic() - t0
     z = np.asarray(log.z)
     stop = log.stop_index
@@ -215,11 +231,11 @@ def material_trials(
     return out
 
 
-def _job(spec_dict: dict[str, Any], calibration_toml: str) -> dict[str, Any]:
+def _job(spec_dict: dict[str, Any], calibration_toml: str, log_dir: str | None = None) -> dict[str, Any]:
     """What a worker runs (module-level, picklable; the calibration travels as its file text)."""
     spec = TrialSpec(**spec_dict)
     cal = grains.Calibration.from_toml(calibration_toml, where=f"calibration of {spec.material}")
-    return run_trial(spec, cal, progress=False)
+    return run_trial(spec, cal, out_dir=log_dir, progress=False)
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[cf.Executor, Callable[[], None]]:
@@ -250,16 +266,18 @@ def run_study(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
+    log_dir: str | os.PathLike[str] | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Runs ``trials`` in parallel; each result is written to ``out_dir/<trial>.json`` as it
     finishes. Trials whose file exists are not run again (their stored result is returned).
+    With ``log_dir`` (a folder the workers can write to) each run's ProbeLog is saved there.
     Returns the results in the order of ``trials``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     names = [t.name() for t in trials]
     if len(set(names)) != len(names):
         raise InvalidInputError("trial names must be unique")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, Any]] = {}
     todo = []
     for t in trials:
@@ -284,7 +302,13 @@ def run_study(
         t0 = time.monotonic()
         try:
             futures = {
-                executor.submit(_job, dataclasses.asdict(t), calibrations[t.material].to_toml()): t for t in todo
+                executor.submit(
+                    _job,
+                    dataclasses.asdict(t),
+                    calibrations[t.material].to_toml(),
+                    None if log_dir is None else str(log_dir),
+                ): t
+                for t in todo
             }
             for k, fut in enumerate(cf.as_completed(futures), 1):
                 t = futures[fut]
@@ -346,3 +370,107 @@ def summarize(results: Iterable[dict[str, Any]]) -> dict[str, Any]:
         z = np.asarray(g["zeta_m"])
         g["zeta_median_m"] = float(np.median(z)) if len(z) else None
     return groups
+
+
+# -- the paper's studies ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How big a study is: ``full`` is the paper's (20 trials per material, 10 cm approach);
+    ``quick`` is a smoke run for CI (one trial and one empty run in sand, 6 cm approach)."""
+
+    trials: int
+    start_gap_m: float
+    materials: tuple[str, ...]
+
+    @classmethod
+    def named(cls, quick: bool) -> Profile:
+        if quick:
+            return cls(trials=1, start_gap_m=0.06, materials=("sand",))
+        return cls(trials=20, start_gap_m=0.10, materials=("sand", "cat_litter", "cassia_seed", "soybean"))
+
+
+def study_trials(profile: Profile, *, tuned_force_n: float | None = None) -> list[TrialSpec]:
+    """The trials of the paper's experiments for ``profile``: per material ``trials`` object
+    runs and as many empty runs; in cat litter also at the non-optimal MV = 0.5; in sand the
+    fixed-force baselines (15 N, and ``tuned_force_n`` if given) on the first trial's bed."""
+    out: list[TrialSpec] = []
+    for m in profile.materials:
+        out += material_trials(m, n=profile.trials, start_gap_m=profile.start_gap_m)
+        if m == "cat_litter":
+            out += material_trials(
+                m, n=profile.trials, start_gap_m=profile.start_gap_m, speed_fraction=0.5, tag="-mv0.5"
+            )
+    if "sand" in profile.materials:
+        first = next(t for t in out if t.material == "sand" and not t.empty)
+        thresholds = [15.0] + ([tuned_force_n] if tuned_force_n else [])
+        for f in thresholds:
+            out.append(
+                dataclasses.replace(first, trial_id=f"sand-baseline-{f:.3g}N", detector="force", force_threshold_n=f)
+            )
+    return out
+
+
+def plot_zeta_boxplot(groups: dict[str, dict[str, Any]], path: str | os.PathLike[str]) -> Path:
+    """Box plot of ζ per material (and non-optimal MV), like the paper's Fig. 7(a); collisions
+    and false alarms are counted under each box."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [k for k, g in groups.items() if g["detector"] == "grains" and g["trials"]]
+    fig, ax = plt.subplots(figsize=(1.8 * max(3, len(keys)) + 1, 4.5), constrained_layout=True)
+    data = [np.asarray(groups[k]["zeta_m"]) * 100 for k in keys]
+    ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=[k.replace("@", "\n") for k in keys])
+    for i, k in enumerate(keys, 1):
+        g = groups[k]
+        ax.scatter(np.full(len(data[i - 1]), i), data[i - 1], s=10, color="tab:blue", alpha=0.6, zorder=3)
+        ax.annotate(
+            f"{g['collisions']}/{g['trials']} collided\n{g['false_alarms']}/{g['empty_runs']} false alarms",
+            (i, 0),
+            xytext=(0, -38),
+            textcoords="offset points",
+            ha="center",
+            fontsize=7,
+            annotation_clip=False,
+        )
+    ax.set_ylabel("sensing range ζ (cm)")
+    ax.set_title("GRAINS on the test bed: proximity sensing range per material")
+    ax.set_ylim(bottom=0)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def write_summary(
+    results: list[dict[str, Any]], calibrations: dict[str, grains.Calibration], path: str | os.PathLike[str]
+) -> dict[str, Any]:
+    """Writes the numbers of a study as JSON: per material the calibration (D and the sweep),
+    the ζ of every trial, collisions and false alarms."""
+    groups = summarize(results)
+    doc = {
+        "software_version": grains.__version__,
+        "calibrations": {m: c._content() for m, c in calibrations.items()},
+        "groups": groups,
+        "trials": results,
+    }
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(doc, indent=1))
+    return doc
+
+
+def format_groups(groups: dict[str, dict[str, Any]]) -> str:
+    """The study's table as text."""
+    lines = [f"{'group':<28} {'z̄':>6} {'trials':>6} {'median ζ':>9} {'collided':>8} {'no stop':>7} {'false al.':>9}"]
+    for k, g in groups.items():
+        med = "-" if g["zeta_median_m"] is None else f"{100 * g['zeta_median_m']:.1f} cm"
+        fa = f"{g['false_alarms']}/{g['empty_runs']}" if g["empty_runs"] else "-"
+        lines.append(
+            f"{k:<28} {g['threshold']:>6.2f} {g['trials']:>6} {med:>9} {g['collisions']:>8} {g['no_stop']:>7} {fa:>9}"
+        )
+    return "\n".join(lines)

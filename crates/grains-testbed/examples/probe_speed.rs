@@ -2,7 +2,7 @@
 //! with each of the given engine settings, and print the wall time and the mean drag.
 //!
 //! cargo run -p grains-testbed --release --example probe_speed -- \
-//!     [material] [lx] [ly] [fill] [samples] [speed_m_s] [dt_ms:substeps[:active_radius_m[:prediction]] ...]
+//!     [material] [lx] [ly] [fill] [samples] [speed_m_s] [dt_ms:substeps[:active_radius_m[:prediction[:active_behind_m]]] ...]
 //!
 //! Example: `... -- sand 0.2 0.12 0.065 300 0.02 4:4 8:4 4:2` compares three settings.
 use std::time::Instant;
@@ -44,7 +44,8 @@ fn main() {
         let dt_ms: f64 = parts[0].parse().expect("dt_ms");
         let substeps: usize = parts.get(1).map_or(Ok(4), |s| s.parse()).expect("substeps");
         let active: Option<f64> = parts.get(2).and_then(|s| s.parse().ok());
-        let prediction: Option<f64> = parts.get(3).map(|s| s.parse().expect("prediction"));
+        let prediction: Option<f64> = parts.get(3).and_then(|s| s.parse().ok());
+        let behind: Option<f64> = parts.get(4).and_then(|s| s.parse().ok());
         let mut b = bed.clone();
         b.spec.sim.dt_s = dt_ms / 1000.0;
         b.spec.sim.substeps = substeps;
@@ -52,7 +53,12 @@ fn main() {
             b.spec.sim.prediction_distance = p;
         }
         let x0 = 0.05;
-        let opts = RunOptions { start_xy_m: [x0, ly / 2.0], active_radius_m: active, ..RunOptions::default() };
+        let opts = RunOptions {
+            start_xy_m: [x0, ly / 2.0],
+            active_radius_m: active,
+            active_behind_m: behind,
+            ..RunOptions::default()
+        };
         let mut run = ProbeRun::new(&b, opts).expect("run");
         let steps_per_sample = b.spec.steps_per_sample();
         let t2 = Instant::now();
@@ -69,7 +75,7 @@ fn main() {
                 [x0 + s, ly / 2.0]
             };
             let r = run.advance(xy).expect("advance");
-            f.push((-r.force_n[0], r.force_z_n, r.dynamic_grains));
+            f.push((-r.force_n[0], r.force_z_n, r.dynamic_grains, r.force_n[0].hypot(r.force_n[1])));
         }
         let tr = t2.elapsed().as_secs_f64();
         let tail = &f[samples / 4..];
@@ -77,11 +83,12 @@ fn main() {
         let mean = tail.iter().map(|v| v.0).sum::<f64>() / n;
         let sd = (tail.iter().map(|v| (v.0 - mean).powi(2)).sum::<f64>() / n).sqrt();
         let fz = tail.iter().map(|v| v.1).sum::<f64>() / n;
+        let fmag = tail.iter().map(|v| v.3).sum::<f64>() / n;
         let dynm = tail.iter().map(|v| v.2 as f64).sum::<f64>() / n;
         println!(
-            "dt {dt_ms} ms x {substeps} substeps, active {active:?}, prediction {:.2}: {samples} samples in {tr:.2} s \
+            "dt {dt_ms} ms x {substeps} substeps, active {active:?}, behind {behind:?}, prediction {:.2}: {samples} samples in {tr:.2} s \
              ({:.1} steps/s, {:.2} us/grain-step, mean dynamic {dynm:.0}); 60 s of probing: {:.0} s; \
-             drag {mean:.3} +- {sd:.3} N, fz {fz:.3} N, {:.1} switches/sample",
+             drag {mean:.3} +- {sd:.3} N, |f| {fmag:.3} N, fz {fz:.3} N, {:.1} switches/sample",
             b.spec.sim.prediction_distance,
             (samples * steps_per_sample) as f64 / tr,
             tr * 1e6 / (samples * steps_per_sample) as f64 / dynm,

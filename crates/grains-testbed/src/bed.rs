@@ -137,9 +137,7 @@ impl BedSpec {
             && s.contact_hz > 0.0
             && s.static_contact_hz > 0.0)
         {
-            return bad(
-                "sim settings must be positive (dt_s and settle_dt_s <= 0.02, prediction_distance <= 1)".into(),
-            );
+            return bad("sim settings must be positive (dt_s and settle_dt_s <= 0.02, prediction_distance <= 1)".into());
         }
         for (i, o) in self.objects.iter().enumerate() {
             o.shape.validate(i, self.size_m, self.fill_height_m)?;
@@ -536,7 +534,9 @@ pub struct RunOptions {
     /// a 7 cm region costs 0.82 of an 8 cm one.
     pub active_radius_m: Option<f64>,
     /// Reach of the dynamic region behind the probe and to its sides at the probe, m.
-    /// `None`: depth / 2 + 2 grains (the wake the grains flow back into).
+    /// `None`: depth / 4 + 2 grains (2 cm at 4 cm deep in sand: the wake the grains flow
+    /// back into). Against depth / 2 + 2 grains it changed the mean force by -0.6 % on a
+    /// straight drag and -3.7 % on the spiral, and costs 0.8 of the time.
     pub active_behind_m: Option<f64>,
     /// Speed of insertion, m/s.
     pub insert_speed_m_s: f64,
@@ -659,7 +659,7 @@ impl ProbeRun {
             });
         }
         let active_behind =
-            opts.active_behind_m.unwrap_or((opts.depth_m / 2.0 + 2.0 * d).max(r_p + 2.0 * d).min(active_radius));
+            opts.active_behind_m.unwrap_or((opts.depth_m / 4.0 + 2.0 * d).max(r_p + 2.0 * d).min(active_radius));
         if !(active_behind.is_finite() && active_behind >= r_p + 2.0 * d && active_behind <= active_radius) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
@@ -754,7 +754,7 @@ impl ProbeRun {
         let r_act = self.active_radius;
         let core = PROBE_DIAMETER_M / 2.0 + 2.0 * d;
         let bottom_depth = (self.surface - self.tip_z) + 2.0 * d; // below the surface
-        let margin = 2.0 * d;
+        let margin = 1.0e4;
         let (px, py) = (self.xy[0], self.xy[1]);
         let (cx, cy, rad) = match self.heading {
             Some(u) => {
@@ -873,27 +873,63 @@ impl ProbeRun {
 
     /// Horizontal gap between the probe surface and the nearest object, m (+inf if none is at
     /// the probe's depths).
+    ///
+    /// A fixed object is where its spec put it, and the gap is computed in f64 from its
+    /// shape. A heavy dynamic object may have been shoved or tilted: its gap is the exact
+    /// distance between the probe's immersed part (tip to surface) and the object's collider
+    /// at its current pose, which is the horizontal gap for an object beside the probe and 0
+    /// when they touch.
     pub fn gap(&self) -> f64 {
         let r_p = PROBE_DIAMETER_M / 2.0;
         let (lo, hi) = (self.tip_z, self.tip_z + PROBE_LENGTH_M);
         let mut best = f64::INFINITY;
         for (o, h) in self.objects.iter().zip(&self.object_bodies) {
-            let dist = if o.spec.density_kg_m3.is_none() {
-                // Fixed: exactly where the spec put it (f64, not Rapier's f32).
-                o.horizontal_distance(self.xy, o.spec.shape.center_xy(), lo, hi)
-            } else {
-                // Dynamic: its current position (tilt is ignored).
-                let p = self.world.w.bodies[*h].translation();
-                let dz = p.z as f64 - 0.5 * (o.z_bottom_m + o.z_top_m);
-                let moved =
-                    PlacedObject { spec: o.spec.clone(), z_bottom_m: o.z_bottom_m + dz, z_top_m: o.z_top_m + dz };
-                moved.horizontal_distance(self.xy, [p.x as f64, p.y as f64], lo, hi)
-            };
-            if let Some(dist) = dist {
-                best = best.min(dist - r_p);
+            if o.spec.density_kg_m3.is_none() {
+                if let Some(dist) = o.horizontal_distance(self.xy, o.spec.shape.center_xy(), lo, hi) {
+                    best = best.min(dist - r_p);
+                }
+            } else if let Some(dist) = self.dynamic_object_distance(o, *h) {
+                best = best.min(dist);
             }
         }
         best
+    }
+
+    /// Distance between the probe's immersed part and a dynamic object at its pose, m.
+    ///
+    /// The query runs in centimetres and takes the distance between parry's closest points:
+    /// at millimetre scale in metres parry's GJK reported a box 7 mm from the probe as
+    /// intersecting, and its `distance` query was 0.8 mm off even in centimetres, while the
+    /// closest points are exact there (checked against the fixed-object formula in the tests).
+    fn dynamic_object_distance(&self, o: &PlacedObject, body: RigidBodyHandle) -> Option<f64> {
+        const K: f64 = 100.0; // m -> cm
+        let k = |v: f64| (v * K) as Real;
+        let half_h = 0.5 * (o.z_top_m - o.z_bottom_m);
+        let shape = match &o.spec.shape {
+            // Rapier's cylinders stand along y; the objects' colliders carry the turn to z.
+            ObjectShape::Cylinder { radius_m, .. } => SharedShape::cylinder(k(half_h), k(*radius_m)),
+            ObjectShape::Box { size_m, .. } => {
+                SharedShape::cuboid(k(size_m[0] / 2.0), k(size_m[1] / 2.0), k(size_m[2] / 2.0))
+            }
+            ObjectShape::Sphere { radius_m, .. } => SharedShape::ball(k(*radius_m)),
+        };
+        let w = &self.world.w;
+        let col = w.colliders.get(*w.bodies.get(body)?.colliders().first()?)?;
+        let pos = col.position();
+        let obj_pose = Pose::from_parts(pos.translation * K as Real, pos.rotation);
+        let immersed = (self.surface - self.tip_z).max(1e-4);
+        let probe = Cylinder::new(k(immersed / 2.0), k(PROBE_DIAMETER_M / 2.0));
+        let probe_pose = Pose::from_parts(
+            v3(self.xy[0] * K, self.xy[1] * K, (self.tip_z + immersed / 2.0) * K),
+            Rotation::from_scaled_axis(Vector::X * std::f32::consts::FRAC_PI_2),
+        );
+        // Far beyond any bed: the pair is never reported as disjoint.
+        let margin = 1.0e4;
+        match rapier3d::parry::query::closest_points(&probe_pose, &probe, &obj_pose, &*shape, margin).ok()? {
+            rapier3d::parry::query::ClosestPoints::Intersecting => Some(0.0),
+            rapier3d::parry::query::ClosestPoints::WithinMargin(a, b) => Some((a - b).length() as f64 / K),
+            rapier3d::parry::query::ClosestPoints::Disjoint => None,
+        }
     }
 
     /// Current centre of every grain, m, in the order of [`SettledBed::grains`].
@@ -1000,6 +1036,46 @@ mod tests {
         assert_eq!(a, drag(&again));
         let other = SettledBed::settle(&tiny(1)).unwrap();
         assert_ne!(a, drag(&other));
+    }
+
+    #[test]
+    fn a_dynamic_objects_gap_follows_its_pose() {
+        let shape = |yaw_rad: f64| ObjectShape::Box {
+            center_xy_m: [0.038, 0.025],
+            size_m: [0.016, 0.012, 0.012],
+            top_depth_m: 0.004,
+            yaw_rad,
+        };
+        let mut spec = tiny(0);
+        spec.objects = vec![ObjectSpec { shape: shape(0.0), density_kg_m3: Some(3000.0) }];
+        let bed = SettledBed::settle(&spec).unwrap();
+        let opts = RunOptions { depth_m: 0.024, start_xy_m: [0.016, 0.025], ..RunOptions::default() };
+        let mut run = ProbeRun::new(&bed, opts).unwrap();
+        // The gap of the same box, fixed, at the body's current centre and a given yaw.
+        let expected = |run: &ProbeRun, yaw: f64| {
+            let p = run.world.w.bodies[run.object_bodies[0]].translation();
+            let o = PlacedObject::new(ObjectSpec { shape: shape(yaw), density_kg_m3: None }, run.surface);
+            let (lo, hi) = (run.tip_z, run.tip_z + PROBE_LENGTH_M);
+            o.horizontal_distance(run.xy, [p.x as f64, p.y as f64], lo, hi).unwrap() - PROBE_DIAMETER_M / 2.0
+        };
+        // Settling tilted the heavy box a little; set its pose, then compare.
+        let h = run.object_bodies[0];
+        let t = run.world.w.bodies[h].translation();
+        let mut pose = |run: &mut ProbeRun, rot: Rotation| {
+            run.world.w.bodies[h].set_position(Pose::from_parts(t, rot), true);
+            let w = &mut run.world.w;
+            w.bodies.propagate_modified_body_positions_to_colliders(&mut w.colliders);
+            run.gap()
+        };
+        let g0 = pose(&mut run, Rotation::IDENTITY);
+        assert!((g0 - expected(&run, 0.0)).abs() < 2e-5, "{g0} vs {}", expected(&run, 0.0));
+        // Turned by 0.6 rad about the vertical: a corner comes closer.
+        let g1 = pose(&mut run, Rotation::from_rotation_z(0.6));
+        assert!((g1 - expected(&run, 0.6)).abs() < 2e-5, "{g1} vs {}", expected(&run, 0.6));
+        // Tilted about y: its lower near edge swings towards the probe.
+        let g2 = pose(&mut run, Rotation::from_rotation_y(0.3));
+        assert!(g2.is_finite() && g2 < g0 - 5e-4, "{g2} vs {g0}");
+        assert!(g1 < g0 - 5e-4, "{g1} vs {g0}");
     }
 
     #[test]

@@ -332,7 +332,7 @@ class GranularBed:
             Gaussian sensor noise (σ per axis, N), a constant offset (N), and its seed.
         active_radius_m, active_behind_m : float, optional
             Reach of the simulated region ahead of / behind the probe (defaults: 1.5·depth +
-            2 grains, depth/2 + 2 grains). Grains outside are frozen (fixed bodies) once at
+            2 grains, depth/4 + 2 grains). Grains outside are frozen (fixed bodies) once at
             rest; grains inside are dynamic.
         progress : bool, optional
             Progress on stderr (tqdm if installed). Default: when stderr is a terminal.

@@ -1,18 +1,11 @@
 """The Quick-start run: a probe spirals towards a buried cylinder in simulated sand.
 
-``testbed_demo(out_dir)`` settles the default sand bed (cached after the first time), buries a
-wooden-cylinder stand-in, spirals the probe towards it with a :class:`grains.ProximityDetector`
-listening to the virtual F/T sensor, stops at the alarm, prints the sensing range ζ and whether
-the probe collided, and writes a top-view PNG (like the paper's Fig. 6(f)) and the run's log.
-
-For speed the detector's window is 2 loops (M = 877 samples, 14 s) and its horizon one loop
-(M* = 439) instead of the paper's M = 2000, M* = 1000.
-
-The threshold z̄ is calibrated first, as the paper does (*Generalization to Various GMs*): the
-same spiral in the same bed without the cylinder, and z̄ = the largest z-score seen there. The
-paper's sand value 3.9 does not carry over to the simulated bed: in the empty simulated sand bed
-z reaches ≈ 4.5 within 35 s, so z̄ = 3.9 raises false alarms. Pass ``threshold=`` to skip the
-calibration.
+``testbed_demo(out_dir)`` settles the default sand bed with a wooden-cylinder stand-in buried
+in it (cached after the first time), spirals the probe towards it with the
+:class:`grains.ProximityDetector` of the calibration shipped for sand (D = {MV*, T*, z̄},
+made by ``grains calibrate --material sand``) listening to the virtual F/T sensor, stops at the
+alarm, prints the sensing range ζ and whether the probe collided, and writes a figure like the
+paper's Fig. 6 (force, prediction band, z-score, top view) and the run's log.
 """
 
 from __future__ import annotations
@@ -20,12 +13,9 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
+from typing import Any
 
 import grains
-from grains.testbed._bed import GranularBed, spiral_towards
-from grains.testbed._objects import BuriedCylinder
 
 __all__ = ["testbed_demo"]
 
@@ -35,78 +25,33 @@ def testbed_demo(
     *,
     seed: int = 0,
     material: str = "sand",
-    threshold: float | None = None,
-    calibration_s: float = 35.0,
-    window: int | None = None,
-    horizon: int | None = None,
+    calibration: grains.Calibration | None = None,
+    start_gap_m: float = 0.06,
     progress: bool | None = None,
-) -> dict:
-    """Runs the demo; returns its figures (``sensing_range_m``, ``collided``, ``stop_index``,
-    ``contact_index``, wall times, paths of the files written)."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.monotonic()
-    cylinder = BuriedCylinder(center_xy_m=(0.20, 0.07), radius_m=0.02, top_depth_m=0.01)
-    bed = GranularBed(material=material, seed=seed, objects=[cylinder])
-    print(f"settling {bed!r} (cached after the first run) ...", file=sys.stderr)
-    bed.settle()
-    t_settle = time.monotonic() - t0
-    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2)
-    period = traj.period_samples
-    window = window or int(round(2 * period))
-    horizon = horizon or int(round(period))
-    path = spiral_towards((0.08, 0.07), (0.20, 0.07))
-    t_cal = 0.0
-    if threshold is None:
-        # Calibration: no object, same path; z̄ = max z (the paper's rule).
-        t2 = time.monotonic()
-        empty = GranularBed(material=material, seed=seed)
-        probe = grains.ProximityDetector(threshold=1e9, periodicity=period, window=window, horizon=horizon)
-        n_cal = int(round(calibration_s * 62.5))
-        print(
-            f"calibrating z̄: {calibration_s:.0f} s of the same spiral in the bed without the cylinder ...",
-            file=sys.stderr,
-        )
-        cal = empty.run_probe(path[:n_cal], depth_m=0.04, detector=probe, stop_on_alarm=False, progress=progress)
-        threshold = float(np.nanmax(cal.z))
-        t_cal = time.monotonic() - t2
-        print(f"calibrated z̄ = {threshold:.2f} (max z over {len(cal)} samples of the empty bed)")
-    detector = grains.ProximityDetector(threshold=threshold, periodicity=period, window=window, horizon=horizon)
+) -> dict[str, Any]:
+    """Runs the demo; returns the trial's result (``sensing_range_m``, ``collided``,
+    ``stop_index``, ``contact_index``, wall times, paths of the files written)."""
+    from grains.experiments import TrialSpec, run_trial
+
+    cal = calibration or grains.Calibration.for_material(material)
+    spec = TrialSpec(material=material, seed=seed, trial_id=f"demo_{material}", start_gap_m=start_gap_m)
     print(
-        f"{bed.n_grains_} grains of {material}; probe 4 cm deep spiralling from x = 0.08 m towards the "
-        f"cylinder at x = 0.20 m (T = {period:.0f} samples, window {window}, horizon {horizon}, z̄ = {threshold})",
+        f"GRAINS demo: {material}, D = {{MV*: {cal.speed_fraction:g}, T*: {cal.period_samples:.0f}, "
+        f"z̄: {cal.threshold:.2f}}}; the probe spirals 4 cm deep towards a cylinder (radius 2 cm, top 1 cm "
+        f"deep) from {100 * start_gap_m:.0f} cm away (the bed settles once, then it is cached) ...",
         file=sys.stderr,
     )
-    t1 = time.monotonic()
-    log = bed.run_probe(path, depth_m=0.04, detector=detector, progress=progress)
-    t_run = time.monotonic() - t1
-    png = out / f"testbed_demo_{material}.png"
-    npz = out / f"testbed_demo_{material}.npz"
-    bed.plot(log, png, title=f"GRAINS on the test bed ({material}): top view")
-    log.save(npz)
-    sr = log.sensing_range_m
-    print(
-        f"probed {log.t_s[-1]:.1f} s of motion ({len(log)} samples) in {t_run:.0f} s wall (settling {t_settle:.0f} s)"
-    )
-    if log.stop_index is not None:
-        print(f"GRAINS stopped the probe at t = {log.t_s[log.stop_index]:.2f} s: sensing range ζ = {100 * sr:.1f} cm")
+    t0 = time.monotonic()
+    result = run_trial(spec, cal, out_dir=out_dir, figure=True, progress=progress)
+    sr = result["sensing_range_m"]
+    print(f"probed {result['samples'] / 62.5:.1f} s of motion in {time.monotonic() - t0:.0f} s wall")
+    if result["stop_index"] is not None:
+        print(f"GRAINS stopped the probe at t = {result['stop_t_s']:.2f} s: sensing range ζ = {100 * sr:.1f} cm")
     else:
         print("GRAINS raised no alarm")
-    print(f"collided: {'yes' if log.collided else 'no'}")
-    print(f"wrote {png} and {npz}")
-    return {
-        "sensing_range_m": sr,
-        "collided": log.collided,
-        "stop_index": log.stop_index,
-        "contact_index": log.contact_index,
-        "samples": len(log),
-        "run_wall_s": t_run,
-        "settle_wall_s": t_settle,
-        "calibration_wall_s": t_cal,
-        "threshold": threshold,
-        "png": str(png),
-        "log": str(npz),
-    }
+    print(f"collided: {'yes' if result['collided'] else 'no'}")
+    print(f"wrote {result['figure']} and {result['log']}")
+    return result
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,100 @@
+"""Detection trials and studies on the test bed: results on disk, resuming, the executors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+testbed = pytest.importorskip(
+    "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
+)
+
+import grains  # noqa: E402
+from grains import InvalidInputError, calibrate  # noqa: E402
+from grains.experiments import TrialSpec, run_study, run_trial, summarize  # noqa: E402
+from grains.replay import replay  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
+
+# A small bed and a fast spiral (MV 0.7, window 1 loop) so that a trial takes seconds.
+SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.03}
+
+
+@pytest.fixture(scope="module")
+def cal() -> grains.Calibration:
+    """A calibration made on the small bed itself (one speed, 1-loop patterns)."""
+    bed = testbed.GranularBed(material="sand", size_m=SMALL["bed_size_m"], fill_height_m=SMALL["fill_height_m"])
+    rep = calibrate(bed, speed_fractions=(0.7,), advance_total_m=0.03, pattern_loops=1, depth_m=0.03, progress=False)
+    return rep.calibration
+
+
+def _spec(**kw) -> TrialSpec:
+    return TrialSpec(material="sand", object_x_m=0.12, start_gap_m=0.025, **SMALL, **kw)
+
+
+def test_trial_with_a_cylinder_stops_or_collides_and_logs_replay_identically(tmp_path, cal):
+    r = run_trial(_spec(seed=1, trial_id="t1"), cal, out_dir=tmp_path, figure=True, progress=False)
+    assert r["stop_index"] is not None or r["collided"]
+    if r["stop_index"] is not None:
+        assert r["sensing_range_m"] == pytest.approx(r["gap_at_stop_m"] + testbed.PROBE_RADIUS_M)
+    assert (tmp_path / "t1.png").stat().st_size > 10_000
+    # replaying the saved log through a fresh detector gives the live run's decisions
+    log = testbed.ProbeLog.load(tmp_path / "t1.npz")
+    rr = replay(log.t_s, log.force_n, cal.detector())
+    np.testing.assert_array_equal(rr.z, log.z)
+    assert list(rr.state) == list(log.state)
+    assert rr.stop_index == log.stop_index
+
+
+def test_study_writes_each_result_and_resumes(tmp_path, cal):
+    trials = [_spec(seed=2, trial_id="a-object"), _spec(seed=2, trial_id="a-empty", empty=True)]
+    seen = []
+    res = run_study(trials, {"sand": cal}, tmp_path, workers=2, progress=False, on_result=seen.append)
+    assert {r["trial"] for r in res} == {"a-object", "a-empty"} and len(seen) == 2
+    for t in trials:
+        stored = json.loads((tmp_path / f"{t.name()}.json").read_text())
+        assert stored["trial"] == t.name()
+    empty = next(r for r in res if r["spec"]["empty"])
+    assert not empty["collided"] and empty["samples"] == empty["planned_samples"] or empty["false_alarm"]
+    # a second run skips both (nothing is submitted: the executor is never made)
+    again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
+    assert len(seen) == 2 and again == res
+    g = summarize(res)["sand"]
+    assert g["trials"] == 1 and g["empty_runs"] == 1
+
+
+def test_study_on_a_dask_local_cluster(tmp_path, cal):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
+        res = run_study([_spec(seed=3, trial_id="d-object")], {"sand": cal}, tmp_path, scheduler=lc.scheduler_address)
+    assert res[0]["trial"] == "d-object" and (tmp_path / "d-object.json").exists()
+    assert res[0]["stop_index"] is not None or res[0]["collided"]
+
+
+def test_bad_trials():
+    with pytest.raises(InvalidInputError, match="detector"):
+        TrialSpec(material="sand", detector="magic")
+    with pytest.raises(InvalidInputError, match="start_gap_m"):
+        TrialSpec(material="sand", start_gap_m=-1)
+    with pytest.raises(InvalidInputError, match="unique"):
+        run_study([_spec(trial_id="x"), _spec(trial_id="x")], {}, "unused")
+
+
+def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys):
+    from grains.cli import EXIT_OK, main
+
+    out = tmp_path / "exp"
+    assert main(["experiment", "--quick", "--workers", "2", "--out", str(out), "--quiet"]) == EXIT_OK
+    text = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    g = summary["groups"]["sand"]
+    assert g["trials"] == 1 and g["empty_runs"] == 1
+    assert "sand@force15N" in summary["groups"]
+    assert summary["calibrations"]["sand"]["calibration"]["threshold"] > 0
+    assert (out / "zeta_boxplot.png").exists() and (out / "trials" / "sand-00-object.json").exists()
+    assert "median ζ" in text
+    # run again: everything is skipped
+    assert main(["experiment", "--quick", "--workers", "2", "--out", str(out), "--quiet"]) == EXIT_OK
+    assert "3 done before, 0 to run" in capsys.readouterr().err

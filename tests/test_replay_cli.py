@@ -1,0 +1,124 @@
+"""Recorded logs (CSV), replay, and the ``grains`` command line (no test bed needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import grains
+from grains import Calibration, InvalidInputError
+from grains.cli import EXIT_OK, EXIT_USER_ERROR, main
+from grains.replay import read_force_log, replay, write_force_csv
+
+
+def _stream(n: int, period: float, seed: int, ramp_at: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    k = np.arange(n)
+    ph = 2 * np.pi * k / period
+    mag = 1.5 + 0.4 * np.sin(ph) + 0.15 * np.cos(2 * ph) + 0.03 * rng.standard_normal(n)
+    if ramp_at is not None:
+        mag[ramp_at:] += 0.01 * (k[ramp_at:] - ramp_at)
+    return k / 62.5, np.column_stack([mag * np.cos(ph), mag * np.sin(ph)])
+
+
+T = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7).period_samples
+
+
+def test_csv_round_trip(tmp_path):
+    t, f = _stream(300, T, 0)
+    p = write_force_csv(tmp_path / "log.csv", t, f, material="sand")
+    t2, f2, material = read_force_log(p)
+    assert material == "sand"
+    np.testing.assert_array_equal(t, t2)
+    np.testing.assert_array_equal(f, f2)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("", "empty CSV"),
+        ("a,b,c\n1,2,3\n", "missing column"),
+        ("t_s,fx_n,fy_n\n", "no samples"),
+        ("t_s,fx_n,fy_n\n0,1,2\n0.016,x,2\n", "line 3"),
+        ("t_s,fx_n\n0,1\n", "fy_n"),
+    ],
+)
+def test_bad_csv(tmp_path, text, match):
+    p = tmp_path / "bad.csv"
+    p.write_text(text)
+    with pytest.raises(InvalidInputError, match=match):
+        read_force_log(p)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(InvalidInputError, match="no such file"):
+        read_force_log(tmp_path / "nope.csv")
+
+
+def test_replay_equals_the_live_push_loop():
+    t, f = _stream(1200, T, 1, ramp_at=900)
+
+    def det():
+        return grains.ProximityDetector(threshold=4.0, periodicity=T, window=250, horizon=125)
+
+    live = det()
+    decisions = [live.push(float(t[k]), float(f[k, 0]), float(f[k, 1])) for k in range(len(t))]
+    r = replay(t, f, det())
+    np.testing.assert_array_equal(r.z, np.array([d.z for d in decisions]))
+    assert r.state == [d.state for d in decisions]
+    assert r.stop_index is not None and r.stop_index > 900 and r.stop_reason == "z_score"
+    assert "alarm (z_score)" in r.summary()
+
+
+def test_cli_replay_csv_with_explicit_settings(tmp_path, capsys):
+    t, f = _stream(1200, T, 2, ramp_at=900)
+    p = write_force_csv(tmp_path / "log.csv", t, f)
+    out = tmp_path / "decisions.csv"
+    code = main(
+        ["replay", str(p), "--threshold", "4", "--periodicity", str(T), "--window", "250", "--out", str(out)]
+    )
+    assert code == EXIT_OK
+    text = capsys.readouterr().out
+    assert "alarm (z_score)" in text
+    lines = out.read_text().splitlines()
+    assert lines[0] == "t_s,force_n,mean_n,std_n,z,state" and len(lines) == 1201
+
+
+def test_cli_user_errors_exit_2_without_traceback(tmp_path, capsys):
+    p = write_force_csv(tmp_path / "log.csv", *_stream(100, T, 3))
+    assert main(["replay", str(tmp_path / "missing.csv")]) == EXIT_USER_ERROR
+    assert main(["replay", str(p), "--threshold", "4"]) == EXIT_USER_ERROR  # no --periodicity
+    assert main(["replay", str(p)]) == EXIT_USER_ERROR  # no material, no calibration
+    bad = tmp_path / "bad.toml"
+    bad.write_text("schema = 1")
+    assert main(["replay", str(p), "--calibration", str(bad)]) == EXIT_USER_ERROR
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("grains: error:") == 4
+    with pytest.raises(SystemExit) as info:
+        main(["replay"])  # argparse: usage error
+    assert info.value.code == 2
+
+
+def test_cli_calibrate_from_recorded_logs(tmp_path, capsys):
+    args = ["calibrate", "--material", "generated", "--pattern-loops", "2"]
+    for i, mv in enumerate((0.6, 0.7)):
+        period = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=mv).period_samples
+        t, f = _stream(int(6 * period), period, 10 + i)
+        args += ["--log", f"{mv}={write_force_csv(tmp_path / f'mv{mv}.csv', t, f)}"]
+    out = tmp_path / "cal.toml"
+    assert main([*args, "--out", str(out), "--quiet"]) == EXIT_OK
+    text = capsys.readouterr().out
+    assert "D = {MV*" in text and "*" in text
+    cal = Calibration.load(out, material="generated")
+    assert cal.speed_fraction in (0.6, 0.7)
+    assert out.with_suffix(".csv").exists()
+    # the written file drives replay
+    t, f = _stream(1000, cal.period_samples, 5)
+    log = write_force_csv(tmp_path / "new.csv", t, f)
+    assert main(["replay", str(log), "--calibration", str(out)]) == EXIT_OK
+    assert main(["calibrate", "--log", "zero.csv"]) == EXIT_USER_ERROR
+
+
+def test_cli_info(capsys):
+    assert main(["info"]) == EXIT_OK
+    assert grains.__version__ in capsys.readouterr().out

@@ -189,12 +189,13 @@ def run_trial(
             )
             if spec.detector == "force":
                 rr.threshold = float("nan")
-            window = getattr(det2, "window", None)
             png = plot_run(
                 log,
                 rr,
                 out / f"{spec.name()}.png",
-                window=window,
+                window=getattr(det2, "window", None),
+                horizon=getattr(det2, "horizon", None),
+                stride=getattr(det2, "stride", None),
                 force_threshold_n=spec.force_threshold_n,
                 title=title,
             )

@@ -177,6 +177,8 @@ def plot_run(
     path: str | os.PathLike[str],
     *,
     window: int | None = None,
+    horizon: int | None = None,
+    stride: int | None = None,
     force_threshold_n: float | None = 15.0,
     title: str | None = None,
 ) -> Path:
@@ -213,15 +215,13 @@ def plot_run(
         alpha=0.2,
         label="99 % band",
     )
-    if window and stop is not None:
-        # the window the model in use at the stop was fitted on
-        scored = np.flatnonzero(np.isfinite(result.z[: stop + 1]))
-        if len(scored):
-            first = scored[0]
-            gaps = np.flatnonzero(np.diff(scored) > 1)
-            start = scored[gaps[-1] + 1] if len(gaps) else first
-            lo = max(0, start - window)
-            ax_b.axvspan(t[lo], t[start], color="tab:green", alpha=0.12, label=f"window M = {window}")
+    if window and stop is not None and stop >= window:
+        # The window the model in use at the stop was fitted on (refits every `stride`
+        # samples after the first window), and the horizon it predicted.
+        step = stride or horizon or window
+        n_fit = window + ((stop - window) // step) * step
+        lo, hi = n_fit - window, min(len(t) - 1, n_fit)
+        ax_b.axvspan(t[lo], t[hi], color="tab:green", alpha=0.12, label=f"window M = {window} of the model in use")
     ax_b.set_ylabel("force (N)")
     ax_b.set_title("(b) sliding window, prediction and 99 % band")
     ax_c.plot(t, result.z, lw=0.6, color="k", label="z")
@@ -269,4 +269,4 @@ def plot_log(
         + (f"stop with ζ = {100 * sr:.1f} cm" if sr is not None else "no stop")
         + (", collided" if log.collided else "")
     )
-    return plot_run(log, result, target, window=cal.window, title=title)
+    return plot_run(log, result, target, window=cal.window, horizon=cal.horizon, title=title)

@@ -18,6 +18,7 @@
 use crate::error::{check_finite, check_same_len, GrainsError, Result};
 use crate::kernel::{BesselWeights, Bounds, Hyper};
 use crate::optimize::{self, Options};
+use crate::spectral::{basis_row, Grid, PeriodProducts};
 use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
 use std::f64::consts::PI;
@@ -161,7 +162,7 @@ fn check_data(t: &[f64], y: &[f64]) -> Result<()> {
 /// Cholesky with bounded jitter escalation: first as given, then adding
 /// 1e-12·mean(diag)·100^k to the diagonal, k = 0..MAX_JITTER_ATTEMPTS; returns the factor and the
 /// jitter added.
-fn cholesky(mut a: Mat<f64>) -> Result<(Llt<f64>, f64)> {
+pub(crate) fn cholesky(mut a: Mat<f64>) -> Result<(Llt<f64>, f64)> {
     let n = a.nrows();
     if let Some(bad) = (0..n).map(|i| a[(i, i)]).position(|v| !v.is_finite()) {
         return Err(GrainsError::NonFinite { name: "kernel diagonal", index: bad, value: a[(bad, bad)] });
@@ -186,7 +187,7 @@ fn cholesky(mut a: Mat<f64>) -> Result<(Llt<f64>, f64)> {
     Err(GrainsError::NotPositiveDefinite { pivot: last_pivot, attempts: MAX_JITTER_ATTEMPTS, jitter: added })
 }
 
-fn log_det(llt: &Llt<f64>) -> f64 {
+pub(crate) fn log_det(llt: &Llt<f64>) -> f64 {
     let l = llt.L();
     2.0 * (0..l.nrows()).map(|i| l[(i, i)].ln()).sum::<f64>()
 }
@@ -248,106 +249,109 @@ fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> R
     Ok(Evaluation { lml, grad, solver: Solver::Dense { llt, alpha: alpha_vec }, jitter })
 }
 
-/// Fourier–Bessel features √(σp² w_n)·[1, cos(nωt), sin(nωt)] of the inputs, M × (2J+1).
-fn features(t: &[f64], h: &Hyper, w: &BesselWeights) -> Mat<f64> {
-    let order = w.order();
-    let d = 2 * order + 1;
-    let omega = 2.0 * PI / h.periodicity;
-    let amp: Vec<f64> = w.w.iter().map(|wn| (h.variance * wn).sqrt()).collect();
-    let mut psi = Mat::<f64>::zeros(t.len(), d);
-    for (i, &ti) in t.iter().enumerate() {
-        fill_feature_row(ti, omega, &amp, |c, v| psi[(i, c)] = v);
-    }
-    psi
+/// The amplitudes a_c = √(σp² w_n) of the feature columns (Ψ = Φ·diag(a)).
+fn amplitudes(h: &Hyper, w: &BesselWeights) -> Vec<f64> {
+    (0..2 * w.order() + 1).map(|c| (h.variance * w.w[c.div_ceil(2)]).sqrt()).collect()
 }
 
-/// Writes the features of one input through `put(column, value)`; cos(nφ), sin(nφ) by rotation.
-fn fill_feature_row(t: f64, omega: f64, amp: &[f64], mut put: impl FnMut(usize, f64)) {
-    put(0, amp[0]);
-    let (s1, c1) = (omega * t).sin_cos();
-    let (mut cn, mut sn) = (1.0, 0.0);
-    for (n, a) in amp.iter().enumerate().skip(1) {
-        // Every 8th order exactly, the rest by rotation (error grows only linearly in between).
-        if n % 8 == 0 {
-            (sn, cn) = (n as f64 * omega * t).sin_cos();
-        } else {
-            (cn, sn) = (cn * c1 - sn * s1, sn * c1 + cn * s1);
+/// What the likelihood evaluations of one data set share: whether the inputs lie on a regular
+/// grid, the centred inputs, and the per-period products of the Fourier basis, rebuilt only when
+/// the period changes (or more harmonics are needed).
+struct Workspace<'a> {
+    t: &'a [f64],
+    y: &'a [f64],
+    grid: Option<Grid>,
+    t_centred: Vec<f64>,
+    products: Option<PeriodProducts>,
+}
+
+impl<'a> Workspace<'a> {
+    fn new(t: &'a [f64], y: &'a [f64]) -> Self {
+        let t_bar = t.iter().sum::<f64>() / t.len() as f64;
+        Self { t, y, grid: Grid::detect(t), t_centred: t.iter().map(|v| v - t_bar).collect(), products: None }
+    }
+
+    /// The products at this period with at least `order` harmonics.
+    fn products(&mut self, periodicity: f64, order: usize) -> (&PeriodProducts, &[f64]) {
+        let fresh = self.products.as_ref().is_some_and(|p| p.periodicity == periodicity && p.order >= order);
+        if !fresh {
+            // A little headroom: the optimiser moves the length scale, and with it J, by small steps.
+            let order = (order + 2).min(MAX_FEATURE_ORDER).max(order);
+            self.products =
+                Some(PeriodProducts::new(self.t, &self.t_centred, self.y, self.grid.as_ref(), periodicity, order));
         }
-        put(2 * n - 1, a * cn);
-        put(2 * n, a * sn);
+        (self.products.as_ref().expect("just built"), &self.t_centred)
     }
 }
 
-/// Features engine: LML, optional gradient, and the factorisation.
+/// Features engine: LML, optional gradient, and the factorisation, from the cached products.
 fn eval_features(
-    t: &[f64],
-    y: &[f64],
+    ws: &mut Workspace<'_>,
     h: &Hyper,
     alpha: f64,
     weights: BesselWeights,
     want_grad: bool,
 ) -> Result<Evaluation> {
-    let m = t.len();
-    let psi = features(t, h, &weights);
-    let d = psi.ncols();
+    let (m, y) = (ws.t.len(), ws.y);
+    let order = weights.order();
+    let d = 2 * order + 1;
+    let amp = amplitudes(h, &weights);
     let s = h.noise_level + alpha;
-    // A = sI + ΨᵀΨ
-    let mut a = psi.transpose() * &psi;
-    for i in 0..d {
-        a[(i, i)] += s;
-    }
+    let (p, t_centred) = ws.products(h.periodicity, order);
+    // A = sI + ΨᵀΨ = sI + diag(a) ΦᵀΦ diag(a)
+    let a = Mat::from_fn(d, d, |i, j| amp[i] * p.gram[(i, j)] * amp[j] + if i == j { s } else { 0.0 });
     let (llt, jitter) = cholesky(a)?;
-    // α = K⁻¹y = (y − Ψ A⁻¹ Ψᵀ y)/s, computed through the residual r = y − Ψβ.
-    let ycol = col(y);
-    let mut beta = psi.transpose() * &ycol;
+    // β = A⁻¹Ψᵀy, and Ψᵀα = β (Woodbury: ΨᵀK⁻¹ = A⁻¹Ψᵀ).
+    let mut beta = Mat::from_fn(d, 1, |c, _| amp[c] * p.phi_y[c]);
     llt.solve_in_place(beta.as_mut());
-    let fit = &psi * &beta;
-    let alpha_vec: Vec<f64> = (0..m).map(|i| (y[i] - fit[(i, 0)]) / s).collect();
-    let quad: f64 = y.iter().zip(&alpha_vec).map(|(a, b)| a * b).sum();
-    // log|K| = (M − D) log s + log|A| (matrix determinant lemma)
+    let psi_alpha: Vec<f64> = (0..d).map(|c| beta[(c, 0)]).collect();
+    // The residual r = y − Ψβ = s·α, formed explicitly (no cancellation in yᵀα or αᵀα).
+    let u = Mat::from_fn(d, 1, |c, _| amp[c] * psi_alpha[c]);
+    let phi = p.phi(d);
+    let fit = phi * &u;
+    let r: Vec<f64> = (0..m).map(|i| y[i] - fit[(i, 0)]).collect();
+    let rr: f64 = r.iter().map(|v| v * v).sum();
+    let bb: f64 = psi_alpha.iter().map(|v| v * v).sum();
+    // yᵀα = (r + Ψβ)ᵀr / s = ‖r‖²/s + ‖β‖²;  log|K| = (M − D) log s + log|A| (determinant lemma)
+    let quad = rr / s + bb;
     let logdet = (m as f64 - d as f64) * s.ln() + log_det(&llt);
     let lml = -0.5 * quad - 0.5 * logdet - 0.5 * m as f64 * (2.0 * PI).ln();
-    let acol = col(&alpha_vec);
-    let pa = psi.transpose() * &acol; // Ψᵀα
-    let psi_alpha: Vec<f64> = (0..d).map(|i| pa[(i, 0)]).collect();
     let mut grad = [0.0; 4];
     if want_grad {
         let mut ainv = Mat::<f64>::identity(d, d);
         llt.solve_in_place(ainv.as_mut());
         // ΨᵀK⁻¹Ψ = I − sA⁻¹, so tr(K⁻¹ Ψ diag(g) Ψᵀ) = Σ g_c (1 − s A⁻¹_cc).
         let g_of_col = |c: usize| weights.dlog_w_dlog_l[c.div_ceil(2)];
-        let (mut q_var, mut tr_var, mut q_len, mut tr_len) = (0.0, 0.0, 0.0, 0.0);
+        let (mut tr_var, mut q_len, mut tr_len) = (0.0, 0.0, 0.0);
         for c in 0..d {
             let diag = 1.0 - s * ainv[(c, c)];
-            let a2 = psi_alpha[c] * psi_alpha[c];
-            q_var += a2;
             tr_var += diag;
-            q_len += g_of_col(c) * a2;
+            q_len += g_of_col(c) * psi_alpha[c] * psi_alpha[c];
             tr_len += g_of_col(c) * diag;
         }
-        grad[0] = 0.5 * (q_var - tr_var);
+        grad[0] = 0.5 * (bb - tr_var);
         grad[1] = 0.5 * (q_len - tr_len);
         // ∂K/∂ln T = X + Xᵀ, X = Ψ_t E Ψᵀ, Ψ_t = diag(t − t̄) Ψ; E[sin_n, cos_n] = nω,
         // E[cos_n, sin_n] = −nω (from τ sin(nωτ) with τ = t_i − t_j).
-        let t_bar = t.iter().sum::<f64>() / m as f64;
-        let psi_t = Mat::from_fn(m, d, |i, c| (t[i] - t_bar) * psi[(i, c)]);
-        let gt = psi.transpose() * &psi_t; // ΨᵀΨ_t
-        let q = &ainv * &gt; // ΨᵀK⁻¹Ψ_t = A⁻¹ΨᵀΨ_t
-        let pta = psi_t.transpose() * &acol; // Ψ_tᵀα
+        // Ψ_tᵀα = diag(a) Φᵀ diag(t − t̄) r / s.
+        let tr_col = Mat::from_fn(m, 1, |i, _| t_centred[i] * r[i]);
+        let v = phi.transpose() * &tr_col;
+        let pta: Vec<f64> = (0..d).map(|c| amp[c] * v[(c, 0)] / s).collect();
+        // Q = ΨᵀK⁻¹Ψ_t = A⁻¹ΨᵀΨ_t; only the (cos_n, sin_n) and (sin_n, cos_n) entries are needed.
+        let wt = |k: usize, q: usize| amp[k] * p.gram_t[(k, q)] * amp[q];
+        let q_at = |row: usize, colm: usize| (0..d).map(|k| ainv[(row, k)] * wt(k, colm)).sum::<f64>();
         let omega = 2.0 * PI / h.periodicity;
         let (mut quad_t, mut tr_t) = (0.0, 0.0);
-        for n in 1..=weights.order() {
+        for n in 1..=order {
             let (cn, sn) = (2 * n - 1, 2 * n);
             let e = n as f64 * omega;
-            // Σ_pq at_p E_pq a_q and Σ_pq E_pq Q_qp with p over Ψ_t columns, q over Ψ columns.
-            quad_t += e * (pta[(sn, 0)] * psi_alpha[cn] - pta[(cn, 0)] * psi_alpha[sn]);
-            tr_t += e * (q[(cn, sn)] - q[(sn, cn)]);
+            quad_t += e * (pta[sn] * psi_alpha[cn] - pta[cn] * psi_alpha[sn]);
+            tr_t += e * (q_at(cn, sn) - q_at(sn, cn));
         }
-        grad[2] = 0.5 * (2.0 * quad_t - 2.0 * tr_t);
-        // ∂K/∂ln σw² = σw² I: ½ σw² (αᵀα − tr K⁻¹), tr K⁻¹ = (M − D)/s + tr A⁻¹.
+        grad[2] = quad_t - tr_t;
+        // ∂K/∂ln σw² = σw² I: ½ σw² (αᵀα − tr K⁻¹), αᵀα = ‖r‖²/s², tr K⁻¹ = (M − D)/s + tr A⁻¹.
         let tr_ainv: f64 = (0..d).map(|c| ainv[(c, c)]).sum();
-        let aa: f64 = alpha_vec.iter().map(|v| v * v).sum();
-        grad[3] = 0.5 * h.noise_level * (aa - ((m as f64 - d as f64) / s + tr_ainv));
+        grad[3] = 0.5 * h.noise_level * (rr / (s * s) - ((m as f64 - d as f64) / s + tr_ainv));
     }
     Ok(Evaluation { lml, grad, solver: Solver::Features { weights, llt, psi_alpha, s }, jitter })
 }
@@ -380,10 +384,10 @@ fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>>
     }
 }
 
-fn evaluate(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, engine: Engine, want_grad: bool) -> Result<Evaluation> {
-    match resolve(engine, t.len(), h)? {
-        Some(w) => eval_features(t, y, h, alpha, w, want_grad),
-        None => eval_dense(t, y, h, alpha, want_grad),
+fn evaluate(ws: &mut Workspace<'_>, h: &Hyper, alpha: f64, engine: Engine, want_grad: bool) -> Result<Evaluation> {
+    match resolve(engine, ws.t.len(), h)? {
+        Some(w) => eval_features(ws, h, alpha, w, want_grad),
+        None => eval_dense(ws.t, ws.y, h, alpha, want_grad),
     }
 }
 
@@ -399,7 +403,7 @@ pub fn log_marginal_likelihood(
 ) -> Result<(f64, Option<[f64; 4]>)> {
     check_data(t, y)?;
     h.validate()?;
-    let e = evaluate(t, y, h, alpha, engine, want_grad)?;
+    let e = evaluate(&mut Workspace::new(t, y), h, alpha, engine, want_grad)?;
     Ok((e.lml, want_grad.then_some(e.grad)))
 }
 
@@ -413,11 +417,12 @@ impl FittedGp {
         let mut hyper = warm_start.unwrap_or(config.hyper);
         hyper.validate()?;
         let mut evaluations = 0;
+        let mut ws = Workspace::new(t, &yn);
         if optimize {
             let (lo, hi) = config.bounds.log();
             let objective = |theta: &[f64; 4]| -> Result<(f64, [f64; 4])> {
                 let h = Hyper::from_theta(*theta)?;
-                let e = evaluate(t, &yn, &h, config.alpha, config.engine, true)?;
+                let e = evaluate(&mut ws, &h, config.alpha, config.engine, true)?;
                 Ok((-e.lml, e.grad.map(|g| -g)))
             };
             let min = optimize::minimize(objective, hyper.theta(), lo, hi, config.options)?;
@@ -427,7 +432,7 @@ impl FittedGp {
             }
             hyper = Hyper::from_theta(min.x)?;
         }
-        let e = evaluate(t, &yn, &hyper, config.alpha, config.engine, false)?;
+        let e = evaluate(&mut ws, &hyper, config.alpha, config.engine, false)?;
         if !e.lml.is_finite() {
             return Err(GrainsError::NonFiniteObjective { theta: hyper.theta() });
         }
@@ -517,22 +522,30 @@ impl FittedGp {
             }
             Solver::Features { weights, llt, psi_alpha, s } => {
                 let omega = 2.0 * PI / h.periodicity;
-                let amp: Vec<f64> = weights.w.iter().map(|wn| (h.variance * wn).sqrt()).collect();
+                let amp = amplitudes(h, weights);
                 let tail = h.variance * (1.0 - weights.w.iter().sum::<f64>()).max(0.0);
-                let d = psi_alpha.len();
-                let mut row = Mat::<f64>::zeros(d, 1);
-                for (j, m) in mean.iter_mut().enumerate() {
-                    fill_feature_row(t_star[j], omega, &amp, |c, v| row[(c, 0)] = v);
-                    *m = (0..d).map(|c| row[(c, 0)] * psi_alpha[c]).sum();
+                let (d, order) = (psi_alpha.len(), weights.order());
+                // Blocks of test points: ψ* as the columns of a D × block matrix, one
+                // triangular solve per block.
+                let mut rows = Mat::<f64>::zeros(d, PREDICT_BLOCK.min(t_star.len()));
+                for start in (0..t_star.len()).step_by(PREDICT_BLOCK) {
+                    let ts = &t_star[start..(start + PREDICT_BLOCK).min(t_star.len())];
+                    for (j, &tj) in ts.iter().enumerate() {
+                        basis_row(tj, omega, order, |c, v| rows[(c, j)] = amp[c] * v);
+                        mean[start + j] = (0..d).map(|c| rows[(c, j)] * psi_alpha[c]).sum();
+                    }
                     if let Some(out) = std.as_deref_mut() {
                         // var = k** − ψ*ᵀ(I − sA⁻¹)ψ* = σw² + tail + s‖L⁻¹ψ*‖²
+                        let mut block = rows.subcols_mut(0, ts.len());
                         faer::linalg::triangular_solve::solve_lower_triangular_in_place(
                             llt.L(),
-                            row.as_mut(),
+                            block.as_mut(),
                             faer::Par::Seq,
                         );
-                        let vv: f64 = (0..d).map(|c| row[(c, 0)] * row[(c, 0)]).sum();
-                        out[j] = h.noise_level + tail + s * vv;
+                        for j in 0..ts.len() {
+                            let vv: f64 = (0..d).map(|c| rows[(c, j)] * rows[(c, j)]).sum();
+                            out[start + j] = h.noise_level + tail + s * vv;
+                        }
                     }
                 }
             }
@@ -613,6 +626,57 @@ pub(crate) mod tests {
             for j in 0..ts.len() {
                 assert!((md[j] - mf[j]).abs() < 1e-8 * 3.0, "mean {j}");
                 assert!((sd[j] - sf[j]).abs() < 1e-9, "std {j}: {} vs {}", sd[j], sf[j]);
+            }
+        }
+    }
+
+    /// Each gradient component within `rel` of the reference, with an absolute floor of 1e-9
+    /// times the size of the terms it is the difference of (the traces are O(M), the largest
+    /// component sets the quadratic terms): an ill-conditioned K cannot give a component that
+    /// nearly cancels to more digits in either engine.
+    fn gradient_close(g: &[f64; 4], reference: &[f64; 4], rel: f64, m: usize) -> bool {
+        let scale = reference.iter().fold(m as f64, |a, v| a.max(v.abs()));
+        (0..4).all(|i| (g[i] - reference[i]).abs() <= rel * reference[i].abs() + 1e-9 * scale)
+    }
+
+    #[test]
+    fn spectral_engine_equals_dense_on_random_hyperparameters() {
+        let mut rng = Rng::new(2026);
+        let log_uniform = |rng: &mut Rng, lo: f64, hi: f64| (lo.ln() + rng.uniform() * (hi / lo).ln()).exp();
+        for case in 0..60 {
+            let m = 40 + (rng.uniform() * 360.0) as usize;
+            let period = log_uniform(&mut rng, 5.0, 300.0);
+            let h = Hyper::new(
+                log_uniform(&mut rng, 1e-2, 1e2),
+                log_uniform(&mut rng, 0.25, 10.0),
+                period * (0.9 + 0.2 * rng.uniform()),
+                log_uniform(&mut rng, 1e-4, 1.0),
+            )
+            .unwrap();
+            let (mut t, y) = data(m, period, 100 + case);
+            if case % 4 == 3 {
+                // Irregular inputs: the explicit products instead of the closed forms.
+                for v in t.iter_mut() {
+                    *v += 0.4 * rng.uniform();
+                }
+            }
+            let (ld, gd) = log_marginal_likelihood(&t, &y, &h, 1e-10, Engine::Dense, true).unwrap();
+            let (lf, gf) = log_marginal_likelihood(&t, &y, &h, 1e-10, Engine::Features, true).unwrap();
+            assert!((ld - lf).abs() <= 1e-9 * ld.abs(), "case {case} {h:?} M {m}: {ld} vs {lf}");
+            let (gd, gf) = (gd.unwrap(), gf.unwrap());
+            assert!(gradient_close(&gf, &gd, 1e-6, m), "case {case} {h:?} M {m}: {gf:?} vs {gd:?}");
+            let mut cfg = GpConfig::new(h).unwrap();
+            cfg.engine = Engine::Dense;
+            let dense = FittedGp::fit(&cfg, &t, &y, false, None).unwrap();
+            cfg.engine = Engine::Features;
+            let feat = FittedGp::fit(&cfg, &t, &y, false, None).unwrap();
+            let ts: Vec<f64> = (0..30).map(|i| m as f64 + 0.5 + i as f64 * 3.7).collect();
+            let (md, sd) = dense.predict(&ts).unwrap();
+            let (mf, sf) = feat.predict(&ts).unwrap();
+            let scale = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            for j in 0..ts.len() {
+                assert!((md[j] - mf[j]).abs() <= 1e-8 * scale, "case {case} mean {j}: {} vs {}", md[j], mf[j]);
+                assert!((sd[j] - sf[j]).abs() <= 1e-10 * sd[j].max(1.0), "case {case} std {j}: {} vs {}", sd[j], sf[j]);
             }
         }
     }

@@ -4,6 +4,8 @@
 //! * [`kernel`] — the ESS + White covariance (eq:periodic_kernel, eq:noise_kernel).
 //! * [`gp`] — exact Gaussian-process regression: dense (faer Cholesky) and structured
 //!   (Bessel-feature Woodbury) engines, log marginal likelihood and hyperparameter fitting.
+//! * [`spectral`] — the Fourier basis of the features: closed-form products on the sample grid,
+//!   and the sliding window at fixed hyperparameters.
 //! * [`detector`] — the streaming z-score detector (eq:z_scores, eq:grains_eq) and the fixed
 //!   force-threshold baseline.
 //! * [`filter`] — composable preprocessing stages: zeroing and a causal Butterworth low-pass.
@@ -16,6 +18,7 @@ pub mod filter;
 pub mod gp;
 pub mod kernel;
 pub mod optimize;
+pub mod spectral;
 pub mod spiral;
 
 pub use error::{GrainsError, Result};

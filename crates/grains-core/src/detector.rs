@@ -95,14 +95,14 @@ pub struct Decision {
 
 /// Validates timestamps and force values at the boundary.
 #[derive(Debug, Clone)]
-struct StreamCheck {
+pub(crate) struct StreamCheck {
     max_gap_s: Option<f64>,
     last_t: Option<f64>,
-    index: usize,
+    pub(crate) index: usize,
 }
 
 impl StreamCheck {
-    fn new(max_gap_s: Option<f64>) -> Result<Self> {
+    pub(crate) fn new(max_gap_s: Option<f64>) -> Result<Self> {
         if let Some(g) = max_gap_s {
             check_positive("max_gap_s", g)?;
         }
@@ -110,7 +110,7 @@ impl StreamCheck {
     }
 
     /// Checks a sample without changing any state; returns |f|.
-    fn check(&self, t_s: f64, fx: f64, fy: f64) -> Result<f64> {
+    pub(crate) fn check(&self, t_s: f64, fx: f64, fy: f64) -> Result<f64> {
         let index = self.index;
         for (name, value) in [("t_s", t_s), ("fx", fx), ("fy", fy)] {
             if !value.is_finite() {
@@ -130,9 +130,106 @@ impl StreamCheck {
         Ok(fx.hypot(fy)) // eq:force_pattern
     }
 
-    fn accept(&mut self, t_s: f64) {
+    pub(crate) fn accept(&mut self, t_s: f64) {
         self.last_t = Some(t_s);
         self.index += 1;
+    }
+}
+
+/// The part of `push` that does not depend on how refits run (shared by [`ProximityDetector`]
+/// and [`crate::live::LiveDetector`]): validation, the hard force limit, preprocessing, and the
+/// decision from a prediction.
+#[derive(Debug, Clone)]
+pub(crate) struct Front {
+    pub(crate) check: StreamCheck,
+    pub(crate) pre: Option<ForcePipeline>,
+    pub(crate) alarm: Option<(usize, AlarmReason)>,
+    threshold: f64,
+    force_limit_n: Option<f64>,
+}
+
+impl Front {
+    pub(crate) fn new(cfg: &DetectorConfig) -> Result<Self> {
+        Ok(Self {
+            check: StreamCheck::new(cfg.max_gap_s)?,
+            pre: None,
+            alarm: None,
+            threshold: cfg.threshold,
+            force_limit_n: cfg.force_limit_n,
+        })
+    }
+
+    pub(crate) fn reset(&mut self) {
+        self.check = StreamCheck { max_gap_s: self.check.max_gap_s, last_t: None, index: 0 };
+        if let Some(p) = &mut self.pre {
+            crate::filter::Stage::reset(p);
+        }
+        self.alarm = None;
+    }
+
+    /// Checks a sample without changing anything: its index and raw force magnitude.
+    pub(crate) fn validate(&self, t_s: f64, fx: f64, fy: f64) -> Result<(usize, f64)> {
+        Ok((self.check.index, self.check.check(t_s, fx, fy)?))
+    }
+
+    /// Applies the hard force limit (to the raw force) and the preprocessing. `None`: a sample
+    /// of the still period, already accepted; [`Front::still`] is its decision.
+    pub(crate) fn admit(&mut self, t_s: f64, fx: f64, fy: f64, index: usize, raw: f64) -> Result<Option<f64>> {
+        if self.alarm.is_none() && self.force_limit_n.is_some_and(|lim| raw >= lim) {
+            self.alarm = Some((index, AlarmReason::ForceLimit));
+        }
+        let processed = match &mut self.pre {
+            None => Some((fx, fy)),
+            Some(p) => p.push_xy(fx, fy)?,
+        };
+        match processed {
+            Some((px, py)) => Ok(Some(px.hypot(py))), // eq:force_pattern
+            None => {
+                self.check.accept(t_s);
+                Ok(None)
+            }
+        }
+    }
+
+    /// The decision for a sample of the still period.
+    pub(crate) fn still(&self, index: usize, raw: f64, refit_failed: bool) -> Decision {
+        let state = if self.alarm.is_some() { State::Proximity } else { State::WarmingUp };
+        let (z, mean, std) = (f64::NAN, f64::NAN, f64::NAN);
+        Decision { state, index, force_n: raw, z, mean, std, alarm: self.alarm, refit_failed }
+    }
+
+    /// Scores `force` against `prediction` (μ*, σ*); a sample without one while `must_cover`
+    /// is a fault (fail-safe stop). Accepts the sample.
+    pub(crate) fn decide(
+        &mut self,
+        t_s: f64,
+        index: usize,
+        force: f64,
+        prediction: Option<(f64, f64)>,
+        must_cover: bool,
+        refit_failed: bool,
+    ) -> Decision {
+        let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
+        if let Some((m, s)) = prediction {
+            (mean, std) = (m, s);
+            z = (force - mean) / std; // eq:z_scores
+        }
+        if self.alarm.is_none() {
+            if z >= self.threshold {
+                self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
+            } else if z.is_nan() && must_cover {
+                self.alarm = Some((index, AlarmReason::ModelFault));
+            }
+        }
+        let state = if self.alarm.is_some() {
+            State::Proximity
+        } else if z.is_nan() {
+            State::WarmingUp
+        } else {
+            State::Clear
+        };
+        self.check.accept(t_s);
+        Decision { state, index, force_n: force, z, mean, std, alarm: self.alarm, refit_failed }
     }
 }
 
@@ -247,6 +344,14 @@ struct Horizon {
     std: Vec<f64>,
 }
 
+impl Horizon {
+    /// (μ*, σ*) of sample `k`, if this horizon covers it.
+    fn at(&self, k: usize) -> Option<(f64, f64)> {
+        let i = k.checked_sub(self.first).filter(|&i| i < self.mean.len())?;
+        Some((self.mean[i], self.std[i]))
+    }
+}
+
 /// What the last refit found.
 #[derive(Debug, Clone, Copy)]
 pub struct FitInfo {
@@ -264,15 +369,13 @@ pub struct FitInfo {
 #[derive(Debug, Clone)]
 pub struct ProximityDetector {
     cfg: DetectorConfig,
-    check: StreamCheck,
+    front: Front,
     ring: Vec<f64>,
     hyper: Hyper,
     horizon: Option<Horizon>,
     spare: Horizon,
-    pre: Option<ForcePipeline>,
     modeled: usize,
     last_refit_error: Option<GrainsError>,
-    alarm: Option<(usize, AlarmReason)>,
     refit_pending: bool,
     last_fit: Option<FitInfo>,
     refits: usize,
@@ -286,15 +389,13 @@ impl ProximityDetector {
     pub fn new(cfg: DetectorConfig) -> Result<Self> {
         cfg.validate()?;
         Ok(Self {
-            check: StreamCheck::new(cfg.max_gap_s)?,
+            front: Front::new(&cfg)?,
             ring: vec![0.0; cfg.window],
             hyper: cfg.gp.hyper,
             horizon: None,
             spare: Horizon { first: 0, mean: vec![0.0; cfg.horizon], std: vec![0.0; cfg.horizon] },
-            pre: None,
             modeled: 0,
             last_refit_error: None,
-            alarm: None,
             refit_pending: false,
             last_fit: None,
             refits: 0,
@@ -309,13 +410,13 @@ impl ProximityDetector {
     /// applied to every sample before scoring. Samples of its still period return
     /// [`State::WarmingUp`] and do not enter the window; the schedule counts the samples after it.
     pub fn with_preprocess(mut self, pre: ForcePipeline) -> Self {
-        self.pre = Some(pre);
+        self.front.pre = Some(pre);
         self
     }
 
     /// The preprocessing stage, if any.
     pub fn preprocess(&self) -> Option<&ForcePipeline> {
-        self.pre.as_ref()
+        self.front.pre.as_ref()
     }
 
     /// The settings.
@@ -324,11 +425,11 @@ impl ProximityDetector {
     }
     /// Samples accepted so far.
     pub fn samples_seen(&self) -> usize {
-        self.check.index
+        self.front.check.index
     }
     /// The latched alarm, if any.
     pub fn alarm(&self) -> Option<(usize, AlarmReason)> {
-        self.alarm
+        self.front.alarm
     }
     /// Refits done since the last reset.
     pub fn refits(&self) -> usize {
@@ -346,15 +447,11 @@ impl ProximityDetector {
 
     /// Forgets every sample, model and alarm (the settings stay).
     pub fn reset(&mut self) {
-        self.check = StreamCheck { max_gap_s: self.cfg.max_gap_s, last_t: None, index: 0 };
+        self.front.reset();
         self.hyper = self.cfg.gp.hyper;
         self.horizon = None;
         self.modeled = 0;
         self.last_refit_error = None;
-        if let Some(p) = &mut self.pre {
-            crate::filter::Stage::reset(p);
-        }
-        self.alarm = None;
         self.refit_pending = false;
         self.last_fit = None;
         self.refits = 0;
@@ -366,8 +463,7 @@ impl ProximityDetector {
     /// previous predictions stay in use and the refit is retried at every sample; if they run
     /// out first, the detector stops with [`AlarmReason::ModelFault`] (fail-safe).
     pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
-        let raw = self.check.check(t_s, fx, fy)?;
-        let index = self.check.index;
+        let (index, raw) = self.front.validate(t_s, fx, fy)?;
         // k counts the samples that reach the model (all of them without preprocessing; those
         // after the still period with it).
         let k = self.modeled;
@@ -376,49 +472,19 @@ impl ProximityDetector {
             // Retry a failed refit on the latest window before scoring.
             refit_failed = self.try_refit(k).is_err();
         }
-        // The hard limit looks at the raw force, before any zeroing or filtering.
-        if self.alarm.is_none() && self.cfg.force_limit_n.is_some_and(|lim| raw >= lim) {
-            self.alarm = Some((index, AlarmReason::ForceLimit));
-        }
-        let processed = match &mut self.pre {
-            None => Some((fx, fy)),
-            Some(p) => p.push_xy(fx, fy)?,
+        let Some(force) = self.front.admit(t_s, fx, fy, index, raw)? else {
+            return Ok(self.front.still(index, raw, refit_failed));
         };
-        let Some((px, py)) = processed else {
-            self.check.accept(t_s);
-            let state = if self.alarm.is_some() { State::Proximity } else { State::WarmingUp };
-            let (z, mean, std) = (f64::NAN, f64::NAN, f64::NAN);
-            return Ok(Decision { state, index, force_n: raw, z, mean, std, alarm: self.alarm, refit_failed });
-        };
-        let force = px.hypot(py); // eq:force_pattern
-        let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
-        if let Some(h) = self.horizon.as_ref().filter(|h| k >= h.first && k < h.first + h.mean.len()) {
-            (mean, std) = (h.mean[k - h.first], h.std[k - h.first]);
-            z = (force - mean) / std; // eq:z_scores
-        }
-        if self.alarm.is_none() {
-            if z >= self.cfg.threshold {
-                self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
-            } else if z.is_nan() && k >= self.cfg.window {
-                // Past the first window every sample must be covered: a fault, so stop.
-                self.alarm = Some((index, AlarmReason::ModelFault));
-            }
-        }
-        let state = if self.alarm.is_some() {
-            State::Proximity
-        } else if z.is_nan() {
-            State::WarmingUp
-        } else {
-            State::Clear
-        };
+        let prediction = self.horizon.as_ref().and_then(|h| h.at(k));
+        // Past the first window every sample must be covered: otherwise a fault, so stop.
+        let mut d = self.front.decide(t_s, index, force, prediction, k >= self.cfg.window, refit_failed);
         self.ring[k % self.cfg.window] = force;
-        self.check.accept(t_s);
         self.modeled += 1;
         let n = self.modeled;
         if n >= self.cfg.window && (n - self.cfg.window) % self.cfg.stride == 0 && self.try_refit(n).is_err() {
-            refit_failed = true;
+            d.refit_failed = true;
         }
-        Ok(Decision { state, index, force_n: force, z, mean, std, alarm: self.alarm, refit_failed })
+        Ok(d)
     }
 
     /// Refits on the latest window; on failure keeps the model, records the error and marks the
@@ -580,7 +646,7 @@ impl Detector for ForceThresholdDetector {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::gp::tests::Rng;
     use std::f64::consts::PI;

@@ -87,6 +87,24 @@ pub enum GrainsError {
     #[error("the model is not fitted yet; call `fit` first")]
     NotFitted,
 
+    /// The live detector's refit thread could not be started.
+    #[error("could not start the refit thread: {reason}")]
+    Worker {
+        /// What the operating system said.
+        reason: String,
+    },
+
+    /// A live refit started after the samples of its window had been overwritten (the worker
+    /// fell more than a horizon behind the stream).
+    #[error(
+        "the refit of the window before sample {at_sample} started after its samples were \
+         overwritten; the machine is too loaded for this window and horizon"
+    )]
+    RefitTooLate {
+        /// The sample count n of the window (samples n−M..n−1).
+        at_sample: usize,
+    },
+
     /// The hyperparameter optimiser produced a non-finite objective or gradient.
     #[error("the log marginal likelihood is not finite at theta = {theta:?}")]
     NonFiniteObjective {

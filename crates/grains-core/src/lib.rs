@@ -8,6 +8,8 @@
 //!   and the sliding window at fixed hyperparameters.
 //! * [`detector`] — the streaming z-score detector (eq:z_scores, eq:grains_eq) and the fixed
 //!   force-threshold baseline.
+//! * [`live`] — the same detector for the robot loop: refits on a worker thread, `push` never
+//!   waits, a model that does not arrive in time is a fail-safe stop.
 //! * [`filter`] — composable preprocessing stages: zeroing and a causal Butterworth low-pass.
 //!
 //! No Python here: this crate builds and tests with plain `cargo`.
@@ -17,6 +19,7 @@ pub mod error;
 pub mod filter;
 pub mod gp;
 pub mod kernel;
+pub mod live;
 pub mod optimize;
 pub mod spectral;
 pub mod spiral;

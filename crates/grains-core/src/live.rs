@@ -1,0 +1,437 @@
+//! The live detector: the real-time loop of the robot, where refits never block `push`.
+//!
+//! [`LiveDetector`] scores samples exactly as [`ProximityDetector`] does (the same validation,
+//! force limit, preprocessing, z-score and alarms) on the same refit schedule, but a refit runs
+//! on a worker thread:
+//!
+//! * `push` writes the sample into a ring shared with the worker (lock-free atomics), and when a
+//!   refit is due it posts the sample count and wakes the worker — O(1), no allocation, no
+//!   waiting. A refit requested while the worker is busy replaces the pending one (the worker
+//!   always fits the newest window).
+//! * The worker copies the window out of the ring, fits (warm-started from its previous fit),
+//!   predicts the horizon into its own buffer, and swaps that buffer into a mutex-guarded slot
+//!   (a double buffer). `push` takes the slot with `try_lock` — it never waits for the worker —
+//!   and swaps the new predictions in.
+//! * A sample no prediction covers is a fault: `push` stops with [`AlarmReason::ModelFault`]
+//!   (fail-safe), never a guess. Before the first model arrives the detector is warming up, for
+//!   at most one horizon after the first window; if the first model has not arrived by then, that
+//!   is a fault as well.
+//!
+//! Which model scores which sample depends on how fast the worker is, so the live mode is not
+//! deterministic; [`ProximityDetector`] (refits inside `push`, in order) is, and is what
+//! offline replays use. With [`LiveDetector::wait_idle`] after every push the two agree bit for
+//! bit (tested).
+//!
+//! [`ProximityDetector`]: crate::detector::ProximityDetector
+
+use crate::detector::{AlarmReason, Decision, DetectorConfig, FitInfo, Front};
+use crate::error::{GrainsError, Result};
+use crate::filter::ForcePipeline;
+use crate::gp::FittedGp;
+use std::sync::atomic::{fence, AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::thread::{self, JoinHandle, Thread};
+use std::time::{Duration, Instant};
+
+/// One published refit: predictions of samples `first..first + mean.len()`, or why it failed.
+#[derive(Debug)]
+struct Outcome {
+    first: usize,
+    mean: Vec<f64>,
+    std: Vec<f64>,
+    info: Option<FitInfo>,
+    error: Option<GrainsError>,
+}
+
+impl Outcome {
+    fn new(horizon: usize) -> Self {
+        Self { first: 0, mean: vec![0.0; horizon], std: vec![0.0; horizon], info: None, error: None }
+    }
+
+    fn at(&self, k: usize) -> Option<(f64, f64)> {
+        let i = k.checked_sub(self.first).filter(|&i| i < self.mean.len())?;
+        Some((self.mean[i], self.std[i]))
+    }
+}
+
+/// What `push` and the worker share.
+#[derive(Debug)]
+struct Shared {
+    /// The modelled force samples, sample k at k % len (f64 bits); len = window + horizon.
+    ring: Vec<AtomicU64>,
+    /// Samples whose slot may already have been written (bumped before the write).
+    claimed: AtomicUsize,
+    /// The newest refit requested: the sample count n (the window is samples n−M..n−1); 0: none.
+    request: AtomicUsize,
+    /// The newest request the worker has finished (published).
+    completed: AtomicUsize,
+    /// A published outcome waits in `slot`.
+    ready: AtomicBool,
+    slot: Mutex<Outcome>,
+    stop: AtomicBool,
+}
+
+/// The GRAINS detector for the robot loop: refits on a worker thread, `push` never waits.
+#[derive(Debug)]
+pub struct LiveDetector {
+    cfg: DetectorConfig,
+    front: Front,
+    shared: Arc<Shared>,
+    worker: Option<JoinHandle<()>>,
+    thread: Thread,
+    current: Outcome,
+    spare: Outcome,
+    has_model: bool,
+    modeled: usize,
+    /// A refit whose window ended before this sample failed: request a new one after it.
+    retry_after: Option<usize>,
+    refits: usize,
+    last_fit: Option<FitInfo>,
+    last_refit_error: Option<GrainsError>,
+}
+
+impl LiveDetector {
+    /// A live detector with the given settings; starts its worker thread.
+    pub fn new(cfg: DetectorConfig) -> Result<Self> {
+        cfg.validate()?;
+        let (shared, worker) = spawn(&cfg)?;
+        Ok(Self {
+            front: Front::new(&cfg)?,
+            thread: worker.thread().clone(),
+            worker: Some(worker),
+            shared,
+            current: Outcome::new(cfg.horizon),
+            spare: Outcome::new(cfg.horizon),
+            has_model: false,
+            modeled: 0,
+            retry_after: None,
+            refits: 0,
+            last_fit: None,
+            last_refit_error: None,
+            cfg,
+        })
+    }
+
+    /// The same detector with a preprocessing stage (as [`ProximityDetector::with_preprocess`]).
+    ///
+    /// [`ProximityDetector::with_preprocess`]: crate::detector::ProximityDetector::with_preprocess
+    pub fn with_preprocess(mut self, pre: ForcePipeline) -> Self {
+        self.front.pre = Some(pre);
+        self
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &DetectorConfig {
+        &self.cfg
+    }
+    /// Samples accepted so far.
+    pub fn samples_seen(&self) -> usize {
+        self.front.check.index
+    }
+    /// The latched alarm, if any.
+    pub fn alarm(&self) -> Option<(usize, AlarmReason)> {
+        self.front.alarm
+    }
+    /// Models received from the worker since the last reset.
+    pub fn refits(&self) -> usize {
+        self.refits
+    }
+    /// What the last model received found.
+    pub fn last_fit(&self) -> Option<FitInfo> {
+        self.last_fit
+    }
+    /// Why the last failed refit failed (kept until reset).
+    pub fn last_refit_error(&self) -> Option<&GrainsError> {
+        self.last_refit_error.as_ref()
+    }
+    /// Whether a model has arrived since the last reset.
+    pub fn has_model(&self) -> bool {
+        self.has_model
+    }
+
+    /// Blocks until the worker has published every refit requested so far (or `timeout`
+    /// passes; returns whether it finished). For tests and paced replays, never the robot loop.
+    pub fn wait_idle(&self, timeout: Duration) -> bool {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let requested = self.shared.request.load(Ordering::Acquire);
+            if requested == 0 || self.shared.completed.load(Ordering::Acquire) == requested {
+                return true;
+            }
+            if Instant::now() >= deadline {
+                return false;
+            }
+            thread::sleep(Duration::from_micros(50));
+        }
+    }
+
+    /// Forgets every sample, model and alarm (the settings stay). The worker is replaced by a
+    /// fresh one (a refit still running finishes and is discarded), so this allocates: call it
+    /// between runs, not inside the loop.
+    pub fn reset(&mut self) -> Result<()> {
+        let (shared, worker) = spawn(&self.cfg)?;
+        stop(&self.shared, &self.thread);
+        // The old worker exits after its current refit; nothing reads its results any more.
+        drop(self.worker.take());
+        self.thread = worker.thread().clone();
+        self.worker = Some(worker);
+        self.shared = shared;
+        self.front.reset();
+        self.has_model = false;
+        self.modeled = 0;
+        self.retry_after = None;
+        self.refits = 0;
+        self.last_fit = None;
+        self.last_refit_error = None;
+        Ok(())
+    }
+
+    /// Takes a published outcome if there is one (never waits); returns whether it was a failure.
+    fn poll(&mut self) -> bool {
+        if !self.shared.ready.load(Ordering::Acquire) {
+            return false;
+        }
+        let Ok(mut slot) = self.shared.slot.try_lock() else { return false };
+        std::mem::swap(&mut *slot, &mut self.spare);
+        self.shared.ready.store(false, Ordering::Release);
+        drop(slot);
+        match self.spare.error.take() {
+            Some(e) => {
+                self.last_refit_error = Some(e);
+                self.retry_after = Some(self.spare.first);
+                true
+            }
+            None => {
+                std::mem::swap(&mut self.current, &mut self.spare);
+                self.has_model = true;
+                self.refits += 1;
+                self.last_fit = self.current.info;
+                false
+            }
+        }
+    }
+
+    fn request(&self, n: usize) {
+        self.shared.request.store(n, Ordering::Release);
+        self.thread.unpark();
+    }
+
+    /// Scores one sample, as [`ProximityDetector::push`], without ever waiting for a refit.
+    /// A rejected sample is a typed error and changes nothing. A failed refit is reported in the
+    /// decision when its outcome arrives and retried on the newest window.
+    ///
+    /// [`ProximityDetector::push`]: crate::detector::ProximityDetector::push
+    pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
+        let (index, raw) = self.front.validate(t_s, fx, fy)?;
+        let k = self.modeled;
+        let refit_failed = self.poll();
+        if self.retry_after.is_some_and(|n| k > n) {
+            self.retry_after = None;
+            self.request(k);
+        }
+        let Some(force) = self.front.admit(t_s, fx, fy, index, raw)? else {
+            return Ok(self.front.still(index, raw, refit_failed));
+        };
+        let prediction = if self.has_model { self.current.at(k) } else { None };
+        // The first model may take up to one horizon to arrive; after that, and once any model
+        // has arrived, every sample must be covered.
+        let w = self.cfg.window;
+        let must_cover = k >= w && (self.has_model || k >= w + self.cfg.horizon);
+        let d = self.front.decide(t_s, index, force, prediction, must_cover, refit_failed);
+        // Seqlock-style write: claim the slot, then write it (the worker checks the claim count
+        // after copying a window, so it never uses a torn one).
+        let ring = &self.shared.ring;
+        self.shared.claimed.store(k + 1, Ordering::Relaxed);
+        fence(Ordering::Release);
+        ring[k % ring.len()].store(force.to_bits(), Ordering::Relaxed);
+        self.modeled += 1;
+        let n = self.modeled;
+        if n >= w && (n - w) % self.cfg.stride == 0 {
+            self.request(n);
+        }
+        Ok(d)
+    }
+}
+
+impl Drop for LiveDetector {
+    fn drop(&mut self) {
+        stop(&self.shared, &self.thread);
+        if let Some(w) = self.worker.take() {
+            // A worker that panicked (a bug) has nothing left to clean up.
+            let _ = w.join();
+        }
+    }
+}
+
+fn stop(shared: &Shared, thread: &Thread) {
+    shared.stop.store(true, Ordering::Release);
+    thread.unpark();
+}
+
+fn spawn(cfg: &DetectorConfig) -> Result<(Arc<Shared>, JoinHandle<()>)> {
+    let shared = Arc::new(Shared {
+        ring: (0..cfg.window + cfg.horizon).map(|_| AtomicU64::new(0)).collect(),
+        claimed: AtomicUsize::new(0),
+        request: AtomicUsize::new(0),
+        completed: AtomicUsize::new(0),
+        ready: AtomicBool::new(false),
+        slot: Mutex::new(Outcome::new(cfg.horizon)),
+        stop: AtomicBool::new(false),
+    });
+    let (s, c) = (Arc::clone(&shared), *cfg);
+    let worker = thread::Builder::new()
+        .name("grains-refit".into())
+        .spawn(move || work(&s, &c))
+        .map_err(|e| GrainsError::Worker { reason: e.to_string() })?;
+    Ok((shared, worker))
+}
+
+/// The worker: fit the newest requested window, publish, sleep until the next request.
+fn work(shared: &Shared, cfg: &DetectorConfig) {
+    let m = cfg.window;
+    let cap = shared.ring.len();
+    let train_t: Vec<f64> = (1..=m).map(|i| i as f64).collect();
+    let test_t: Vec<f64> = (1..=cfg.horizon).map(|i| (m + i) as f64).collect();
+    let mut train_y = vec![0.0; m];
+    let mut hyper = cfg.gp.hyper;
+    let mut scratch = Outcome::new(cfg.horizon);
+    let mut taken = 0;
+    loop {
+        if shared.stop.load(Ordering::Acquire) {
+            return;
+        }
+        let n = shared.request.load(Ordering::Acquire);
+        if n == 0 || n == taken {
+            thread::park();
+            continue;
+        }
+        taken = n;
+        for (j, y) in train_y.iter_mut().enumerate() {
+            *y = f64::from_bits(shared.ring[(n - m + j) % cap].load(Ordering::Relaxed));
+        }
+        fence(Ordering::Acquire);
+        let claimed = shared.claimed.load(Ordering::Relaxed);
+        scratch.first = n;
+        scratch.info = None;
+        scratch.error = None;
+        let fitted = if claimed > n - m + cap {
+            Err(GrainsError::RefitTooLate { at_sample: n })
+        } else {
+            let warm = cfg.optimize.then_some(hyper);
+            FittedGp::fit(&cfg.gp, &train_t, &train_y, cfg.optimize, warm).and_then(|gp| {
+                gp.predict_into(&test_t, &mut scratch.mean, Some(&mut scratch.std))?;
+                Ok(gp)
+            })
+        };
+        match fitted {
+            Ok(gp) => {
+                hyper = gp.hyper();
+                scratch.info = Some(FitInfo {
+                    at_sample: n,
+                    hyper: gp.hyper(),
+                    log_marginal_likelihood: gp.log_marginal_likelihood(),
+                    evaluations: gp.evaluations(),
+                });
+            }
+            Err(e) => scratch.error = Some(e),
+        }
+        // A poisoned slot only means a panic elsewhere while it was held; the data is plain.
+        let mut slot = shared.slot.lock().unwrap_or_else(PoisonError::into_inner);
+        std::mem::swap(&mut *slot, &mut scratch);
+        shared.ready.store(true, Ordering::Release);
+        drop(slot);
+        shared.completed.store(n, Ordering::Release);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detector::{Detector, ProximityDetector, State};
+    use crate::kernel::Hyper;
+
+    fn cfg(optimize: bool) -> DetectorConfig {
+        let mut c = DetectorConfig::new(4.0, Hyper::new(0.3, 1.0, 80.0, 0.01).unwrap()).unwrap();
+        (c.window, c.horizon, c.stride, c.optimize) = (400, 200, 100, optimize);
+        c
+    }
+
+    fn stream(n: usize, ramp_at: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        crate::detector::tests::stream(n, 80.0, ramp_at, 0.02, 7)
+    }
+
+    #[test]
+    fn waiting_after_every_push_equals_the_synchronous_detector() {
+        let (t, fx, fy) = stream(1400, 1100);
+        let reference = ProximityDetector::new(cfg(true)).unwrap().run(&t, &fx, &fy).unwrap();
+        let mut live = LiveDetector::new(cfg(true)).unwrap();
+        for i in 0..t.len() {
+            let d = live.push(t[i], fx[i], fy[i]).unwrap();
+            assert!(live.wait_idle(Duration::from_secs(30)));
+            assert_eq!(d.z.to_bits(), reference.z[i].to_bits(), "sample {i}");
+            assert_eq!(d.std.to_bits(), reference.std[i].to_bits(), "sample {i}");
+        }
+        assert_eq!(live.alarm(), reference.stop);
+        assert!(matches!(live.alarm(), Some((s, AlarmReason::ZScore)) if s >= 1100));
+        // Fits after samples 400, 500, ..., 1400; the last one is taken in by the next push.
+        assert_eq!(live.refits(), 10);
+    }
+
+    #[test]
+    fn a_model_that_does_not_arrive_in_time_is_a_fault_not_a_guess() {
+        // A dense refit of 1500 points takes far longer than pushing 20 samples does.
+        let mut c = cfg(false);
+        (c.window, c.horizon, c.stride) = (1500, 20, 20);
+        c.gp.engine = crate::gp::Engine::Dense;
+        let (t, fx, fy) = stream(1600, usize::MAX);
+        let mut live = LiveDetector::new(c).unwrap();
+        let mut decisions = Vec::new();
+        for i in 0..t.len() {
+            decisions.push(live.push(t[i], fx[i], fy[i]).unwrap());
+        }
+        // Warming up through the first window and the first model's horizon, with no z at all;
+        // then a fail-safe stop: no model, no guess.
+        assert!(decisions[..1520].iter().all(|d| d.state == State::WarmingUp && d.z.is_nan()));
+        assert_eq!(decisions[1520].alarm, Some((1520, AlarmReason::ModelFault)));
+        assert!(decisions[1520..].iter().all(|d| d.state == State::Proximity && d.z.is_nan()));
+        // The worker still delivers: after waiting, the model is there.
+        assert!(live.wait_idle(Duration::from_secs(60)));
+        live.push(t[1599] + 0.016, 1.0, 0.0).unwrap();
+        assert!(live.has_model());
+    }
+
+    #[test]
+    fn failed_refits_are_reported_and_fail_safe() {
+        let mut c = cfg(false);
+        (c.window, c.horizon, c.stride, c.threshold, c.force_limit_n) = (10, 5, 5, 1e300, None);
+        let mut live = LiveDetector::new(c).unwrap();
+        let mut decisions = Vec::new();
+        for i in 0..40 {
+            let f = if i == 12 { 1e160 } else { 1.0 + 0.1 * (i as f64).sin() };
+            decisions.push(live.push(i as f64 / 62.5, f, 0.0).unwrap());
+            assert!(live.wait_idle(Duration::from_secs(10)));
+        }
+        assert!(decisions.iter().any(|d| d.refit_failed));
+        assert!(matches!(live.last_refit_error(), Some(GrainsError::NonFiniteObjective { .. })));
+        let (at, reason) = live.alarm().expect("a fail-safe stop");
+        assert_eq!(reason, AlarmReason::ModelFault);
+        assert!((15..=22).contains(&at), "{at}");
+        // Retries on the newest window succeed once sample 12 has left it.
+        assert!(decisions[35].z.is_finite());
+        live.reset().unwrap();
+        assert!(live.alarm().is_none() && live.last_refit_error().is_none() && !live.has_model());
+        assert_eq!(live.samples_seen(), 0);
+    }
+
+    #[test]
+    fn rejected_samples_change_nothing_and_bad_settings_are_errors() {
+        let mut live = LiveDetector::new(cfg(false)).unwrap();
+        live.push(0.0, 1.0, 0.0).unwrap();
+        assert!(matches!(live.push(-1.0, 1.0, 0.0), Err(GrainsError::TimeNotIncreasing { .. })));
+        assert!(matches!(live.push(0.016, f64::NAN, 0.0), Err(GrainsError::NonFinite { .. })));
+        assert_eq!(live.samples_seen(), 1);
+        let mut bad = cfg(false);
+        bad.stride = 0;
+        assert!(LiveDetector::new(bad).is_err());
+    }
+}

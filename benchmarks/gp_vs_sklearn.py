@@ -1,7 +1,20 @@
-"""GRAINS' GP against scikit-learn's on the same data, in the same run (M = 2000).
+"""GRAINS against scikit-learn on the same generated data, in one process, with ratios.
 
-Run: ``./dev bench`` (or ``python benchmarks/gp_vs_sklearn.py`` in the venv). Prints seconds
-per operation; scikit-learn's tuned fit takes tens of seconds here and is timed once.
+Run: ``./dev bench`` (or ``python benchmarks/gp_vs_sklearn.py`` in the venv); about five
+minutes here, most of it scikit-learn's tuned fits. Prints seconds per operation and the ratio
+scikit-learn / grains:
+
+* tuned fit (hyperparameters optimised) at M = 1000 and 2000, fixed fit + predict of the
+  1000-sample horizon at M = 2000;
+* one hour of 62.5 Hz stream (225 000 samples) through the paper's loop (window 2000, horizon
+  and stride 1000, refits tuned and warm-started): written with scikit-learn, a few refits are
+  timed and the rest extrapolated (all 224 would take hours) — against ``ProximityDetector.run``
+  on the whole hour;
+* stride 1 (a tuned refit after every sample) on five minutes of stream;
+* detection with stride 1 against the paper's stride M* on the same generated streams.
+
+The streams are generated (a formula, not physics): a periodic force with noise, and for the
+detection comparison a rise (the jamming) from a known sample on.
 """
 
 from __future__ import annotations
@@ -14,16 +27,33 @@ from sklearn.gaussian_process.kernels import ConstantKernel, ExpSineSquared, Whi
 
 import grains
 
+FS = 62.5
 PERIOD = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2).period_samples
 M, H = 2000, 1000
+START = dict(variance=1.0, length_scale=1.0, periodicity=PERIOD, noise_level=0.1)
 
 
-def data(offset: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    i = np.arange(offset, offset + M)
+def force(n: int, seed: int = 0, onset: int | None = None, slope: float = 0.0) -> np.ndarray:
+    """|f| of a generated stream: the spiral's periodic pattern, noise, and a ramp from `onset`."""
+    rng = np.random.default_rng(seed)
+    i = np.arange(n)
     phase = 2 * np.pi * i / PERIOD
-    rng = np.random.default_rng(0)
-    y = 1.2 + 0.25 * np.sin(phase) + 0.08 * np.cos(2 * phase + 0.7) + 0.03 * rng.standard_normal(M)
-    return np.arange(1, M + 1, dtype=float), y
+    f = 1.2 + 0.25 * np.sin(phase) + 0.08 * np.cos(2 * phase + 0.7) + 0.03 * rng.standard_normal(n)
+    if onset is not None:
+        f = f + np.where(i >= onset, slope * (i - onset), 0.0)
+    return f
+
+
+def stream(f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t_s, fx, fy) with magnitude f, turning with the probe."""
+    i = np.arange(f.size)
+    phase = 2 * np.pi * i / PERIOD
+    return i / FS, f * np.cos(phase), f * np.sin(phase)
+
+
+def sk_kernel(v: float, ls: float, p: float, n: float):
+    bounds = (PERIOD * 0.9, PERIOD * 1.1)
+    return ConstantKernel(v, (1e-5, 1e5)) * ExpSineSquared(ls, p, (1e-5, 1e5), bounds) + WhiteKernel(n, (1e-5, 1e5))
 
 
 def best_of(fn, repeat: int) -> float:
@@ -35,66 +65,150 @@ def best_of(fn, repeat: int) -> float:
     return min(times)
 
 
-def main() -> None:
-    t, y = data()
+def once(fn) -> tuple[float, object]:
+    start = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - start, out
+
+
+ROWS: list[tuple[str, float | None, float | None, str]] = []
+
+
+def row(name: str, sk: float | None, ours: float | None, note: str = "") -> None:
+    ROWS.append((name, sk, ours, note))
+    fmt = lambda x: f"{x:12.5f}" if x is not None else f"{'-':>12s}"  # noqa: E731
+    ratio = f"{sk / ours:10.0f}x" if sk is not None and ours else f"{'':>11s}"
+    print(f"{name:52s} {fmt(sk)} {fmt(ours)} {ratio}  {note}", flush=True)
+
+
+def tuned_fits() -> None:
+    for m in (1000, 2000):
+        t = np.arange(1, m + 1, dtype=float)
+        y = force(m)
+        sk_s, sk = once(lambda t=t, y=y: GaussianProcessRegressor(sk_kernel(1.0, 1.0, PERIOD, 0.1)).fit(t[:, None], y))
+        gp = grains.GaussianProcess(**START)
+        ours = best_of(lambda gp=gp, t=t, y=y: gp.fit(t, y), 3)
+        row(
+            f"tuned fit, M = {m} (cold start)",
+            sk_s,
+            ours,
+            f"LML sk {sk.log_marginal_likelihood_value_:.4f} / grains {gp.log_marginal_likelihood_value_:.4f}, "
+            f"{gp.n_evaluations_} evaluations, engine {gp.engine_}; scikit-learn once",
+        )
+
+
+def fixed_fit_predict() -> None:
+    t = np.arange(1, M + 1, dtype=float)
     t_star = np.arange(M + 1, M + H + 1, dtype=float)
-    start = dict(variance=1.0, length_scale=1.0, periodicity=PERIOD, noise_level=0.1)
-    bounds = (PERIOD * 0.9, PERIOD * 1.1)
+    y = force(M)
+    v, ls, p, n = grains.GaussianProcess(**START).fit(t, y).hyperparameters_.values()
+    sk = GaussianProcessRegressor(sk_kernel(v, ls, p, n), optimizer=None)
 
-    def sk_kernel(v, ls, p, n):
-        return ConstantKernel(v, (1e-5, 1e5)) * ExpSineSquared(ls, p, (1e-5, 1e5), bounds) + WhiteKernel(n, (1e-5, 1e5))
+    def sk_run():
+        sk.fit(t[:, None], y)
+        sk.predict(t_star[:, None], return_std=True)
 
-    rows = []
-    t0 = time.perf_counter()
-    sk_tuned = GaussianProcessRegressor(sk_kernel(1.0, 1.0, PERIOD, 0.1)).fit(t[:, None], y)
-    rows.append(("tuned fit, cold start", time.perf_counter() - t0, None))
-    v, ls, p, n = np.exp(sk_tuned.kernel_.theta)
     hp = dict(variance=v, length_scale=ls, periodicity=p, noise_level=n)
+    sk_s = best_of(sk_run, 3)
+    for engine, repeat in (("auto", 20), ("dense", 3)):
+        gp = grains.GaussianProcess(**hp, engine=engine)
 
-    ours_tuned = grains.GaussianProcess(**start)
-    rows[-1] = (rows[-1][0], rows[-1][1], best_of(lambda: ours_tuned.fit(t, y), 3))
-    sk_fixed = GaussianProcessRegressor(sk_kernel(v, ls, p, n), optimizer=None)
-    dense = grains.GaussianProcess(**hp, engine="dense")
-    feat = grains.GaussianProcess(**hp, engine="features")
-    rows.append(
-        (
-            "fit, fixed hyperparameters (dense)",
-            best_of(lambda: sk_fixed.fit(t[:, None], y), 3),
-            best_of(lambda: dense.fit(t, y, optimize=False), 3),
-        )
+        def ours_run(gp=gp):
+            gp.fit(t, y, optimize=False)
+            gp.predict(t_star, return_std=True)
+
+        row(f"fixed fit + predict 1000 (mean, std), M = 2000, {engine}", sk_s, best_of(ours_run, repeat))
+
+
+def sklearn_loop_refit_times(f: np.ndarray, refits: int) -> list[float]:
+    """The paper's loop written with scikit-learn: every stride M* a tuned refit on the last M
+    samples, warm-started from the previous kernel, and the mean/std of the next M*. Times the
+    first `refits` refits."""
+    t = np.arange(1, M + 1, dtype=float)
+    t_star = np.arange(M + 1, M + H + 1, dtype=float)
+    kernel = sk_kernel(1.0, 1.0, PERIOD, 0.1)
+    times = []
+    for r in range(refits):
+        n = M + r * H
+        start = time.perf_counter()
+        gp = GaussianProcessRegressor(kernel).fit(t[:, None], f[n - M : n])
+        mu, sd = gp.predict(t_star[:, None], return_std=True)
+        _z = (f[n : n + H] - mu) / sd
+        times.append(time.perf_counter() - start)
+        kernel = gp.kernel_
+    return times
+
+
+def hour_replay() -> float:
+    n = 225_000
+    f = force(n, seed=1)
+    t_s, fx, fy = stream(f)
+    refits = (n - M) // H + 1
+    timed = 2
+    sk_times = sklearn_loop_refit_times(f, timed)
+    sk_total = float(np.mean(sk_times)) * refits
+    det = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD)
+    ours, result = once(lambda: det.run(t_s, fx, fy))
+    row(
+        "one hour (225 000 samples), stride M* = 1000",
+        sk_total,
+        ours,
+        f"scikit-learn: {timed} of {refits} refits timed ({', '.join(f'{x:.1f}' for x in sk_times)} s), "
+        f"extrapolated; grains: {det.refits} refits, stop {result.stop_index}",
     )
-    rows.append(("fit, fixed hyperparameters (features)", None, best_of(lambda: feat.fit(t, y, optimize=False), 5)))
-    rows.append(
-        (
-            "predict mean+std of 1000 (dense)",
-            best_of(lambda: sk_fixed.predict(t_star[:, None], return_std=True), 3),
-            best_of(lambda: dense.predict(t_star, return_std=True), 3),
-        )
-    )
-    rows.append(
-        ("predict mean+std of 1000 (features)", None, best_of(lambda: feat.predict(t_star, return_std=True), 5))
-    )
-    theta = sk_fixed.kernel_.theta
-    rows.append(
-        (
-            "LML + gradient, one evaluation",
-            best_of(lambda: sk_fixed.log_marginal_likelihood(theta, eval_gradient=True), 3),
-            best_of(lambda: feat.log_marginal_likelihood(theta, eval_gradient=True), 20),
-        )
+    return sk_times[-1]
+
+
+def stride_one(sk_warm_refit_s: float) -> None:
+    n = int(5 * 60 * FS)  # five minutes
+    f = force(n, seed=2)
+    t_s, fx, fy = stream(f)
+    det = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=1)
+    ours, result = once(lambda: det.run(t_s, fx, fy))
+    row(
+        "five minutes (18 750 samples), stride 1",
+        sk_warm_refit_s * det.refits,
+        ours,
+        f"{det.refits} refits, {300.0 / ours:.1f}x faster than real time (a sample every "
+        f"{1000 * ours / (n - M):.2f} ms after the first window, budget 16 ms); stop {result.stop_index}; "
+        f"scikit-learn: its warm-started refit of the hour replay ({sk_warm_refit_s:.1f} s) x refits, extrapolated",
     )
 
-    print(f"M = {M}, horizon = {H}, period = {PERIOD:.2f} samples; seconds (best of repeats; scikit-learn tuned: once)")
-    print(f"{'operation':42s} {'scikit-learn':>14s} {'grains':>14s}")
-    for name, sk, ours in rows:
-        fmt = lambda x: f"{x:14.5f}" if x is not None else f"{'-':>14s}"  # noqa: E731
-        print(f"{name:42s} {fmt(sk)} {fmt(ours)}")
-    print(
-        f"optimum: scikit-learn LML {sk_tuned.log_marginal_likelihood_value_:.6f}, "
-        f"grains {ours_tuned.log_marginal_likelihood_value_:.6f} "
-        f"({ours_tuned.n_evaluations_} LML evaluations, engine {ours_tuned.engine_})"
-    )
-    rel = np.max(np.abs(np.exp(ours_tuned.theta_) / np.exp(sk_tuned.kernel_.theta) - 1))
-    print(f"hyperparameters: largest relative difference {rel:.2e} (scikit-learn's default L-BFGS-B tolerances)")
+
+def detection() -> None:
+    """Stride 1 against stride M* on the same streams: alarm delay after the onset of a rise,
+    false alarms before it, and the largest z on streams without one."""
+    print("\ndetection, threshold z = 3.9, window 2000, horizon 1000, tuned refits:")
+    print(f"{'stream':34s} {'stride 1000':>22s} {'stride 1':>22s}")
+    n, onset = 4600, 3800
+    for seed, slope in ((10, 2e-4), (11, 4e-4), (12, 8e-4), (13, 2e-4), (14, 4e-4), (15, 8e-4)):
+        t_s, fx, fy = stream(force(n, seed=seed, onset=onset, slope=slope))
+        cells = []
+        for stride in (1000, 1):
+            r = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=stride).run(t_s, fx, fy)
+            if r.stop_index is None:
+                cells.append("no alarm")
+            elif r.stop_index < onset:
+                cells.append(f"FALSE at {r.stop_index}")
+            else:
+                cells.append(f"+{r.stop_index - onset} samples ({(r.stop_index - onset) / FS:.2f} s)")
+        print(f"rise {slope:.0e} N/sample, seed {seed:<13d} {cells[0]:>22s} {cells[1]:>22s}", flush=True)
+    t_s, fx, fy = stream(force(n, seed=20))
+    cells = []
+    for stride in (1000, 1):
+        r = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=stride).run(t_s, fx, fy)
+        z = r.z[np.isfinite(r.z)]
+        cells.append(f"max z {z.max():.2f}, rms {np.sqrt(np.mean(z**2)):.2f}")
+    print(f"{'no rise, seed 20':34s} {cells[0]:>22s} {cells[1]:>22s}")
+
+
+def main() -> None:
+    print(f"period {PERIOD:.2f} samples; seconds (grains: best of repeats unless noted)")
+    print(f"{'operation':52s} {'scikit-learn':>12s} {'grains':>12s} {'ratio':>11s}")
+    fixed_fit_predict()
+    tuned_fits()
+    stride_one(hour_replay())
+    detection()
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@ Main names:
 
 * :class:`SpiralTrajectory` — the search path and its force period ``period_samples``.
 * :class:`ProximityDetector` — the streaming detector (``push`` one sample, ``run`` arrays).
+* :class:`LiveDetector` — its live mode for the robot loop: refits on a worker thread, ``push``
+  never waits, a model that does not arrive in time is a fail-safe stop.
 * :class:`ForceThresholdDetector` — the fixed-force baseline.
 * :class:`GaussianProcess` — the GP itself, scikit-learn style.
 * :class:`GrainsError` — the base of every error raised here.
@@ -27,6 +29,7 @@ from grains._errors import (
 from grains._grains import (
     Decision,
     ForceThresholdDetector,
+    LiveDetector,
     ProximityDetector,
     RunResult,
     SpiralTrajectory,
@@ -42,6 +45,7 @@ __all__ = [
     "GaussianProcess",
     "GrainsError",
     "InvalidInputError",
+    "LiveDetector",
     "NotFittedError",
     "NumericalError",
     "ProximityDetector",

@@ -1,20 +1,33 @@
-//! Latency of the real-time loop: one `push` between refits and the `push` that refits, one
-//! dense refit at M = 2000 with fixed hyperparameters, one Features refit, and tuned refits
-//! (warm and cold start).
+//! The real-time loop's costs, printed as figures (no assertions):
 //!
-//! `cargo bench -p grains-core`; the comparison with scikit-learn on the same data is
-//! `benchmarks/gp_vs_sklearn.py`.
+//! * `refit_fixed_predict1000/{dense,spectral}/M` — a fit at fixed hyperparameters and the
+//!   mean + std of the 1000-sample horizon, M = 500, 1000, 2000, 4000;
+//! * `tuned_refit_{warm,cold}/spectral/M` — a tuned refit from the previous window's optimum
+//!   (the next window, M* = 1000 samples on) and from the initial guess; the dense engine's tuned
+//!   refits take seconds to minutes, so they are timed once each (M = 500, 1000) and estimated
+//!   from one LML + gradient evaluation beyond (printed before the criterion runs);
+//! * `tuned_refit_warm_stride1/spectral/2000` — the stride-1 case: the window one sample on;
+//! * `sliding_window_move/2000` — moving the fixed-hyperparameter window by one sample;
+//! * `push/sync_between_refits` and `push/sync_that_refits` — the synchronous detector;
+//! * the live detector's `push` latency over a long stream with refits (p50, p99, p99.9, max),
+//!   and the one-hour replay through `ProximityDetector::run` (printed at the end).
+//!
+//! `cargo bench -p grains-core` (about three minutes here); the comparison with scikit-learn on
+//! the same data is `benchmarks/gp_vs_sklearn.py`.
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use grains_core::detector::{DetectorConfig, ProximityDetector};
-use grains_core::gp::{Engine, FittedGp, GpConfig};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use grains_core::detector::{Detector, DetectorConfig, ProximityDetector};
+use grains_core::gp::{log_marginal_likelihood, Engine, FittedGp, GpConfig};
 use grains_core::kernel::Hyper;
+use grains_core::live::LiveDetector;
+use grains_core::spectral::SlidingWindow;
 use std::f64::consts::PI;
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 const PERIOD: f64 = 438.58; // the paper's spiral at MV = 0.2
-const M: usize = 2000;
+const SIZES: [usize; 4] = [500, 1000, 2000, 4000];
+const H: usize = 1000;
 
 /// A periodic force-like magnitude with deterministic pseudo-noise.
 fn force(i: usize) -> f64 {
@@ -23,63 +36,152 @@ fn force(i: usize) -> f64 {
     1.2 + 0.25 * phase.sin() + 0.08 * (2.0 * phase + 0.7).cos() + 0.05 * noise
 }
 
-fn window() -> (Vec<f64>, Vec<f64>) {
-    ((1..=M).map(|i| i as f64).collect(), (0..M).map(force).collect())
+fn inputs(m: usize) -> Vec<f64> {
+    (1..=m).map(|i| i as f64).collect()
 }
 
-fn fitted_hyper() -> Hyper {
-    let (t, y) = window();
-    let cfg = GpConfig::new(Hyper::new(1.0, 1.0, PERIOD, 0.1).unwrap()).unwrap();
-    FittedGp::fit(&cfg, &t, &y, true, None).unwrap().hyper()
+fn window(offset: usize, m: usize) -> Vec<f64> {
+    (offset..offset + m).map(force).collect()
 }
 
-fn benches(c: &mut Criterion) {
-    let (t, y) = window();
-    let h = fitted_hyper();
-    eprintln!("fitted hyperparameters: {h:?}");
+fn start() -> Hyper {
+    Hyper::new(1.0, 1.0, PERIOD, 0.1).unwrap()
+}
 
-    let mut g = c.benchmark_group("refit_M2000");
-    g.sample_size(10).measurement_time(Duration::from_secs(20));
-    let dense = GpConfig { engine: Engine::Dense, ..GpConfig::new(h).unwrap() };
-    g.bench_function("dense_fixed_hyperparameters", |b| {
-        b.iter(|| FittedGp::fit(black_box(&dense), &t, &y, false, None).unwrap())
-    });
-    let feat = GpConfig { engine: Engine::Features, ..GpConfig::new(h).unwrap() };
-    g.bench_function("features_fixed_hyperparameters", |b| {
-        b.iter(|| FittedGp::fit(black_box(&feat), &t, &y, false, None).unwrap())
-    });
-    // The detector's case: the next window, warm-started from the previous fit.
-    let (t2, y2): (Vec<f64>, Vec<f64>) = ((1..=M).map(|i| i as f64).collect(), (1000..1000 + M).map(force).collect());
-    g.bench_function("tuned_warm_start", |b| {
-        b.iter(|| FittedGp::fit(black_box(&feat), &t2, &y2, true, Some(h)).unwrap())
-    });
-    let cold = GpConfig::new(Hyper::new(1.0, 1.0, PERIOD, 0.1).unwrap()).unwrap();
-    g.bench_function("tuned_cold_start", |b| b.iter(|| FittedGp::fit(black_box(&cold), &t, &y, true, None).unwrap()));
+fn config(h: Hyper, engine: Engine) -> GpConfig {
+    GpConfig { engine, ..GpConfig::new(h).unwrap() }
+}
+
+fn fitted(m: usize) -> FittedGp {
+    FittedGp::fit(&config(start(), Engine::Features), &inputs(m), &window(0, m), true, None).unwrap()
+}
+
+/// The dense engine's tuned refits, timed once (M = 500, 1000) or estimated beyond.
+fn dense_tuned_once() {
+    for m in SIZES {
+        let (t, y) = (inputs(m), window(0, m));
+        if m <= 1000 {
+            let s = Instant::now();
+            let cold = FittedGp::fit(&config(start(), Engine::Dense), &t, &y, true, None).unwrap();
+            let cold_s = s.elapsed().as_secs_f64();
+            let y2 = window(H, m);
+            let s = Instant::now();
+            let warm = FittedGp::fit(&config(start(), Engine::Dense), &t, &y2, true, Some(cold.hyper())).unwrap();
+            eprintln!(
+                "dense tuned refit M = {m}: cold {cold_s:.2} s ({} evaluations), warm {:.2} s ({} evaluations) [timed once]",
+                cold.evaluations(),
+                s.elapsed().as_secs_f64(),
+                warm.evaluations()
+            );
+        } else {
+            let h = fitted(m).hyper();
+            let s = Instant::now();
+            log_marginal_likelihood(&t, &y, &h, 1e-10, Engine::Dense, true).unwrap();
+            let one = s.elapsed().as_secs_f64();
+            let evals = fitted(m).evaluations();
+            eprintln!(
+                "dense tuned refit M = {m}: one LML + gradient {one:.2} s; × {evals} evaluations (the spectral cold \
+                 start's count) ≈ {:.0} s [estimated, not run]",
+                one * evals as f64
+            );
+        }
+    }
+}
+
+fn gp_benches(c: &mut Criterion) {
+    dense_tuned_once();
+    let mut g = c.benchmark_group("refit_fixed_predict1000");
+    g.sample_size(10).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    for m in SIZES {
+        let (t, y) = (inputs(m), window(0, m));
+        let h = fitted(m).hyper();
+        let t_star: Vec<f64> = (m + 1..=m + H).map(|i| i as f64).collect();
+        for (name, engine) in [("dense", Engine::Dense), ("spectral", Engine::Features)] {
+            let cfg = config(h, engine);
+            g.bench_with_input(BenchmarkId::new(name, m), &m, |b, _| {
+                b.iter(|| {
+                    let gp = FittedGp::fit(black_box(&cfg), &t, &y, false, None).unwrap();
+                    gp.predict(&t_star).unwrap()
+                })
+            });
+        }
+    }
     g.finish();
 
+    let mut g = c.benchmark_group("tuned_refit_warm");
+    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    for m in SIZES {
+        let t = inputs(m);
+        let h = fitted(m).hyper();
+        let next = window(H, m);
+        let cfg = config(start(), Engine::Features);
+        eprintln!("M = {m}: fitted {h:?}");
+        g.bench_with_input(BenchmarkId::new("spectral", m), &m, |b, _| {
+            b.iter(|| FittedGp::fit(black_box(&cfg), &t, &next, true, Some(h)).unwrap())
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("tuned_refit_cold");
+    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    for m in SIZES {
+        let (t, y) = (inputs(m), window(0, m));
+        let cfg = config(start(), Engine::Features);
+        g.bench_with_input(BenchmarkId::new("spectral", m), &m, |b, _| {
+            b.iter(|| FittedGp::fit(black_box(&cfg), &t, &y, true, None).unwrap())
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("tuned_refit_warm_stride1");
+    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    let m = 2000;
+    let (t, h, next) = (inputs(m), fitted(m).hyper(), window(1, m));
+    let cfg = config(start(), Engine::Features);
+    g.bench_function(BenchmarkId::new("spectral", m), |b| {
+        b.iter(|| FittedGp::fit(black_box(&cfg), &t, &next, true, Some(h)).unwrap())
+    });
+    g.finish();
+
+    let mut sliding = SlidingWindow::new(h, 1e-10, &window(0, m), m).unwrap();
+    let mut i = m;
+    c.bench_function("sliding_window_move/2000", |b| {
+        b.iter(|| {
+            sliding.push(force(i)).unwrap();
+            i += 1;
+        })
+    });
+}
+
+fn detector_config(stride: usize) -> DetectorConfig {
+    let mut cfg = DetectorConfig::new(3.9, start()).unwrap();
+    cfg.stride = stride;
+    cfg
+}
+
+fn push_benches(c: &mut Criterion) {
     // One push between refits: a detector past its first fit, cloned outside the timing.
-    let mut cfg = DetectorConfig::new(3.9, Hyper::new(1.0, 1.0, PERIOD, 0.1).unwrap()).unwrap();
-    cfg.optimize = true;
-    let mut det = ProximityDetector::new(cfg).unwrap();
-    for i in 0..M + 10 {
+    let mut det = ProximityDetector::new(detector_config(H)).unwrap();
+    let m = det.config().window;
+    for i in 0..m + 10 {
         det.push(i as f64 / 62.5, force(i), 0.0).unwrap();
     }
-    let i = M + 10;
-    c.bench_function("push_one_sample", |b| {
+    let i = m + 10;
+    let mut g = c.benchmark_group("push");
+    g.bench_function("sync_between_refits", |b| {
         b.iter_batched(
             || det.clone(),
             |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()),
             BatchSize::LargeInput,
         )
     });
-    // The worst case: the push that completes a stride and refits (tuned, warm-started).
-    for k in M + 10..M + 999 {
+    // The worst synchronous case: the push that completes a stride and refits (tuned, warm).
+    for k in m + 10..m + H - 1 {
         det.push(k as f64 / 62.5, force(k), 0.0).unwrap();
     }
-    let k = M + 999;
-    let mut g = c.benchmark_group("push_that_refits");
+    let k = m + H - 1;
     g.sample_size(20);
-    g.bench_function("tuned_M2000", |b| {
+    g.bench_function("sync_that_refits", |b| {
         b.iter_batched(
             || det.clone(),
             |mut d| black_box(d.push(k as f64 / 62.5, force(k), 0.0).unwrap()),
@@ -89,5 +191,65 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(detector_benches, benches);
-criterion_main!(detector_benches);
+/// The live detector's push latency over a long stream with refits: the first window as fast
+/// as possible, then one sample every `period`.
+fn live_latency(stride: usize, samples: usize, period: Duration) {
+    let mut live = LiveDetector::new(detector_config(stride)).unwrap();
+    let m = live.config().window;
+    let mut lat = Vec::with_capacity(samples);
+    let mut faults = 0;
+    let mut t0 = Instant::now();
+    for i in 0..samples {
+        if i == m {
+            t0 = Instant::now();
+        }
+        let due = t0 + period * i.saturating_sub(m) as u32;
+        while i >= m && Instant::now() < due {
+            std::hint::spin_loop();
+        }
+        let s = Instant::now();
+        let d = live.push(i as f64 / 62.5, force(i), 0.0).unwrap();
+        lat.push(s.elapsed().as_nanos() as f64);
+        faults += usize::from(d.alarm.is_some());
+    }
+    lat.sort_by(f64::total_cmp);
+    let q = |p: f64| lat[((lat.len() as f64 * p) as usize).min(lat.len() - 1)] / 1000.0;
+    eprintln!(
+        "live push latency, stride {stride}, {samples} samples {} µs apart, {} models received: p50 {:.3} µs, \
+         p99 {:.3} µs, p99.9 {:.3} µs, max {:.1} µs; samples after a fail-safe stop: {faults}",
+        period.as_micros(),
+        live.refits(),
+        q(0.5),
+        q(0.99),
+        q(0.999),
+        lat[lat.len() - 1] / 1000.0
+    );
+}
+
+fn replay_hour() {
+    let n = 225_000;
+    let t: Vec<f64> = (0..n).map(|i| i as f64 / 62.5).collect();
+    let fx: Vec<f64> = (0..n).map(force).collect();
+    let fy = vec![0.0; n];
+    let mut det = ProximityDetector::new(detector_config(H)).unwrap();
+    let s = Instant::now();
+    let r = det.run(&t, &fx, &fy).unwrap();
+    eprintln!(
+        "one hour at 62.5 Hz ({n} samples), window 2000, horizon = stride 1000, tuned: ProximityDetector::run \
+         {:.2} s ({} refits, stop {:?})",
+        s.elapsed().as_secs_f64(),
+        det.refits(),
+        r.stop
+    );
+}
+
+fn live_benches(_c: &mut Criterion) {
+    // 60 000 samples 250 µs apart (64× the sensor rate): 58 refits at stride M*.
+    live_latency(H, 60_000, Duration::from_micros(250));
+    // Stride 1 at the sensor's own rate for 10 s after the first window: a refit at every sample.
+    live_latency(1, 2_625, Duration::from_millis(16));
+    replay_hour();
+}
+
+criterion_group!(benches, gp_benches, push_benches, live_benches);
+criterion_main!(benches);

@@ -253,6 +253,25 @@ mod tests {
     }
 
     #[test]
+    fn truncation_tail_is_below_1e_15_relative_over_the_length_scales() {
+        // l from 0.08 (≈ 350 terms) to 1e4, 60 values log-spaced: the kept weights sum to 1
+        // within 1e-15, and the series matches the kernel at every lag within 1e-15 of σp².
+        for k in 0..60 {
+            let l = 0.08 * (1e4f64 / 0.08).powf(k as f64 / 59.0);
+            let bw = BesselWeights::new(l, 400).unwrap();
+            let total: f64 = bw.w.iter().sum();
+            assert!((total - 1.0).abs() <= 1e-15, "l {l}: Σw = {total}");
+            let h = Hyper { length_scale: l, variance: 1.0, ..hyper() };
+            for j in 0..97 {
+                let tau = j as f64 * h.periodicity / 96.0;
+                let phi = 2.0 * PI * tau / h.periodicity;
+                let series: f64 = bw.w.iter().enumerate().map(|(n, w)| w * (n as f64 * phi).cos()).sum();
+                assert!((series - h.ess(tau)).abs() <= 1e-15, "l {l} τ {tau}: {series} vs {}", h.ess(tau));
+            }
+        }
+    }
+
+    #[test]
     fn bessel_weight_gradient_matches_finite_differences() {
         for l in [0.3, 1.0, 3.0] {
             let bw = BesselWeights::new(l, 400).unwrap();

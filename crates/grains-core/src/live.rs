@@ -22,9 +22,8 @@
 //! offline replays use. With [`LiveDetector::wait_idle`] after every push the two agree bit for
 //! bit (tested).
 //!
-//! [`ProximityDetector`]: crate::detector::ProximityDetector
 
-use crate::detector::{AlarmReason, Decision, DetectorConfig, FitInfo, Front};
+use crate::detector::{AlarmReason, Decision, DetectorConfig, FitInfo, Front, ProximityDetector};
 use crate::error::{GrainsError, Result};
 use crate::filter::ForcePipeline;
 use crate::gp::FittedGp;
@@ -110,6 +109,18 @@ impl LiveDetector {
             last_refit_error: None,
             cfg,
         })
+    }
+
+    /// A live detector with the settings and the preprocessing of `det` (none of its stream
+    /// state: the preprocessing starts afresh).
+    pub fn from_detector(det: &ProximityDetector) -> Result<Self> {
+        let mut live = Self::new(*det.config())?;
+        if let Some(p) = det.preprocess() {
+            let mut p = p.clone();
+            crate::filter::Stage::reset(&mut p);
+            live.front.pre = Some(p);
+        }
+        Ok(live)
     }
 
     /// The same detector with a preprocessing stage (as [`ProximityDetector::with_preprocess`]).
@@ -347,7 +358,7 @@ fn work(shared: &Shared, cfg: &DetectorConfig) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detector::{Detector, ProximityDetector, State};
+    use crate::detector::{Detector, State};
     use crate::kernel::Hyper;
 
     fn cfg(optimize: bool) -> DetectorConfig {
@@ -364,7 +375,7 @@ mod tests {
     fn waiting_after_every_push_equals_the_synchronous_detector() {
         let (t, fx, fy) = stream(1400, 1100);
         let reference = ProximityDetector::new(cfg(true)).unwrap().run(&t, &fx, &fy).unwrap();
-        let mut live = LiveDetector::new(cfg(true)).unwrap();
+        let mut live = LiveDetector::from_detector(&ProximityDetector::new(cfg(true)).unwrap()).unwrap();
         for i in 0..t.len() {
             let d = live.push(t[i], fx[i], fy[i]).unwrap();
             assert!(live.wait_idle(Duration::from_secs(30)));

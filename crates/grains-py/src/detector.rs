@@ -1,13 +1,15 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
 use crate::conv::{array_1d, count, pair, vec_1d};
-use crate::errors::IntoPy;
+use crate::errors::{invalid_input, IntoPy};
 use crate::filters::PyForcePipeline;
 use crate::gp::engine as parse_engine;
 use grains_core::detector::{
-    self, Decision, Detector, DetectorConfig, ForceThresholdDetector, ProximityDetector, RunResult,
+    self, Decision, Detector, DetectorConfig, FitInfo, ForceThresholdDetector, ProximityDetector, RunResult,
 };
 use grains_core::gp::{self as core_gp, GpConfig};
+use grains_core::live::LiveDetector;
+use std::time::Duration;
 
 use grains_core::kernel::Hyper;
 use numpy::PyArray1;
@@ -303,15 +305,7 @@ impl PyProximityDetector {
     /// ``periodicity``, ``noise_level``, ``log_marginal_likelihood``, ``evaluations``; or None.
     #[getter]
     fn last_fit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(f) = self.inner.last_fit() else { return Ok(None) };
-        let d = PyDict::new(py);
-        d.set_item("at_sample", f.at_sample)?;
-        for (k, v) in grains_core::kernel::NAMES.iter().zip(f.hyper.to_array()) {
-            d.set_item(*k, v)?;
-        }
-        d.set_item("log_marginal_likelihood", f.log_marginal_likelihood)?;
-        d.set_item("evaluations", f.evaluations)?;
-        Ok(Some(d))
+        fit_info(py, self.inner.last_fit())
     }
 
     fn __repr__(&self) -> String {
@@ -324,6 +318,128 @@ impl PyProximityDetector {
             c.horizon,
             c.stride,
             if c.optimize { "True" } else { "False" }
+        )
+    }
+}
+
+fn fit_info(py: Python<'_>, info: Option<FitInfo>) -> PyResult<Option<Bound<'_, PyDict>>> {
+    let Some(f) = info else { return Ok(None) };
+    let d = PyDict::new(py);
+    d.set_item("at_sample", f.at_sample)?;
+    for (k, v) in grains_core::kernel::NAMES.iter().zip(f.hyper.to_array()) {
+        d.set_item(*k, v)?;
+    }
+    d.set_item("log_marginal_likelihood", f.log_marginal_likelihood)?;
+    d.set_item("evaluations", f.evaluations)?;
+    Ok(Some(d))
+}
+
+/// The live mode of a :class:`ProximityDetector`, for the robot loop: the same settings,
+/// preprocessing, schedule and decisions, but refits run on a worker thread and ``push`` never
+/// waits for one (it does O(1) work and allocates nothing).
+///
+/// If the model that should cover a sample has not arrived — the refit is slower than the
+/// horizon, or it failed — ``push`` stops with ``alarm_reason == "model_fault"`` (a fail-safe
+/// stop), never a guess. Before the first model arrives the samples are ``"warming_up"``, for at
+/// most one horizon after the first window. Which model scores which sample depends on the
+/// worker's speed, so replays of recorded data should use :class:`ProximityDetector` (refits in
+/// order, deterministic); :meth:`wait_idle` after every push makes the two agree exactly.
+#[pyclass(name = "LiveDetector", module = "grains._grains")]
+pub struct PyLiveDetector {
+    inner: LiveDetector,
+}
+
+#[pymethods]
+impl PyLiveDetector {
+    /// Takes the settings and preprocessing of ``detector`` (not its stream state).
+    #[new]
+    fn new(detector: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let det = detector.cast::<PyProximityDetector>().map_err(|_| {
+            let got = detector.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+            invalid_input(format!("`detector` must be a grains.ProximityDetector, got {got}"))
+        })?;
+        Ok(Self { inner: LiveDetector::from_detector(&det.borrow().inner).py()? })
+    }
+
+    /// Scores one sample; returns a :class:`Decision`. Never waits for a refit. Bad samples
+    /// raise and change nothing.
+    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    }
+
+    /// Blocks until every refit requested so far has been published (at most ``timeout_s``
+    /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
+    /// and paced replays, not for the robot loop.
+    #[pyo3(signature = (timeout_s = 10.0))]
+    fn wait_idle(&self, py: Python<'_>, timeout_s: f64) -> PyResult<bool> {
+        if !(timeout_s.is_finite() && timeout_s >= 0.0) {
+            return Err(invalid_input(format!("`timeout_s` must be finite and >= 0, got {timeout_s}")));
+        }
+        let inner = &self.inner;
+        Ok(py.detach(|| inner.wait_idle(Duration::from_secs_f64(timeout_s))))
+    }
+
+    /// Forgets every sample, model and alarm; the settings stay (starts a fresh worker).
+    fn reset(&mut self) -> PyResult<()> {
+        self.inner.reset().py()
+    }
+
+    /// z̄.
+    #[getter]
+    fn threshold(&self) -> f64 {
+        self.inner.config().threshold
+    }
+    /// M.
+    #[getter]
+    fn window(&self) -> usize {
+        self.inner.config().window
+    }
+    /// M*.
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.inner.config().horizon
+    }
+    /// Samples between refits.
+    #[getter]
+    fn stride(&self) -> usize {
+        self.inner.config().stride
+    }
+    /// Samples accepted since the last reset.
+    #[getter]
+    fn samples_seen(&self) -> usize {
+        self.inner.samples_seen()
+    }
+    /// Models received from the worker since the last reset.
+    #[getter]
+    fn refits(&self) -> usize {
+        self.inner.refits()
+    }
+    /// Whether a model has arrived since the last reset.
+    #[getter]
+    fn has_model(&self) -> bool {
+        self.inner.has_model()
+    }
+    /// Sample index of the latched alarm, or None.
+    #[getter]
+    fn alarm_index(&self) -> Option<usize> {
+        self.inner.alarm().map(|a| a.0)
+    }
+    /// Why the last failed refit failed (kept until ``reset``), or None.
+    #[getter]
+    fn last_refit_error(&self) -> Option<String> {
+        self.inner.last_refit_error().map(|e| e.to_string())
+    }
+    /// The last model received, as :attr:`ProximityDetector.last_fit`; or None.
+    #[getter]
+    fn last_fit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        fit_info(py, self.inner.last_fit())
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!(
+            "LiveDetector(threshold={}, periodicity={}, window={}, horizon={}, stride={})",
+            c.threshold, c.gp.hyper.periodicity, c.window, c.horizon, c.stride
         )
     }
 }

@@ -8,6 +8,7 @@ use pyo3::types::PyType;
 
 /// The exception classes, looked up once.
 pub struct Classes {
+    pub base: Py<PyType>,
     pub invalid_input: Py<PyType>,
     pub timestamp: Py<PyType>,
     pub numerical: Py<PyType>,
@@ -21,6 +22,7 @@ pub fn classes(py: Python<'_>) -> PyResult<&Classes> {
         let m = py.import("grains._errors")?;
         let get = |name: &str| -> PyResult<Py<PyType>> { Ok(m.getattr(name)?.cast_into::<PyType>()?.unbind()) };
         Ok(Classes {
+            base: get("GrainsError")?,
             invalid_input: get("InvalidInputError")?,
             timestamp: get("TimestampError")?,
             numerical: get("NumericalError")?,
@@ -53,6 +55,8 @@ pub fn to_pyerr(e: GrainsError) -> PyErr {
             raise(py, |c| &c.numerical, msg)
         }
         GrainsError::NotFitted => raise(py, |c| &c.not_fitted, msg),
+        GrainsError::RefitTooLate { .. } => raise(py, |c| &c.numerical, msg),
+        GrainsError::Worker { .. } => raise(py, |c| &c.base, msg),
     })
 }
 

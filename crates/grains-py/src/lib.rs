@@ -23,6 +23,7 @@ fn _grains(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<detector::PyDecision>()?;
     m.add_class::<detector::PyRunResult>()?;
     m.add_class::<detector::PyProximityDetector>()?;
+    m.add_class::<detector::PyLiveDetector>()?;
     m.add_class::<detector::PyForceThresholdDetector>()?;
     filters::register(m)?;
     #[cfg(feature = "testbed")]

@@ -1,0 +1,69 @@
+"""The live detector (refits on a worker thread) against the synchronous one, and its
+fail-safe behaviour when a model does not arrive in time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import grains
+from test_detector import FS, detector, stream
+
+
+def test_waiting_after_every_push_equals_the_synchronous_detector():
+    t, fx, fy = stream(n=1300, ramp_at=1000, seed=5)
+    reference = detector(stride=100).run(t, fx, fy)
+    live = grains.LiveDetector(detector(stride=100))
+    z = []
+    for i in range(len(t)):
+        z.append(live.push(t[i], fx[i], fy[i]).z)
+        assert live.wait_idle(30.0)
+    np.testing.assert_array_equal(z, reference.z)
+    assert live.alarm_index == reference.stop_index is not None
+    assert live.has_model and live.last_fit["at_sample"] == 1200  # 1300 is taken in by the next push
+
+
+def test_a_model_that_does_not_arrive_in_time_is_a_fault():
+    # A dense refit of 1500 points takes far longer than pushing 20 samples.
+    sync = detector(window=1500, horizon=20, stride=20, engine="dense", optimize=False)
+    live = grains.LiveDetector(sync)
+    t, fx, fy = stream(n=1600, ramp_at=10**9)
+    decisions = [live.push(t[i], fx[i], fy[i]) for i in range(len(t))]
+    assert all(d.state == "warming_up" and np.isnan(d.z) for d in decisions[:1520])
+    assert decisions[1520].alarm_reason == "model_fault" and decisions[1520].alarm_index == 1520
+    assert all(d.state == "proximity" and np.isnan(d.z) for d in decisions[1520:])
+    assert live.wait_idle(60.0)
+
+
+def test_failed_refits_are_reported_and_fail_safe():
+    live = grains.LiveDetector(
+        detector(window=10, horizon=5, stride=5, threshold=1e300, force_limit_n=None, optimize=False)
+    )
+    decisions = []
+    for i in range(40):
+        f = 1e160 if i == 12 else 1.0 + 0.1 * np.sin(i)
+        decisions.append(live.push(i / FS, f, 0.0))
+        assert live.wait_idle(10.0)
+    assert any(d.refit_failed for d in decisions)
+    assert "not finite" in live.last_refit_error
+    assert live.alarm_index is not None and 15 <= live.alarm_index <= 22
+    assert np.isfinite(decisions[35].z)
+    live.reset()
+    assert live.samples_seen == 0 and live.alarm_index is None and not live.has_model
+
+
+def test_settings_preprocessing_and_bad_input():
+    pipe = grains.ForcePipeline(n_still=5, order=2, cutoff_hz=20.0)
+    live = grains.LiveDetector(detector(stride=50, preprocess=pipe))
+    assert (live.window, live.horizon, live.stride, live.threshold) == (400, 200, 50, 4.0)
+    assert "LiveDetector(threshold=4" in repr(live)
+    assert live.push(0.0, 1.0, 0.0).state == "warming_up"
+    with pytest.raises(grains.TimestampError):
+        live.push(-1.0, 1.0, 0.0)
+    with pytest.raises(grains.InvalidInputError):
+        live.push(0.016, np.nan, 0.0)
+    with pytest.raises(ValueError):
+        live.wait_idle(-1.0)
+    with pytest.raises(grains.InvalidInputError, match="ProximityDetector"):
+        grains.LiveDetector("not a detector")
+    assert live.samples_seen == 1

@@ -25,7 +25,7 @@ def test_waiting_after_every_push_equals_the_synchronous_detector():
 
 def test_a_model_that_does_not_arrive_in_time_is_a_fault():
     # A dense refit of 1500 points takes far longer than pushing 20 samples.
-    sync = detector(window=1500, horizon=20, stride=20, engine="dense", optimize=False)
+    sync = detector(window=1500, horizon=20, stride=10, engine="dense", optimize=False)
     live = grains.LiveDetector(sync)
     t, fx, fy = stream(n=1600, ramp_at=10**9)
     decisions = [live.push(t[i], fx[i], fy[i]) for i in range(len(t))]
@@ -37,7 +37,7 @@ def test_a_model_that_does_not_arrive_in_time_is_a_fault():
 
 def test_failed_refits_are_reported_and_fail_safe():
     live = grains.LiveDetector(
-        detector(window=10, horizon=5, stride=5, threshold=1e300, force_limit_n=None, optimize=False)
+        detector(window=10, horizon=5, stride=4, threshold=1e300, force_limit_n=None, optimize=False)
     )
     decisions = []
     for i in range(40):
@@ -66,4 +66,6 @@ def test_settings_preprocessing_and_bad_input():
         live.wait_idle(-1.0)
     with pytest.raises(grains.InvalidInputError, match="ProximityDetector"):
         grains.LiveDetector("not a detector")
+    with pytest.raises(grains.InvalidInputError, match="stride < horizon"):
+        grains.LiveDetector(detector())  # stride = horizon: no time for a refit to arrive
     assert live.samples_seen == 1

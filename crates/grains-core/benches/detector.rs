@@ -9,17 +9,15 @@
 //! * `tuned_refit_warm_stride1/spectral/2000` — the stride-1 case: the window one sample on;
 //! * `sliding_window_move/2000` — moving the fixed-hyperparameter window by one sample;
 //! * `push/sync_between_refits` and `push/sync_that_refits` — the synchronous detector;
-//! * the live detector's `push` latency over a long stream with refits (p50, p99, p99.9, max),
-//!   and the one-hour replay through `ProximityDetector::run` (printed at the end).
 //!
-//! `cargo bench -p grains-core` (about three minutes here); the comparison with scikit-learn on
-//! the same data is `benchmarks/gp_vs_sklearn.py`.
+//! The live detector's `push` latency and the one-hour replay are in `benches/live.rs`.
+//! `cargo bench -p grains-core` runs both (about three minutes here); the comparison with
+//! scikit-learn on the same data is `benchmarks/gp_vs_sklearn.py`.
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use grains_core::detector::{Detector, DetectorConfig, ProximityDetector};
+use grains_core::detector::{DetectorConfig, ProximityDetector};
 use grains_core::gp::{log_marginal_likelihood, Engine, FittedGp, GpConfig};
 use grains_core::kernel::Hyper;
-use grains_core::live::LiveDetector;
 use grains_core::spectral::SlidingWindow;
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -191,65 +189,5 @@ fn push_benches(c: &mut Criterion) {
     g.finish();
 }
 
-/// The live detector's push latency over a long stream with refits: the first window as fast
-/// as possible, then one sample every `period`.
-fn live_latency(stride: usize, samples: usize, period: Duration) {
-    let mut live = LiveDetector::new(detector_config(stride)).unwrap();
-    let m = live.config().window;
-    let mut lat = Vec::with_capacity(samples);
-    let mut faults = 0;
-    let mut t0 = Instant::now();
-    for i in 0..samples {
-        if i == m {
-            t0 = Instant::now();
-        }
-        let due = t0 + period * i.saturating_sub(m) as u32;
-        while i >= m && Instant::now() < due {
-            std::hint::spin_loop();
-        }
-        let s = Instant::now();
-        let d = live.push(i as f64 / 62.5, force(i), 0.0).unwrap();
-        lat.push(s.elapsed().as_nanos() as f64);
-        faults += usize::from(d.alarm.is_some());
-    }
-    lat.sort_by(f64::total_cmp);
-    let q = |p: f64| lat[((lat.len() as f64 * p) as usize).min(lat.len() - 1)] / 1000.0;
-    eprintln!(
-        "live push latency, stride {stride}, {samples} samples {} µs apart, {} models received: p50 {:.3} µs, \
-         p99 {:.3} µs, p99.9 {:.3} µs, max {:.1} µs; samples after a fail-safe stop: {faults}",
-        period.as_micros(),
-        live.refits(),
-        q(0.5),
-        q(0.99),
-        q(0.999),
-        lat[lat.len() - 1] / 1000.0
-    );
-}
-
-fn replay_hour() {
-    let n = 225_000;
-    let t: Vec<f64> = (0..n).map(|i| i as f64 / 62.5).collect();
-    let fx: Vec<f64> = (0..n).map(force).collect();
-    let fy = vec![0.0; n];
-    let mut det = ProximityDetector::new(detector_config(H)).unwrap();
-    let s = Instant::now();
-    let r = det.run(&t, &fx, &fy).unwrap();
-    eprintln!(
-        "one hour at 62.5 Hz ({n} samples), window 2000, horizon = stride 1000, tuned: ProximityDetector::run \
-         {:.2} s ({} refits, stop {:?})",
-        s.elapsed().as_secs_f64(),
-        det.refits(),
-        r.stop
-    );
-}
-
-fn live_benches(_c: &mut Criterion) {
-    // 60 000 samples 250 µs apart (64× the sensor rate): 58 refits at stride M*.
-    live_latency(H, 60_000, Duration::from_micros(250));
-    // Stride 1 at the sensor's own rate for 10 s after the first window: a refit at every sample.
-    live_latency(1, 2_625, Duration::from_millis(16));
-    replay_hour();
-}
-
-criterion_group!(benches, gp_benches, push_benches, live_benches);
+criterion_group!(benches, gp_benches, push_benches);
 criterion_main!(benches);

@@ -5,15 +5,19 @@
 //! on a worker thread:
 //!
 //! * `push` writes the sample into a ring shared with the worker (lock-free atomics), and when a
-//!   refit is due it posts the sample count and wakes the worker — O(1), no allocation, no
-//!   waiting. A refit requested while the worker is busy replaces the pending one (the worker
-//!   always fits the newest window).
+//!   refit is due it posts the sample count — O(1), no allocation, no waiting, no system call.
+//!   The worker looks for a request every [`POLL`] (waking it from `push` would be a system
+//!   call, and the woken worker may take the pushing thread's core right inside `push`). A refit
+//!   requested while the worker is busy replaces the pending one (the worker always fits the
+//!   newest window).
 //! * The worker copies the window out of the ring, fits (warm-started from its previous fit),
 //!   predicts the horizon into its own buffer, and swaps that buffer into a mutex-guarded slot
 //!   (a double buffer). `push` takes the slot with `try_lock` — it never waits for the worker —
 //!   and swaps the new predictions in.
 //! * A sample no prediction covers is a fault: `push` stops with [`AlarmReason::ModelFault`]
-//!   (fail-safe), never a guess. Before the first model arrives the detector is warming up, for
+//!   (fail-safe), never a guess. A refit requested at sample n predicts samples n..n+M*−1 while
+//!   the current model covers up to its own horizon, so the live mode needs `stride < horizon`:
+//!   the horizon − stride samples between them are the time a refit has to arrive. Before the first model arrives the detector is warming up, for
 //!   at most one horizon after the first window; if the first model has not arrived by then, that
 //!   is a fault as well.
 //!
@@ -31,6 +35,9 @@ use std::sync::atomic::{fence, AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
+
+/// How often an idle worker looks for a refit request.
+pub const POLL: Duration = Duration::from_millis(1);
 
 /// One published refit: predictions of samples `first..first + mean.len()`, or why it failed.
 #[derive(Debug)]
@@ -93,6 +100,17 @@ impl LiveDetector {
     /// A live detector with the given settings; starts its worker thread.
     pub fn new(cfg: DetectorConfig) -> Result<Self> {
         cfg.validate()?;
+        if cfg.stride >= cfg.horizon {
+            return Err(GrainsError::InvalidArgument {
+                name: "stride",
+                reason: format!(
+                    "the live mode needs stride < horizon, got stride {} and horizon {}: a refit needs time to \
+                     arrive before the current prediction runs out (horizon - stride samples); use e.g. \
+                     stride = horizon / 2",
+                    cfg.stride, cfg.horizon
+                ),
+            });
+        }
         let (shared, worker) = spawn(&cfg)?;
         Ok(Self {
             front: Front::new(&cfg)?,
@@ -224,7 +242,6 @@ impl LiveDetector {
 
     fn request(&self, n: usize) {
         self.shared.request.store(n, Ordering::Release);
-        self.thread.unpark();
     }
 
     /// Scores one sample, as [`ProximityDetector::push`], without ever waiting for a refit.
@@ -313,7 +330,7 @@ fn work(shared: &Shared, cfg: &DetectorConfig) {
         }
         let n = shared.request.load(Ordering::Acquire);
         if n == 0 || n == taken {
-            thread::park();
+            thread::park_timeout(POLL);
             continue;
         }
         taken = n;
@@ -392,7 +409,7 @@ mod tests {
     fn a_model_that_does_not_arrive_in_time_is_a_fault_not_a_guess() {
         // A dense refit of 1500 points takes far longer than pushing 20 samples does.
         let mut c = cfg(false);
-        (c.window, c.horizon, c.stride) = (1500, 20, 20);
+        (c.window, c.horizon, c.stride) = (1500, 20, 10);
         c.gp.engine = crate::gp::Engine::Dense;
         let (t, fx, fy) = stream(1600, usize::MAX);
         let mut live = LiveDetector::new(c).unwrap();
@@ -414,7 +431,7 @@ mod tests {
     #[test]
     fn failed_refits_are_reported_and_fail_safe() {
         let mut c = cfg(false);
-        (c.window, c.horizon, c.stride, c.threshold, c.force_limit_n) = (10, 5, 5, 1e300, None);
+        (c.window, c.horizon, c.stride, c.threshold, c.force_limit_n) = (10, 5, 4, 1e300, None);
         let mut live = LiveDetector::new(c).unwrap();
         let mut decisions = Vec::new();
         for i in 0..40 {
@@ -444,5 +461,7 @@ mod tests {
         let mut bad = cfg(false);
         bad.stride = 0;
         assert!(LiveDetector::new(bad).is_err());
+        bad.stride = bad.horizon;
+        assert!(matches!(LiveDetector::new(bad), Err(GrainsError::InvalidArgument { name: "stride", .. })));
     }
 }

@@ -338,8 +338,11 @@ fn fit_info(py: Python<'_>, info: Option<FitInfo>) -> PyResult<Option<Bound<'_, 
 /// preprocessing, schedule and decisions, but refits run on a worker thread and ``push`` never
 /// waits for one (it does O(1) work and allocates nothing).
 ///
-/// If the model that should cover a sample has not arrived — the refit is slower than the
-/// horizon, or it failed — ``push`` stops with ``alarm_reason == "model_fault"`` (a fail-safe
+/// A refit requested at sample n predicts samples n..n+horizon-1 while the current model covers
+/// up to its own horizon, so the live mode needs ``stride < horizon`` (the detector's default
+/// ``stride = horizon`` raises): the ``horizon - stride`` samples between them are the time a
+/// refit has to arrive. If the model that should cover a sample has not arrived — the refit is
+/// too slow, or it failed — ``push`` stops with ``alarm_reason == "model_fault"`` (a fail-safe
 /// stop), never a guess. Before the first model arrives the samples are ``"warming_up"``, for at
 /// most one horizon after the first window. Which model scores which sample depends on the
 /// worker's speed, so replays of recorded data should use :class:`ProximityDetector` (refits in

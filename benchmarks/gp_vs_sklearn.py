@@ -179,20 +179,30 @@ def detection() -> None:
     """Stride 1 against stride M* on the same streams: alarm delay after the onset of a rise,
     false alarms before it, and the largest z on streams without one."""
     print("\ndetection, threshold z = 3.9, window 2000, horizon 1000, tuned refits:")
-    print(f"{'stream':34s} {'stride 1000':>22s} {'stride 1':>22s}")
-    n, onset = 4600, 3800
-    for seed, slope in ((10, 2e-4), (11, 4e-4), (12, 8e-4), (13, 2e-4), (14, 4e-4), (15, 8e-4)):
-        t_s, fx, fy = stream(force(n, seed=seed, onset=onset, slope=slope))
-        cells = []
-        for stride in (1000, 1):
-            r = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=stride).run(t_s, fx, fy)
-            if r.stop_index is None:
-                cells.append("no alarm")
-            elif r.stop_index < onset:
-                cells.append(f"FALSE at {r.stop_index}")
-            else:
-                cells.append(f"+{r.stop_index - onset} samples ({(r.stop_index - onset) / FS:.2f} s)")
-        print(f"rise {slope:.0e} N/sample, seed {seed:<13d} {cells[0]:>22s} {cells[1]:>22s}", flush=True)
+    print(f"{'stream (onset, rise, seed)':34s} {'stride 1000':>22s} {'stride 1':>22s}")
+    # Onsets early in, in the middle of, and just before the end of a stride-1000 horizon
+    # (its refits follow samples 2000, 3000, 4000).
+    delays: dict[int, list[int]] = {1000: [], 1: []}
+    seed = 10
+    for onset in (3100, 3500, 3950):
+        for slope in (2e-4, 4e-4, 8e-4):
+            seed += 1
+            t_s, fx, fy = stream(force(onset + 800, seed=seed, onset=onset, slope=slope))
+            cells = []
+            for stride in (1000, 1):
+                r = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=stride).run(t_s, fx, fy)
+                if r.stop_index is None:
+                    cells.append("no alarm")
+                elif r.stop_index < onset:
+                    cells.append(f"FALSE at {r.stop_index}")
+                else:
+                    delays[stride].append(r.stop_index - onset)
+                    cells.append(f"+{r.stop_index - onset} samples ({(r.stop_index - onset) / FS:.2f} s)")
+            print(f"{onset}, {slope:.0e} N/sample, {seed:<16d} {cells[0]:>22s} {cells[1]:>22s}", flush=True)
+    for stride, d in delays.items():
+        median, mean = np.median(d), np.mean(d)
+        print(f"stride {stride}: {len(d)} of 9 detected, median delay {median:.0f} samples, mean {mean:.0f}")
+    n = 4600
     t_s, fx, fy = stream(force(n, seed=20))
     cells = []
     for stride in (1000, 1):

@@ -87,6 +87,15 @@ def test_refit_schedule_and_fit_info():
     assert info["evaluations"] > 0
 
 
+def test_stride_one_refits_after_every_sample():
+    t, fx, fy = stream(n=800, ramp_at=650, slope=0.02)
+    d = detector(stride=1)
+    r = d.run(t, fx, fy)
+    assert d.refits == 800 - 400 + 1 and d.last_fit["at_sample"] == 800
+    assert np.all(np.isfinite(r.z[400:]))
+    assert r.stop_reason == "z_score" and 650 <= r.stop_index < 650 + 80
+
+
 def test_fixed_hyperparameters_without_optimisation():
     t, fx, fy = stream(n=800, ramp_at=10**9)
     d = detector(optimize=False)

@@ -4,7 +4,7 @@
 //! * one hour of stream (225 000 samples) through `ProximityDetector::run` at the paper's
 //!   settings (window 2000, horizon = stride 1000, tuned refits).
 //!
-//! `cargo bench -p grains-core --bench live` (about half a minute).
+//! `cargo bench -p grains-core --bench live` (about a minute).
 
 use grains_core::detector::{Detector, DetectorConfig, ProximityDetector};
 use grains_core::kernel::Hyper;
@@ -90,7 +90,8 @@ fn main() {
     // 60 000 samples 250 µs apart (64× the sensor rate), stride M*/2 (the live mode needs
     // stride < horizon): 117 refits.
     live_latency(H / 2, 60_000, Duration::from_micros(250));
-    // Stride 1 at the sensor's own rate for 10 s after the first window: a refit at every sample.
-    live_latency(1, 2_625, Duration::from_millis(16));
+    // Stride 1, 8000 samples 4 ms apart after the first window (4× the sensor rate; a tuned
+    // refit takes ≈ 2.4 ms): a refit at every sample.
+    live_latency(1, 10_000, Duration::from_millis(4));
     replay_hour();
 }

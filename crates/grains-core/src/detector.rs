@@ -695,6 +695,21 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn stride_one_refits_after_every_sample() {
+        let mut c = cfg(true);
+        c.stride = 1;
+        let (t, fx, fy) = stream(800, 80.0, 650, 0.02, 3);
+        let mut d = ProximityDetector::new(c).unwrap();
+        let r = d.run(&t, &fx, &fy).unwrap();
+        assert_eq!(d.refits(), 800 - 400 + 1);
+        assert_eq!(d.last_fit().unwrap().at_sample, 800);
+        assert!(r.z[400..].iter().all(|z| z.is_finite()));
+        let (stop, reason) = r.stop.expect("an alarm");
+        assert_eq!(reason, AlarmReason::ZScore);
+        assert!((650..650 + 80).contains(&stop), "{stop}");
+    }
+
+    #[test]
     fn push_by_push_equals_run() {
         let (t, fx, fy) = stream(1100, 80.0, 900, 0.02, 9);
         let mut a = ProximityDetector::new(cfg(true)).unwrap();

@@ -25,11 +25,11 @@ CASES = [
 ]
 
 
-def sk_kernel(variance, length_scale, periodicity, noise, p_bounds=None):
+def sk_kernel(variance, length_scale, periodicity, noise_level, p_bounds=None):
     p_bounds = p_bounds or (periodicity * 0.9, periodicity * 1.1)
     return ConstantKernel(variance, (1e-5, 1e5)) * ExpSineSquared(
         length_scale, periodicity, (1e-5, 1e5), p_bounds
-    ) + WhiteKernel(noise, (1e-5, 1e5))
+    ) + WhiteKernel(noise_level, (1e-5, 1e5))
 
 
 def tight_lbfgsb(obj_func, initial_theta, bounds):
@@ -139,3 +139,30 @@ def test_estimator_conventions():
     assert gp.fit(t, y) is gp
     assert gp.set_params(length_scale=2.0) is gp and gp.length_scale == 2.0
     assert gp.log_marginal_likelihood() == gp.log_marginal_likelihood_value_
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_spectral_engine_matches_sklearn_on_random_hyperparameters(seed):
+    rng = np.random.default_rng(1000 + seed)
+    m = int(rng.integers(60, 600))
+    period = float(np.exp(rng.uniform(np.log(8.0), np.log(300.0))))
+    t, y = periodic_force(m, period, 0.1, seed)
+    hp = dict(
+        variance=float(np.exp(rng.uniform(np.log(0.1), np.log(10.0)))),
+        length_scale=float(np.exp(rng.uniform(np.log(0.3), np.log(5.0)))),
+        periodicity=period * float(rng.uniform(0.95, 1.05)),
+        noise_level=float(np.exp(rng.uniform(np.log(1e-3), np.log(0.5)))),
+    )
+    sk = GaussianProcessRegressor(sk_kernel(**hp), optimizer=None).fit(t[:, None], y)
+    ours = grains.GaussianProcess(**hp, engine="features").fit(t, y, optimize=False)
+    assert ours.engine_ == "features"
+    theta = sk.kernel_.theta + rng.normal(0.0, 0.2, 4) * np.array([1.0, 1.0, 0.02, 1.0])
+    lml_sk, grad_sk = sk.log_marginal_likelihood(theta, eval_gradient=True)
+    lml, grad = ours.log_marginal_likelihood(theta, eval_gradient=True)
+    assert rel(lml, lml_sk) <= 1e-8
+    assert_gradient_close(grad, grad_sk)
+    t_star = np.arange(m + 1, m + 200, dtype=float)
+    mu_sk, sd_sk = sk.predict(t_star[:, None], return_std=True)
+    mu, sd = ours.predict(t_star, return_std=True)
+    assert np.max(np.abs(mu - mu_sk)) <= 1e-8 * np.max(np.abs(y))
+    assert np.max(np.abs(sd - sd_sk)) <= 1e-10

@@ -7,9 +7,11 @@ The model is the same as scikit-learn's::
         + WhiteKernel(noise_level), alpha=alpha, normalize_y=normalize_y)
 
 so results can be compared number for number, but it is solved in Rust: by a Cholesky of the
-full matrix (``engine="dense"``), or by an exact Fourier-Bessel factorisation of the periodic
-kernel (``engine="features"``), which costs O(M J^2) instead of O(M^3). ``"auto"`` picks the
-cheaper one.
+full matrix (``engine="dense"``, O(M^3)), or by the exact Fourier-Bessel (spectral) factorisation
+of the periodic kernel (``engine="features"``): 2J+1 features, J from the length scale so that
+the dropped tail of the series is below 1e-16 of the variance, solved with the Woodbury identity.
+On evenly spaced inputs (the detector's 1..M) its products have closed forms and a likelihood
+evaluation costs O(J^3 + M J); on other inputs O(M J^2). ``"auto"`` picks the cheaper one.
 """
 
 from __future__ import annotations

@@ -16,8 +16,10 @@
 //! No preprocessing is applied unless a [`ForcePipeline`] is given
 //! ([`ProximityDetector::with_preprocess`]).
 //!
-//! The per-sample path does not allocate; the push that completes a window refits
-//! synchronously (see the crate's benchmarks for its cost).
+//! The per-sample path does not allocate; the push that completes a stride refits
+//! synchronously (≈ 2 ms tuned at M = 2000; see the crate's benchmarks), so `push` and `run` are
+//! deterministic. The robot loop uses [`crate::live::LiveDetector`], the same detector with its
+//! refits on a worker thread. `stride = 1` refits (warm-started, tuned) after every sample.
 //!
 //! [`reset`]: ProximityDetector::reset
 

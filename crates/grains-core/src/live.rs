@@ -83,6 +83,7 @@ pub struct LiveDetector {
     cfg: DetectorConfig,
     front: Front,
     shared: Arc<Shared>,
+    /// Held, never joined: see `Drop`.
     worker: Option<JoinHandle<()>>,
     thread: Thread,
     current: Outcome,
@@ -282,12 +283,11 @@ impl LiveDetector {
 }
 
 impl Drop for LiveDetector {
+    /// Tells the worker to stop and does not wait for it: a refit still running finishes on its
+    /// own (dropping never blocks, even behind a slow refit), then the thread exits.
     fn drop(&mut self) {
         stop(&self.shared, &self.thread);
-        if let Some(w) = self.worker.take() {
-            // A worker that panicked (a bug) has nothing left to clean up.
-            let _ = w.join();
-        }
+        drop(self.worker.take());
     }
 }
 

@@ -8,7 +8,8 @@
 //!   from one LML + gradient evaluation beyond (printed before the criterion runs);
 //! * `tuned_refit_warm_stride1/spectral/2000` — the stride-1 case: the window one sample on;
 //! * `sliding_window_move/2000` — moving the fixed-hyperparameter window by one sample;
-//! * `push/sync_between_refits` and `push/sync_that_refits` — the synchronous detector;
+//! * `push/sync_between_refits` and `push/sync_that_refits` — the synchronous detector, and
+//!   `push/sync_stride1_fixed_hyperparameters` — a refit at every push from the sliding window;
 //!
 //! The live detector's `push` latency and the one-hour replay are in `benches/live.rs`.
 //! `cargo bench -p grains-core` runs both (about three minutes here); the comparison with
@@ -183,6 +184,21 @@ fn push_benches(c: &mut Criterion) {
         b.iter_batched(
             || det.clone(),
             |mut d| black_box(d.push(k as f64 / 62.5, force(k), 0.0).unwrap()),
+            BatchSize::LargeInput,
+        )
+    });
+    // Stride 1 at fixed hyperparameters: every push refits from the sliding window (O(D) update,
+    // O(M*·D) mean over the horizon).
+    let mut cfg = detector_config(1);
+    (cfg.optimize, cfg.gp.hyper) = (false, fitted(m).hyper());
+    let mut det = ProximityDetector::new(cfg).unwrap();
+    for i in 0..m + 10 {
+        det.push(i as f64 / 62.5, force(i), 0.0).unwrap();
+    }
+    g.bench_function("sync_stride1_fixed_hyperparameters", |b| {
+        b.iter_batched(
+            || det.clone(),
+            |mut d| black_box(d.push(i as f64 / 62.5, force(i), 0.0).unwrap()),
             BatchSize::LargeInput,
         )
     });

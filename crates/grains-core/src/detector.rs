@@ -27,6 +27,7 @@ use crate::error::{check_positive, GrainsError, Result};
 use crate::filter::ForcePipeline;
 use crate::gp::{FittedGp, GpConfig};
 use crate::kernel::Hyper;
+use crate::spectral::SlidingWindow;
 
 /// What the detector says about one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -384,6 +385,11 @@ pub struct ProximityDetector {
     train_t: Vec<f64>,
     test_t: Vec<f64>,
     train_y: Vec<f64>,
+    /// With fixed hyperparameters and the spectral engine: the window's feature products,
+    /// updated in O(D) per sample instead of rebuilt at every refit.
+    sliding: Option<SlidingWindow>,
+    /// The posterior std over the horizon of `sliding` (it does not depend on the data).
+    sliding_std: Vec<f64>,
 }
 
 impl ProximityDetector {
@@ -404,6 +410,8 @@ impl ProximityDetector {
             train_t: (1..=cfg.window).map(|i| i as f64).collect(),
             test_t: (1..=cfg.horizon).map(|i| (cfg.window + i) as f64).collect(),
             train_y: vec![0.0; cfg.window],
+            sliding: None,
+            sliding_std: vec![0.0; cfg.horizon],
             cfg,
         })
     }
@@ -450,6 +458,7 @@ impl ProximityDetector {
     /// Forgets every sample, model and alarm (the settings stay).
     pub fn reset(&mut self) {
         self.front.reset();
+        self.sliding = None;
         self.hyper = self.cfg.gp.hyper;
         self.horizon = None;
         self.modeled = 0;
@@ -481,6 +490,11 @@ impl ProximityDetector {
         // Past the first window every sample must be covered: otherwise a fault, so stop.
         let mut d = self.front.decide(t_s, index, force, prediction, k >= self.cfg.window, refit_failed);
         self.ring[k % self.cfg.window] = force;
+        if let Some(w) = &mut self.sliding {
+            if w.push(force).is_err() {
+                self.sliding = None; // rebuilt from the ring at the next refit
+            }
+        }
         self.modeled += 1;
         let n = self.modeled;
         if n >= self.cfg.window && (n - self.cfg.window) % self.cfg.stride == 0 && self.try_refit(n).is_err() {
@@ -505,6 +519,9 @@ impl ProximityDetector {
 
     /// Fits on samples n−M..n−1 as inputs 1..M and predicts samples n..n+M*−1.
     fn refit(&mut self, n: usize) -> Result<()> {
+        if self.uses_sliding_window() {
+            return self.refit_sliding(n);
+        }
         let m = self.cfg.window;
         for k in 0..m {
             self.train_y[k] = self.ring[(n - m + k) % m];
@@ -514,21 +531,53 @@ impl ProximityDetector {
         // Predict into the spare buffer so that a failure leaves the current model in use.
         let spare = &mut self.spare;
         gp.predict_into(&self.test_t, &mut spare.mean, Some(&mut spare.std))?;
+        self.publish(n, gp.hyper(), gp.log_marginal_likelihood(), gp.evaluations());
+        Ok(())
+    }
+
+    /// Fixed hyperparameters (no `normalize_y`) on the spectral engine: the refits can use a
+    /// [`SlidingWindow`].
+    fn uses_sliding_window(&self) -> bool {
+        let c = &self.cfg;
+        !c.optimize && !c.gp.normalize_y && crate::gp::uses_features(c.gp.engine, c.window, &c.gp.hyper)
+    }
+
+    /// The refit of [`ProximityDetector::refit`] from the sliding window: O(M*·D) for the mean;
+    /// the std over the horizon is computed once. Exact recomputes every M samples bound the
+    /// rounding drift of the updates.
+    fn refit_sliding(&mut self, n: usize) -> Result<()> {
+        let m = self.cfg.window;
+        if self.sliding.is_none() {
+            for k in 0..m {
+                self.train_y[k] = self.ring[(n - m + k) % m];
+            }
+            let w = SlidingWindow::new(self.cfg.gp.hyper, self.cfg.gp.alpha, &self.train_y, m)?;
+            w.predict_std_into(&self.test_t, &mut self.sliding_std)?;
+            self.sliding = Some(w);
+        }
+        let w = self.sliding.as_mut().expect("just built");
+        let lml = w.log_marginal_likelihood();
+        if !lml.is_finite() {
+            return Err(GrainsError::NonFiniteObjective { theta: self.cfg.gp.hyper.theta() });
+        }
+        w.predict_mean_into(&self.test_t, &mut self.spare.mean)?;
+        self.spare.std.copy_from_slice(&self.sliding_std);
+        self.publish(n, self.cfg.gp.hyper, lml, 0);
+        Ok(())
+    }
+
+    /// Makes the predictions in `spare` (for samples n..n+M*−1) current.
+    fn publish(&mut self, n: usize, hyper: Hyper, log_marginal_likelihood: f64, evaluations: usize) {
+        let spare = &mut self.spare;
         spare.first = n;
         match &mut self.horizon {
             Some(h) => std::mem::swap(h, spare),
             None => self.horizon = Some(spare.clone()),
         }
-        self.hyper = gp.hyper();
+        self.hyper = hyper;
         self.refit_pending = false;
         self.refits += 1;
-        self.last_fit = Some(FitInfo {
-            at_sample: n,
-            hyper: gp.hyper(),
-            log_marginal_likelihood: gp.log_marginal_likelihood(),
-            evaluations: gp.evaluations(),
-        });
-        Ok(())
+        self.last_fit = Some(FitInfo { at_sample: n, hyper, log_marginal_likelihood, evaluations });
     }
 }
 
@@ -709,6 +758,29 @@ pub(crate) mod tests {
         let (stop, reason) = r.stop.expect("an alarm");
         assert_eq!(reason, AlarmReason::ZScore);
         assert!((650..650 + 80).contains(&stop), "{stop}");
+    }
+
+    #[test]
+    fn fixed_hyperparameter_refits_from_the_sliding_window_equal_full_refits() {
+        let mut c = cfg(false);
+        c.stride = 7;
+        let (t, fx, fy) = stream(1300, 80.0, 1100, 0.01, 21);
+        let mut sliding = ProximityDetector::new(c).unwrap();
+        let a = sliding.run(&t, &fx, &fy).unwrap();
+        assert!(sliding.sliding.is_some());
+        c.gp.engine = crate::gp::Engine::Dense;
+        let mut full = ProximityDetector::new(c).unwrap();
+        let b = full.run(&t, &fx, &fy).unwrap();
+        assert!(full.sliding.is_none());
+        assert_eq!(sliding.refits(), full.refits());
+        for i in 400..t.len() {
+            assert!((a.mean[i] - b.mean[i]).abs() <= 1e-8 * 3.0, "mean {i}: {} vs {}", a.mean[i], b.mean[i]);
+            assert!((a.std[i] - b.std[i]).abs() <= 1e-10, "std {i}: {} vs {}", a.std[i], b.std[i]);
+        }
+        assert_eq!(a.stop, b.stop);
+        let (la, lb) = (sliding.last_fit().unwrap(), full.last_fit().unwrap());
+        let rel = (la.log_marginal_likelihood - lb.log_marginal_likelihood).abs() / lb.log_marginal_likelihood.abs();
+        assert!(rel <= 1e-9, "{la:?} vs {lb:?}");
     }
 
     #[test]

@@ -389,6 +389,11 @@ fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>>
     }
 }
 
+/// Whether `engine` solves `m` points at these hyperparameters with the features.
+pub(crate) fn uses_features(engine: Engine, m: usize, h: &Hyper) -> bool {
+    matches!(resolve(engine, m, h), Ok(Some(_)))
+}
+
 fn evaluate(ws: &mut Workspace<'_>, h: &Hyper, alpha: f64, engine: Engine, want_grad: bool) -> Result<Evaluation> {
     match resolve(engine, ws.t.len(), h)? {
         Some(w) => eval_features(ws, h, alpha, w, want_grad),

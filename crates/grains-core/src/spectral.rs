@@ -280,6 +280,9 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// Samples beyond this multiple of the window's RMS are not updated in and out but recomputed.
+const DYNAMIC_RANGE: f64 = 100.0;
+
 /// The detector's moving window at fixed hyperparameters, solved with the features on the inputs
 /// 1..M: the Cholesky of A = sI + ΨᵀΨ is computed once, and moving the window by one sample
 /// updates Φᵀy in O(D) — with the window re-indexed as 1..M, Σ_k φ(k) y_{k+1} =
@@ -419,17 +422,22 @@ impl SlidingWindow {
     }
 
     /// Moves the window by one sample: drops the oldest, appends `y` (O(D); an exact recompute
-    /// every `recompute_every` moves). A non-finite `y` is an error and changes nothing.
+    /// every `recompute_every` moves). A sample more than 100× the window's RMS entering or
+    /// leaving, or sums that stop being finite, also trigger an exact recompute: an update
+    /// cannot take out a huge value again without losing the small ones' digits. A non-finite
+    /// `y` is an error and changes nothing.
     pub fn push(&mut self, y: f64) -> Result<()> {
         if !y.is_finite() {
             return Err(GrainsError::NonFinite { name: "y", index: 0, value: y });
         }
         let m = self.ring.len();
         let old = self.ring[self.head];
+        let rms = (self.sum_y2 / m as f64).sqrt();
+        let outlier = !rms.is_finite() || old.abs().max(y.abs()) > DYNAMIC_RANGE * rms;
         self.ring[self.head] = y;
         self.head = (self.head + 1) % m;
         self.moves += 1;
-        if self.moves >= self.recompute_every {
+        if outlier || self.moves >= self.recompute_every {
             self.recompute();
             return Ok(());
         }
@@ -446,6 +454,9 @@ impl SlidingWindow {
             // cos(nω(k−1)) = cos(nωk) cos nω + sin(nωk) sin nω; sin(nω(k−1)) = sin cos − cos sin.
             b[2 * n - 1] = bc * cw + bs * sw;
             b[2 * n] = bs * cw - bc * sw;
+        }
+        if !(self.sum_y2.is_finite() && self.phi_y.iter().all(|v| v.is_finite())) {
+            self.recompute();
         }
         Ok(())
     }
@@ -666,6 +677,33 @@ mod tests {
         // what its last 500 moves can add.
         assert!(drift(&updated) < 1e-9, "{}", drift(&updated));
         assert!(drift(&periodic) < 1e-10, "{}", drift(&periodic));
+    }
+
+    #[test]
+    fn sliding_window_survives_a_huge_sample_entering_and_leaving() {
+        let (m, h) = (100, Hyper::new(1.0, 1.5, 61.7, 0.05).unwrap());
+        let mut stream: Vec<f64> = (0..m + 300).map(force).collect();
+        stream[150] = 1e160; // finite but absurd: its square overflows
+        let mut w = SlidingWindow::new(h, 0.0, &stream[..m], usize::MAX).unwrap();
+        for y in &stream[m..m + 100] {
+            w.push(*y).unwrap();
+        }
+        assert!(!w.log_marginal_likelihood().is_finite());
+        for y in &stream[m + 100..] {
+            w.push(*y).unwrap();
+        }
+        let exact = SlidingWindow::new(h, 0.0, &stream[300..], 1).unwrap();
+        let (a, b) = (w.log_marginal_likelihood(), exact.log_marginal_likelihood());
+        assert!((a - b).abs() <= 1e-10 * b.abs(), "{a} vs {b}");
+        // A finite spike (its square is 1e20): subtracting it again would leave an error of
+        // ≈ 1e20·ε in Σy², so it is recomputed instead.
+        stream[150] = 1e10;
+        let mut w = SlidingWindow::new(h, 0.0, &stream[..m], usize::MAX).unwrap();
+        for y in &stream[m..] {
+            w.push(*y).unwrap();
+        }
+        let a = w.log_marginal_likelihood();
+        assert!((a - b).abs() <= 1e-10 * b.abs(), "{a} vs {b}");
     }
 
     #[test]

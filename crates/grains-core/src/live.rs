@@ -17,15 +17,14 @@
 //! * A sample no prediction covers is a fault: `push` stops with [`AlarmReason::ModelFault`]
 //!   (fail-safe), never a guess. A refit requested at sample n predicts samples n..n+M*−1 while
 //!   the current model covers up to its own horizon, so the live mode needs `stride < horizon`:
-//!   the horizon − stride samples between them are the time a refit has to arrive. Before the first model arrives the detector is warming up, for
-//!   at most one horizon after the first window; if the first model has not arrived by then, that
-//!   is a fault as well.
+//!   the horizon − stride samples between them are the time a refit has to arrive. Before the
+//!   first model arrives the detector is warming up, for at most one horizon after the first
+//!   window; if the first model has not arrived by then, that is a fault as well.
 //!
 //! Which model scores which sample depends on how fast the worker is, so the live mode is not
 //! deterministic; [`ProximityDetector`] (refits inside `push`, in order) is, and is what
 //! offline replays use. With [`LiveDetector::wait_idle`] after every push the two agree bit for
 //! bit (tested).
-//!
 
 use crate::detector::{AlarmReason, Decision, DetectorConfig, FitInfo, Front, ProximityDetector};
 use crate::error::{GrainsError, Result};

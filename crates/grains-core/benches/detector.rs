@@ -55,14 +55,17 @@ fn fitted(m: usize) -> FittedGp {
     FittedGp::fit(&config(start(), Engine::Features), &inputs(m), &window(0, m), true, None).unwrap()
 }
 
-/// The dense engine's tuned refits, timed once (M = 500, 1000) or estimated beyond.
+/// The dense engine's tuned refits, timed once (M = 500, 1000) or estimated beyond from one
+/// LML + gradient evaluation times the evaluations its cold start needed at M = 1000.
 fn dense_tuned_once() {
+    let mut evals = 0;
     for m in SIZES {
         let (t, y) = (inputs(m), window(0, m));
         if m <= 1000 {
             let s = Instant::now();
             let cold = FittedGp::fit(&config(start(), Engine::Dense), &t, &y, true, None).unwrap();
             let cold_s = s.elapsed().as_secs_f64();
+            evals = cold.evaluations();
             let y2 = window(H, m);
             let s = Instant::now();
             let warm = FittedGp::fit(&config(start(), Engine::Dense), &t, &y2, true, Some(cold.hyper())).unwrap();
@@ -77,10 +80,9 @@ fn dense_tuned_once() {
             let s = Instant::now();
             log_marginal_likelihood(&t, &y, &h, 1e-10, Engine::Dense, true).unwrap();
             let one = s.elapsed().as_secs_f64();
-            let evals = fitted(m).evaluations();
             eprintln!(
-                "dense tuned refit M = {m}: one LML + gradient {one:.2} s; × {evals} evaluations (the spectral cold \
-                 start's count) ≈ {:.0} s [estimated, not run]",
+                "dense tuned refit M = {m}: one LML + gradient {one:.2} s; × {evals} evaluations (its cold start's \
+                 count at M = 1000) ≈ {:.0} s [estimated, not run]",
                 one * evals as f64
             );
         }

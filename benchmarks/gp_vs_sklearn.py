@@ -1,8 +1,8 @@
 """GRAINS against scikit-learn on the same generated data, in one process, with ratios.
 
-Run: ``./dev bench`` (or ``python benchmarks/gp_vs_sklearn.py`` in the venv); about five
-minutes here, most of it scikit-learn's tuned fits. Prints seconds per operation and the ratio
-scikit-learn / grains:
+Run: ``./dev bench`` (or ``python benchmarks/gp_vs_sklearn.py`` in the venv); about six
+minutes here, most of it scikit-learn's tuned fits; BLAS runs single-threaded (see below).
+Prints seconds per operation and the ratio scikit-learn / grains:
 
 * tuned fit (hyperparameters optimised) at M = 1000 and 2000, fixed fit + predict of the
   1000-sample horizon at M = 2000;
@@ -19,13 +19,22 @@ detection comparison a rise (the jamming) from a known sample on.
 
 from __future__ import annotations
 
-import time
+import os
 
-import numpy as np
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import ConstantKernel, ExpSineSquared, WhiteKernel
+# One BLAS thread, set before numpy loads: grains is single-threaded, and on a 2-core machine
+# shared with other work OpenBLAS's default threads make scikit-learn's fits 5-10x slower
+# (measured here: 4.4-6.9 s instead of 0.63 s for one fixed fit at M = 2000). Set
+# OPENBLAS_NUM_THREADS yourself to time another setting.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-import grains
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from sklearn.gaussian_process import GaussianProcessRegressor  # noqa: E402
+from sklearn.gaussian_process.kernels import ConstantKernel, ExpSineSquared, WhiteKernel  # noqa: E402
+
+import grains  # noqa: E402
 
 FS = 62.5
 PERIOD = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2).period_samples

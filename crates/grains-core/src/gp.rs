@@ -272,8 +272,11 @@ struct Workspace<'a> {
 
 impl<'a> Workspace<'a> {
     fn new(t: &'a [f64], y: &'a [f64]) -> Self {
-        let t_bar = t.iter().sum::<f64>() / t.len() as f64;
-        Self { t, y, grid: Grid::detect(t), t_centred: t.iter().map(|v| v - t_bar).collect(), products: None }
+        let grid = Grid::detect(t);
+        // The centre of the closed-form G_t on a grid, so that both halves of the period
+        // gradient use the same one.
+        let t_bar = grid.map_or_else(|| t.iter().sum::<f64>() / t.len() as f64, |g| g.mean());
+        Self { t, y, grid, t_centred: t.iter().map(|v| v - t_bar).collect(), products: None }
     }
 
     /// The products at this period with at least `order` harmonics.

@@ -161,6 +161,10 @@ fn run_any<D: Detector + Send>(
 /// check). No preprocessing is applied unless ``preprocess`` is a :class:`ForcePipeline`
 /// (zeroing, then a low-pass per channel); samples of its still period are ``"warming_up"``
 /// and do not enter the window. The hard force limit looks at the raw force.
+///
+/// Refits run inside ``push`` (≈ 2 ms tuned at M = 2000), in order, so ``push`` and ``run`` are
+/// deterministic; ``stride=1`` refits after every sample (warm-started). For the robot loop wrap
+/// the detector in :class:`LiveDetector`, whose refits never block ``push``.
 #[pyclass(name = "ProximityDetector", module = "grains._grains")]
 pub struct PyProximityDetector {
     inner: ProximityDetector,

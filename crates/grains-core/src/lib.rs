@@ -4,8 +4,12 @@
 //! * [`kernel`] — the ESS + White covariance (eq:periodic_kernel, eq:noise_kernel).
 //! * [`gp`] — exact Gaussian-process regression: dense (faer Cholesky) and structured
 //!   (Bessel-feature Woodbury) engines, log marginal likelihood and hyperparameter fitting.
+//! * [`spectral`] — the Fourier basis of the features: closed-form products on the sample grid,
+//!   and the sliding window at fixed hyperparameters.
 //! * [`detector`] — the streaming z-score detector (eq:z_scores, eq:grains_eq) and the fixed
 //!   force-threshold baseline.
+//! * [`live`] — the same detector for the robot loop: refits on a worker thread, `push` never
+//!   waits, a model that does not arrive in time is a fail-safe stop.
 //! * [`filter`] — composable preprocessing stages: zeroing and a causal Butterworth low-pass.
 //!
 //! No Python here: this crate builds and tests with plain `cargo`.
@@ -15,7 +19,9 @@ pub mod error;
 pub mod filter;
 pub mod gp;
 pub mod kernel;
+pub mod live;
 pub mod optimize;
+pub mod spectral;
 pub mod spiral;
 
 pub use error::{GrainsError, Result};

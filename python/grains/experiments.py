@@ -200,7 +200,7 @@ def run_trial(
                 title=title,
             )
             result["figure"] = str(png)
-    return result
+    return json.loads(json.dumps(result))  # plain JSON types: what is stored is what is returned
 
 
 # -- studies ----------------------------------------------------------------------------------
@@ -294,8 +294,7 @@ def run_study(
         todo.append(t)
     if progress is None:
         progress = sys.stderr.isatty()
-    if progress or todo:
-        print(f"{len(trials)} trials: {len(results)} done before, {len(todo)} to run", file=sys.stderr)
+    print(f"{len(trials)} trials: {len(results)} done before, {len(todo)} to run", file=sys.stderr)
     if todo:
         close: Callable[[], None] = lambda: None  # noqa: E731
         if executor is None:

@@ -754,7 +754,7 @@ impl ProbeRun {
         let r_act = self.active_radius;
         let core = PROBE_DIAMETER_M / 2.0 + 2.0 * d;
         let bottom_depth = (self.surface - self.tip_z) + 2.0 * d; // below the surface
-        let margin = 1.0e4;
+        let margin = 2.0 * d;
         let (px, py) = (self.xy[0], self.xy[1]);
         let (cx, cy, rad) = match self.heading {
             Some(u) => {
@@ -1036,6 +1036,23 @@ mod tests {
         assert_eq!(a, drag(&again));
         let other = SettledBed::settle(&tiny(1)).unwrap();
         assert_ne!(a, drag(&other));
+    }
+
+    #[test]
+    fn grains_left_behind_are_frozen_again() {
+        let spec = BedSpec { size_m: [0.13, 0.05, 0.05], ..tiny(2) };
+        let bed = SettledBed::settle(&spec).unwrap();
+        let opts = RunOptions { depth_m: 0.015, start_xy_m: [0.02, 0.025], ..RunOptions::default() };
+        let mut run = ProbeRun::new(&bed, opts).unwrap();
+        for k in 1..=200 {
+            run.advance([0.02 + 0.0004 * k as f64, 0.025]).unwrap();
+        }
+        // 8 cm of drag through a region reaching 3.25 cm ahead and 1.4 cm behind: most grains
+        // it made dynamic on the way are frozen again behind it.
+        let (now, _) = run.dynamic_grains();
+        let made_dynamic = (run.switches() as usize + now) / 2;
+        assert!(now * 2 < made_dynamic, "{now} dynamic now of {made_dynamic} made dynamic");
+        assert!(now < bed.grains.len() / 3, "{now} of {}", bed.grains.len());
     }
 
     #[test]

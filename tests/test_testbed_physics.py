@@ -47,7 +47,9 @@ def test_drag_is_nearly_speed_independent(short_bed):
 
 def test_failure_wedge_reaches_1p5_to_2_depths_ahead(short_bed):
     h = 0.04
-    reach, n_moved, region = C.wedge_reach_m(short_bed, h, 0.04, 0.04, 0.04, Y)
+    # A region of 2.5 h, so that the front found is the wedge's, not the region's edge (the
+    # default region reaches 1.5 h + 2 grains, just beyond the wedge).
+    reach, n_moved, region = C.wedge_reach_m(short_bed, h, 0.04, 0.04, 0.04, Y, 2.5 * h)
     print(f"\nwedge: reach {reach:.4f} m = {reach / h:.2f} h ({n_moved} grains moved > d/10; region {region} m)")
     assert reach < region - 0.01  # the front is physics, not the edge of the simulated region
     assert 1.5 * h <= reach <= 2.0 * h

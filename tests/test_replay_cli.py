@@ -74,9 +74,7 @@ def test_cli_replay_csv_with_explicit_settings(tmp_path, capsys):
     t, f = _stream(1200, T, 2, ramp_at=900)
     p = write_force_csv(tmp_path / "log.csv", t, f)
     out = tmp_path / "decisions.csv"
-    code = main(
-        ["replay", str(p), "--threshold", "4", "--periodicity", str(T), "--window", "250", "--out", str(out)]
-    )
+    code = main(["replay", str(p), "--threshold", "4", "--periodicity", str(T), "--window", "250", "--out", str(out)])
     assert code == EXIT_OK
     text = capsys.readouterr().out
     assert "alarm (z_score)" in text

@@ -1078,7 +1078,7 @@ mod tests {
         // Settling tilted the heavy box a little; set its pose, then compare.
         let h = run.object_bodies[0];
         let t = run.world.w.bodies[h].translation();
-        let mut pose = |run: &mut ProbeRun, rot: Rotation| {
+        let pose = |run: &mut ProbeRun, rot: Rotation| {
             run.world.w.bodies[h].set_position(Pose::from_parts(t, rot), true);
             let w = &mut run.world.w;
             w.bodies.propagate_modified_body_positions_to_colliders(&mut w.colliders);

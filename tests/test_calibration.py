@@ -219,14 +219,11 @@ def test_checksum_covers_the_sweep(tmp_path, cal):
 # -- shipped calibrations ----------------------------------------------------------------------
 
 
-def test_shipped_calibrations_load_and_fit_their_preset():
+def test_shipped_calibrations_load_for_every_preset():
     from grains.testbed import MATERIALS
 
-    shipped = Calibration.shipped_materials()
-    # sand, cat litter and soybean are shipped; cassia seed's calibration (two-sphere clumps,
-    # about 4x the cost of sand) is still to be made
-    assert {"sand", "cat_litter", "soybean"} <= set(shipped) <= set(MATERIALS)
-    for name in shipped:
+    assert Calibration.shipped_materials() == sorted(MATERIALS)
+    for name in MATERIALS:
         c = Calibration.for_material(name)
         assert c.material == name
         assert c.speed_fraction in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
@@ -237,7 +234,7 @@ def test_shipped_calibrations_load_and_fit_their_preset():
 
 
 def test_unknown_or_unshipped_material_is_a_clear_error():
-    with pytest.raises(CalibrationError, match="no shipped calibration for material 'gravel'; shipped: cat_litter"):
+    with pytest.raises(CalibrationError, match="no shipped calibration for material 'gravel'; shipped: cassia_seed"):
         Calibration.for_material("gravel")
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "SweepRow",
     "calibrate",
     "score_stream",
+    "pattern_samples",
     "DEFAULT_SPEED_FRACTIONS",
     "SCHEMA",
     "SCHEMA_VERSION",
@@ -109,7 +110,9 @@ class SweepRow:
         }
 
 
-def _pattern_samples(period: float, pattern_loops: float) -> int:
+def pattern_samples(period: float, pattern_loops: float) -> int:
+    """Samples in one calibration pattern (and the detector's window M): ``pattern_loops`` loops
+    of ``period`` samples, at least 8."""
     return max(8, int(round(pattern_loops * period)))
 
 
@@ -141,7 +144,7 @@ def score_stream(
         raise InvalidInputError(f"period_samples must be > 1, got {period_samples}")
     if not (math.isfinite(pattern_loops) and pattern_loops > 0):
         raise InvalidInputError(f"pattern_loops must be > 0, got {pattern_loops}")
-    p = _pattern_samples(period_samples, pattern_loops)
+    p = pattern_samples(period_samples, pattern_loops)
     if len(f) < 2 * p:
         raise InvalidInputError(
             f"the stream has {len(f)} samples, fewer than two patterns of {p} samples "

@@ -13,6 +13,7 @@ Commands: ``calibrate``, ``run``, ``replay``, ``plot``, ``demo``, ``info`` (``gr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -174,13 +175,13 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
     profile = ex.Profile.named(args.quick)
     if args.materials:
-        profile = ex.Profile(trials=profile.trials, start_gap_m=profile.start_gap_m, materials=tuple(args.materials))
+        profile = dataclasses.replace(profile, materials=tuple(args.materials))
     if args.trials is not None:
         if args.trials < 1:
             raise grains.InvalidInputError(f"--trials must be >= 1, got {args.trials}")
-        profile = ex.Profile(trials=args.trials, start_gap_m=profile.start_gap_m, materials=profile.materials)
+        profile = dataclasses.replace(profile, trials=args.trials)
     if args.start_gap_cm is not None:
-        profile = ex.Profile(trials=profile.trials, start_gap_m=args.start_gap_cm / 100, materials=profile.materials)
+        profile = dataclasses.replace(profile, start_gap_m=args.start_gap_cm / 100)
     out = Path(args.out)
     trials_dir = out / "trials"
     log_dir = None if args.scheduler else out / "logs"

@@ -33,6 +33,7 @@ import numpy as np
 
 import grains
 from grains._errors import InvalidInputError
+from grains.calibration import pattern_samples
 
 __all__ = ["TrialSpec", "run_trial", "run_study", "material_trials", "make_executor", "summarize"]
 
@@ -98,7 +99,7 @@ def _detector_for(spec: TrialSpec, cal: grains.Calibration) -> tuple[Any, float,
     if mv == cal.speed_fraction:
         return cal.detector(), mv, cal.threshold
     traj = dataclasses.replace(cal, speed_fraction=mv).trajectory()
-    window = max(8, int(round(cal.pattern_loops * traj.period_samples)))
+    window = pattern_samples(traj.period_samples, cal.pattern_loops)
     det = cal.detector(periodicity=traj.period_samples, window=window, horizon=max(1, window // 2))
     return det, mv, cal.threshold
 

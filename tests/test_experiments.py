@@ -13,7 +13,16 @@ testbed = pytest.importorskip(
 
 import grains  # noqa: E402
 from grains import InvalidInputError, calibrate  # noqa: E402
-from grains.experiments import TrialSpec, run_study, run_trial, summarize  # noqa: E402
+from grains.experiments import (  # noqa: E402
+    Profile,
+    TrialSpec,
+    material_trials,
+    outcome_at,
+    run_study,
+    run_trial,
+    study_trials,
+    summarize,
+)
 from grains.replay import replay  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
@@ -46,6 +55,27 @@ def test_trial_with_a_cylinder_stops_or_collides_and_logs_replay_identically(tmp
     np.testing.assert_array_equal(rr.z, log.z)
     assert list(rr.state) == list(log.state)
     assert rr.stop_index == log.stop_index
+    # The run went on past the alarm; the stop is its first alarm before contact.
+    end = len(log) if log.contact_index is None else log.contact_index
+    over = np.flatnonzero(np.nan_to_num(log.z[:end], nan=-np.inf) >= r["threshold"])
+    assert r["stop_index"] == (int(over[0]) if len(over) else None)
+    assert r["collided"] == (r["stop_index"] is None and log.contact_index is not None)
+    # The same run at other thresholds, from its records, as from the log itself.
+    assert outcome_at(r, r["threshold"]) == {
+        "stop_index": r["stop_index"],
+        "sensing_range_m": r["sensing_range_m"],
+        "collided": r["collided"],
+        "alarm": r["stop_index"] is not None,
+    }
+    never = outcome_at(r, r["max_z"] + 1)
+    assert never["stop_index"] is None and never["collided"] == (log.contact_index is not None)
+    fmag = log.force_magnitude_n[:end]
+    for f in (0.5 * fmag.max(), 0.9 * fmag.max(), 15.0):
+        o = outcome_at(r, f, signal="force")
+        k = np.flatnonzero(fmag >= f)
+        assert o["stop_index"] == (int(k[0]) if len(k) else None)
+        if len(k):
+            assert o["sensing_range_m"] == pytest.approx(log.gap_m[k[0]] + testbed.PROBE_RADIUS_M)
 
 
 def test_study_writes_each_result_and_resumes(tmp_path, cal):
@@ -97,4 +127,30 @@ def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys):
     assert "median ζ" in text
     # run again: everything is skipped
     assert main(["experiment", "--quick", "--workers", "2", "--out", str(out), "--quiet"]) == EXIT_OK
-    assert "3 done before, 0 to run" in capsys.readouterr().err
+    assert "2 done before, 0 to run" in capsys.readouterr().err
+
+
+def test_material_trials_share_packings_and_positions():
+    t = material_trials("sand", n=6, packings=3, n_empty=2)
+    objs = [x for x in t if not x.empty]
+    empties = [x for x in t if x.empty]
+    assert [x.seed for x in objs] == [1000, 1001, 1002, 1000, 1001, 1002]
+    assert len(empties) == 2 and [e.object_x_m for e in empties] == [o.object_x_m for o in objs[:2]]
+    assert len({(o.object_x_m, o.object_dy_m) for o in objs}) == 6
+    # the non-optimal-MV trials repeat the same packings and positions
+    mv = material_trials("sand", n=6, packings=3, n_empty=0, speed_fraction=0.5, tag="-mv")
+    assert [(x.seed, x.object_x_m) for x in mv] == [(o.seed, o.object_x_m) for o in objs]
+    for bad in ({"n": 0}, {"packings": 0}, {"n_empty": 7}, {"n": 2.5}):
+        with pytest.raises(InvalidInputError):
+            material_trials("sand", **{"n": 6, **bad})
+
+
+def test_full_study_plan():
+    full = Profile.named(False)
+    t = study_trials(full, tune_on="soybean")
+    names = [x.name() for x in t]
+    assert len(names) == len(set(names)) == 4 * 30 + 20
+    assert sum(1 for x in t if x.material == "cat_litter" and x.speed_fraction == 0.5) == 20
+    assert full.with_trials(4) == Profile(4, 0.10, full.materials, packings=4, empty_runs=4)
+    with pytest.raises(InvalidInputError):
+        full.with_trials(0)

@@ -223,3 +223,35 @@ def test_drives_the_real_proximity_detector():
     log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=det, progress=False)
     assert log.state[0] == "warming_up" and log.state[-1] in ("clear", "proximity")
     assert np.isnan(log.z[:39]).all() and np.isfinite(log.z[45:]).all()
+
+
+def test_bury_digs_an_object_into_a_settled_packing():
+    bed = GranularBed(material="sand", seed=4, **SMALL)
+    p0, _, _ = bed.grains_()
+    cyl = BuriedCylinder(center_xy_m=(0.05, 0.03), radius_m=0.012, top_depth_m=0.008)
+    buried = bed.bury(cyl)
+    # The old bed is untouched; the new one has the object and fewer grains.
+    assert bed.objects == () and bed.n_grains_ == len(p0)
+    assert buried.objects == (cyl,) and buried.buried_ == (cyl,)
+    assert "buried after settling" in repr(buried)
+    p1, _, d1 = buried.grains_()
+    assert len(p0) - len(p1) > 20
+    # No grain centre inside the cylinder (its footprint, below its top).
+    top = bed.fill_height_m - cyl.top_depth_m
+    r = np.hypot(p1[:, 0] - 0.05, p1[:, 1] - 0.03)
+    assert not ((r < cyl.radius_m) & (p1[:, 2] < top)).any()
+    # Far from it the packing is the settled one, grain for grain.
+    far = np.hypot(p0[:, 0] - 0.05, p0[:, 1] - 0.03) > cyl.radius_m + 6 * 0.005
+    far1 = np.hypot(p1[:, 0] - 0.05, p1[:, 1] - 0.03) > cyl.radius_m + 6 * 0.005
+    assert far.sum() > 50
+    np.testing.assert_array_equal(np.sort(p0[far], axis=0), np.sort(p1[far1], axis=0))
+    # A probe run sees the object: its gap closes to contact.
+    log = buried.run_probe([(0.02 + 0.0004 * k, 0.03) for k in range(60)], depth_m=0.02)
+    assert log.gap_m[0] == pytest.approx(0.05 - 0.012 - 0.02 - testbed.PROBE_RADIUS_M, abs=1e-6)
+    assert log.collided
+    # The same burial again is the same bed, bit for bit.
+    np.testing.assert_array_equal(bed.bury(cyl).grains_()[0], p1)
+    with pytest.raises(InvalidInputError, match="outside the bed"):
+        bed.bury(BuriedCylinder(center_xy_m=(0.075, 0.03), radius_m=0.012, top_depth_m=0.008))
+    with pytest.raises(InvalidInputError, match="objects\\[0\\]"):
+        bed.bury("cylinder")

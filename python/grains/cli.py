@@ -179,7 +179,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.trials is not None:
         if args.trials < 1:
             raise grains.InvalidInputError(f"--trials must be >= 1, got {args.trials}")
-        profile = dataclasses.replace(profile, trials=args.trials)
+        profile = profile.with_trials(args.trials)
     if args.start_gap_cm is not None:
         profile = dataclasses.replace(profile, start_gap_m=args.start_gap_cm / 100)
     out = Path(args.out)
@@ -193,23 +193,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
     needed = set(profile.materials) | ({args.tune_on} if args.tune_on else set())
     cals = {m: cal_of(m) for m in sorted(needed)}
-    tuned = None
-    if args.tune_on and "sand" in profile.materials:
-        # The baseline's threshold tuned on another material: 1.1 x the largest force of an
-        # empty run there (the smallest threshold that would not stop at once in it).
-        probe = ex.TrialSpec(
-            material=args.tune_on,
-            trial_id=f"tune-{args.tune_on}-empty",
-            seed=999,
-            empty=True,
-            detector="force",
-            force_threshold_n=1e9,
-            start_gap_m=profile.start_gap_m,
-        )
-        (res,) = ex.run_study([probe], cals, trials_dir, workers=1, scheduler=args.scheduler)
-        tuned = round(1.1 * res["max_force_n"], 3)
-        print(f"force threshold tuned on {args.tune_on}: {tuned:g} N (1.1 x its largest empty-run force)")
-    trials = ex.study_trials(profile, tuned_force_n=tuned)
+    trials = ex.study_trials(profile, tune_on=args.tune_on)
     results = ex.run_study(
         trials,
         cals,
@@ -219,7 +203,20 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         log_dir=log_dir,
         progress=_progress(args),
     )
-    doc = ex.write_summary(results, {m: cals[m] for m in profile.materials}, out / "summary.json")
+    # The fixed-force baselines on the same runs: the paper's 15 N, and a threshold tuned on
+    # another material (1.1 x the largest force of its empty runs).
+    thresholds = [15.0]
+    tuned = ex.tuned_force_threshold(results, args.tune_on) if args.tune_on else None
+    if tuned is not None:
+        print(f"force threshold tuned on {args.tune_on}: {tuned:g} N (1.1 x its largest empty-run force)")
+        thresholds.append(tuned)
+    doc = ex.write_summary(
+        [r for r in results if r["spec"]["material"] in profile.materials],
+        {m: cals[m] for m in profile.materials},
+        out / "summary.json",
+        force_thresholds=thresholds,
+        extra={"tuned_force_threshold": {"material": args.tune_on, "threshold_n": tuned}} if tuned else None,
+    )
     print(ex.format_groups(doc["groups"]))
     png = ex.plot_zeta_boxplot(doc["groups"], out / "zeta_boxplot.png")
     print(f"wrote {out / 'summary.json'} and {png}")
@@ -227,7 +224,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         from grains.replay import plot_log
 
         first = next((r for r in results if r["spec"]["material"] == "sand" and not r["spec"]["empty"]), None)
-        for r in [first] + [r for r in results if r["spec"]["detector"] == "force"]:
+        for r in [first]:
             if r is not None and (log_dir / f"{r['trial']}.npz").exists():
                 fig = plot_log(log_dir / f"{r['trial']}.npz", out / f"{r['trial']}.png", calibration=cals["sand"])
                 print(f"wrote {fig}")
@@ -356,7 +353,13 @@ def _parser() -> argparse.ArgumentParser:
         "--materials", type=lambda s: [m for m in s.split(",") if m], help="comma-separated presets (default: all four)"
     )
     e.add_argument("--start-gap-cm", type=float, help="approach: spiral front to cylinder surface at start, cm")
-    e.add_argument("--tune-on", help="also run the force baseline with a threshold tuned on this material")
+    e.add_argument(
+        "--tune-on",
+        help=(
+            "also apply the fixed-force baseline with a threshold tuned on this material's empty runs "
+            "(1.1 x their largest force, N)"
+        ),
+    )
     e.add_argument("--calibration-dir", help="folder of MATERIAL.toml calibrations (default: the shipped ones)")
     e.add_argument("--workers", type=int, help="worker processes (default: one per core)")
     e.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) to run the trials on instead")

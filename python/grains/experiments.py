@@ -1,13 +1,15 @@
 """The paper's experiments on the test bed: detection trials, baselines, and studies over
 materials, run in parallel and resumable.
 
-A *trial* is one probe run in a fresh bed (its own seed: its own packing) with a buried
-cylinder (the paper's wooden cylinder: radius 2 cm, top 1 cm below the surface, fixed), or an
-empty bed over the same path (a false-alarm control). The probe spirals (CR 2 cm, AV 1 cm, MV*
-of the material's calibration) from ``start_gap_m`` before the cylinder's surface straight at
-it, with the calibrated :class:`grains.ProximityDetector` (or the fixed-force baseline) on the
-virtual F/T sensor, and stops at the alarm; a run ends at contact (a collision) or at the end
-of the path.
+A *trial* is one probe run in a settled bed (its seed: its packing) with a buried cylinder
+(the paper's wooden cylinder: radius 2 cm, top 1 cm below the surface, fixed) dug into it
+(:meth:`GranularBed.bury`), or the empty bed over the same path (a false-alarm control). The
+probe spirals (CR 2 cm, AV 1 cm, MV* of the material's calibration) from ``start_gap_m``
+before the cylinder's surface straight at it, with the calibrated
+:class:`grains.ProximityDetector` (or the fixed-force baseline) on the virtual F/T sensor. The
+arm's stop is the first alarm; the probe then runs on to contact or the end of the path, so the
+same run also gives the outcome at any other threshold (:func:`outcome_at`). A *collision* is
+contact before any alarm.
 
 A *study* is a list of trials. :func:`run_study` runs them through a ``concurrent.futures``
 executor — a process pool with one worker per core by default, or a Dask cluster given its
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import itertools
 import json
 import math
 import os
@@ -104,6 +107,50 @@ def _detector_for(spec: TrialSpec, cal: grains.Calibration) -> tuple[Any, float,
     return det, mv, cal.threshold
 
 
+def _episodes(above: np.ndarray) -> int:
+    """How many separate runs of True ``above`` holds (alarm episodes of a stream)."""
+    a = np.asarray(above, dtype=bool)
+    return int(a[0]) + int((a[1:] & ~a[:-1]).sum()) if len(a) else 0
+
+
+def _records(values: np.ndarray, gap_m: np.ndarray) -> list[list[float]]:
+    """The running-maximum records of ``values``: ``[index, value, gap]`` at each sample that
+    exceeds every earlier one. The first sample where ``values >= t`` is the first record
+    ``>= t``, so a stream's alarm for any threshold ``t`` follows from these alone."""
+    v = np.asarray(values, dtype=float)
+    out = []
+    best = -np.inf
+    for i in np.flatnonzero(np.isfinite(v)):
+        if v[i] > best:
+            best = v[i]
+            g = float(gap_m[i])
+            out.append([int(i), float(v[i]), g if math.isfinite(g) else None])
+    return out
+
+
+def outcome_at(result: dict[str, Any], threshold: float, *, signal: str = "z") -> dict[str, Any]:
+    """What a trial's run does with another alarm threshold on the same run: ``signal`` ``"z"``
+    (GRAINS at z̄ = ``threshold``) or ``"force"`` (the fixed force threshold, N). Returns
+    ``{"stop_index", "sensing_range_m", "collided", "alarm"}``: the first sample at or over the
+    threshold before contact, ζ there (object runs), whether the probe reached the object
+    first, and whether it alarmed at all (a false alarm in an empty run)."""
+    from grains.testbed import PROBE_RADIUS_M
+
+    recs = result[f"{signal}_records"]
+    hit = next((r for r in recs if r[1] >= threshold), None)
+    empty = result["spec"]["empty"]
+    contact = result["contact_index"]
+    sr = None
+    if hit is not None and not empty and hit[2] is not None:
+        sr = hit[2] + PROBE_RADIUS_M
+    return {
+        "stop_index": None if hit is None else hit[0],
+        "sensing_range_m": sr,
+        "collided": hit is None and contact is not None,
+        "alarm": hit is not None,
+    }
+
+
 def run_trial(
     spec: TrialSpec,
     calibration: grains.Calibration,
@@ -116,7 +163,7 @@ def run_trial(
     without a stop), ``collided``, ``false_alarm`` (an alarm in an empty bed), ``stop_index``,
     ``stop_t_s``, ``contact_index``, ``max_z``, ``gap_at_stop_m``, samples and wall times. With
     ``out_dir`` it also saves the run's ProbeLog, and with ``figure`` a Fig. 6-like PNG."""
-    from grains.testbed import BuriedCylinder, GranularBed
+    from grains.testbed import PROBE_RADIUS_M, BuriedCylinder, GranularBed
 
     calibration.check_compatible(material=spec.material)
     t0 = time.monotonic()
@@ -133,7 +180,9 @@ def run_trial(
         radius_m=CYLINDER_RADIUS_M,
         top_depth_m=CYLINDER_TOP_DEPTH_M,
     )
-    bed = empty_bed if spec.empty else GranularBed(**bed_kw, objects=[cyl])
+    # The cylinder is dug into the settled packing (one settle per packing, shared by its
+    # empty runs and its object positions), not settled around.
+    bed = empty_bed if spec.empty else empty_bed.bury(cyl)
     detector, mv, threshold = _detector_for(spec, calibration)
     cr = calibration.circle_radius_m
     # The spiral starts on the near side of its first circle; its front is 2 CR ahead.
@@ -147,24 +196,38 @@ def run_trial(
     # path goes 1 cm further so an undetected cylinder is hit. An empty run takes the same path.
     x_end = x_start + spec.start_gap_m + PATH_OVERSHOOT_M
     path = np.asarray(traj.sample_positions((x_start, y), (x_end, y)))
-    log = bed.run_probe(path, depth_m=spec.depth_m, detector=detector, progress=progress)
+    # The probe runs on past the alarm to contact or the end of the path: the detector is
+    # deterministic and the alarm does not act on the physics before it, so the stop the arm
+    # would make is the first alarm, and the rest of the run gives the outcome at any other
+    # threshold (z or force) from the same run.
+    log = bed.run_probe(path, depth_m=spec.depth_m, detector=detector, stop_on_alarm=False, progress=progress)
     wall = time.monotonic() - t0
     z = np.asarray(log.z)
-    stop = log.stop_index
+    contact = log.contact_index
+    first = log.stop_index
+    stop = first if first is not None and (contact is None or first < contact) else None
+    end = len(log) if contact is None else contact
+    gap = np.asarray(log.gap_m)
+    fmag = np.asarray(log.force_magnitude_n)
+    zz = np.where(np.isfinite(z), z, -np.inf)
     result: dict[str, Any] = {
         "trial": spec.name(),
         "spec": dataclasses.asdict(spec),
         "speed_fraction": mv,
         "threshold": threshold,
-        "sensing_range_m": log.sensing_range_m,
-        "collided": bool(log.collided),
+        "sensing_range_m": None if stop is None or spec.empty else float(gap[stop] + PROBE_RADIUS_M),
+        "collided": contact is not None and stop is None,
         "false_alarm": bool(spec.empty and stop is not None),
         "stop_index": stop,
         "stop_t_s": None if stop is None else float(log.t_s[stop]),
-        "contact_index": log.contact_index,
-        "gap_at_stop_m": None if stop is None or not np.isfinite(log.gap_m[stop]) else float(log.gap_m[stop]),
-        "max_z": float(np.nanmax(z)) if np.isfinite(z).any() else None,
-        "max_force_n": float(log.force_magnitude_n.max()),
+        "contact_index": contact,
+        "gap_at_stop_m": None if stop is None or not np.isfinite(gap[stop]) else float(gap[stop]),
+        "alarm_episodes": _episodes(zz[:end] >= threshold),
+        "scored_samples": int(np.isfinite(z[:end]).sum()),
+        "max_z": float(zz[:end].max()) if np.isfinite(zz[:end]).any() else None,
+        "max_force_n": float(fmag[:end].max()) if end else 0.0,
+        "z_records": _records(zz[:end], gap[:end]),
+        "force_records": _records(fmag[:end], gap[:end]),
         "samples": len(log),
         "planned_samples": int(len(path)),
         "wall_s": wall,
@@ -211,24 +274,36 @@ def material_trials(
     material: str,
     *,
     n: int = 20,
+    packings: int | None = None,
+    n_empty: int | None = None,
     start_gap_m: float = 0.10,
     seed0: int = 1000,
-    empty: bool = True,
     speed_fraction: float | None = None,
     tag: str = "",
 ) -> list[TrialSpec]:
-    """``n`` trials in ``material`` with seeded variation — bed packing (the seed) and the
-    cylinder's position (±1 cm along and across the path) — and, with ``empty``, ``n`` empty-bed
-    runs of the same paths (false-alarm controls)."""
+    """``n`` trials in ``material`` with seeded variation: the bed packing (``packings``
+    seeds, default one per trial; trial ``i`` uses packing ``i % packings``) and the
+    cylinder's position (±1 cm along and across the path, drawn per trial); and ``n_empty``
+    (default ``n``) empty-bed runs of the same paths on the same packings (false-alarm
+    controls). A study with ``tag`` and the same ``seed0`` repeats the same packings and
+    positions (the non-optimal-MV trials)."""
+    packings = n if packings is None else packings
+    n_empty = n if n_empty is None else n_empty
+    for name, v in (("n", n), ("packings", packings)):
+        if not (isinstance(v, int) and v >= 1):
+            raise InvalidInputError(f"{name} must be an integer >= 1, got {v!r}")
+    if not (isinstance(n_empty, int) and 0 <= n_empty <= n):
+        raise InvalidInputError(f"n_empty must be an integer in [0, n = {n}], got {n_empty!r}")
     rng = np.random.default_rng(seed0)
     out = []
     for i in range(n):
         dx, dy = rng.uniform(-0.01, 0.01, size=2)
-        seed = seed0 + i
         base = f"{material}{tag}-{i:02d}"
-        common = dict(material=material, seed=seed, start_gap_m=start_gap_m, speed_fraction=speed_fraction)
+        common = dict(
+            material=material, seed=seed0 + i % packings, start_gap_m=start_gap_m, speed_fraction=speed_fraction
+        )
         out.append(TrialSpec(trial_id=f"{base}-object", object_x_m=0.20 + dx, object_dy_m=dy, **common))
-        if empty:
+        if i < n_empty:
             out.append(TrialSpec(trial_id=f"{base}-empty", object_x_m=0.20 + dx, empty=True, **common))
     return out
 
@@ -238,6 +313,16 @@ def _job(spec_dict: dict[str, Any], calibration_toml: str, log_dir: str | None =
     spec = TrialSpec(**spec_dict)
     cal = grains.Calibration.from_toml(calibration_toml, where=f"calibration of {spec.material}")
     return run_trial(spec, cal, out_dir=log_dir, progress=False)
+
+
+def _verdict(res: dict[str, Any]) -> str:
+    """One trial's outcome in words."""
+    if res["spec"]["empty"]:
+        return "no alarm" if res["stop_index"] is None else f"false alarm at {res['stop_t_s']:.1f} s"
+    if res["collided"]:
+        return "collided"
+    zeta = res["sensing_range_m"]
+    return f"stop, ζ = {100 * zeta:.1f} cm" if zeta is not None else "no stop"
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[cf.Executor, Callable[[], None]]:
@@ -320,57 +405,91 @@ def run_study(
                 results[t.name()] = res
                 if on_result is not None:
                     on_result(res)
-                zeta = res["sensing_range_m"]
-                print(
-                    f"[{k}/{len(todo)}] {t.name()}: "
-                    + ("collided" if res["collided"] else f"ζ = {100 * zeta:.1f} cm" if zeta is not None else "no stop")
-                    + (" (false alarm)" if res["false_alarm"] else "")
-                    + f", {time.monotonic() - t0:.0f} s elapsed",
-                    file=sys.stderr,
-                )
+                elapsed = time.monotonic() - t0
+                print(f"[{k}/{len(todo)}] {t.name()}: {_verdict(res)}, {elapsed:.0f} s elapsed", file=sys.stderr)
         finally:
             close()
     return [results[n] for n in names]
 
 
-def summarize(results: Iterable[dict[str, Any]]) -> dict[str, Any]:
-    """Per material (and speed fraction): ζ of every object trial, collisions, stops, and
-    false alarms in the empty runs."""
+def _group(material: str, speed_fraction: float, threshold: float, detector: str) -> dict[str, Any]:
+    return {
+        "material": material,
+        "speed_fraction": speed_fraction,
+        "threshold": threshold,
+        "detector": detector,
+        "zeta_m": [],
+        "stop_t_s": [],
+        "trials": 0,
+        "collisions": 0,
+        "no_stop": 0,
+        "empty_runs": 0,
+        "false_alarms": 0,
+        "empty_scored_s": 0.0,
+    }
+
+
+def summarize(
+    results: Iterable[dict[str, Any]],
+    *,
+    force_thresholds: Sequence[float] = (),
+    baseline_materials: Sequence[str] = ("sand",),
+) -> dict[str, dict[str, Any]]:
+    """Per material (and speed fraction): ζ of every object trial, collisions (the probe
+    reached the cylinder before any alarm), runs without a stop, and false alarms in the empty
+    runs. With ``force_thresholds`` (N), also the fixed-force baseline on the same runs in
+    ``baseline_materials``: groups ``"<material>@force<F>N"``."""
+    results = list(results)
     groups: dict[str, dict[str, Any]] = {}
+
+    def add(g: dict[str, Any], r: dict[str, Any], o: dict[str, Any]) -> None:
+        fs = 62.5
+        if r["spec"]["empty"]:
+            g["empty_runs"] += 1
+            g["false_alarms"] += int(o["alarm"])
+            g["empty_scored_s"] += r.get("scored_samples", r["samples"]) / fs
+            return
+        g["trials"] += 1
+        g["collisions"] += int(o["collided"])
+        if o["sensing_range_m"] is not None:
+            g["zeta_m"].append(o["sensing_range_m"])
+            g["stop_t_s"].append(o["stop_index"] / fs)
+        elif not o["collided"]:
+            g["no_stop"] += 1
+
     for r in results:
         spec = r["spec"]
         key = spec["material"] + ("" if spec.get("speed_fraction") is None else f"@MV{r['speed_fraction']:g}")
         if spec["detector"] == "force":
             key += f"@force{spec['force_threshold_n']:g}N"
-        g = groups.setdefault(
-            key,
-            {
-                "material": spec["material"],
-                "speed_fraction": r["speed_fraction"],
-                "threshold": r["threshold"],
-                "detector": spec["detector"],
-                "zeta_m": [],
-                "trials": 0,
-                "collisions": 0,
-                "no_stop": 0,
-                "empty_runs": 0,
-                "false_alarms": 0,
-            },
-        )
-        if spec["empty"]:
-            g["empty_runs"] += 1
-            g["false_alarms"] += int(r["false_alarm"])
-            continue
-        g["trials"] += 1
-        g["collisions"] += int(r["collided"])
-        if r["sensing_range_m"] is not None:
-            g["zeta_m"].append(r["sensing_range_m"])
-        elif not r["collided"]:
-            g["no_stop"] += 1
+        g = groups.setdefault(key, _group(spec["material"], r["speed_fraction"], r["threshold"], spec["detector"]))
+        stored = {
+            "stop_index": r["stop_index"],
+            "sensing_range_m": r["sensing_range_m"],
+            "collided": r["collided"],
+            "alarm": r["stop_index"] is not None,
+        }
+        add(g, r, stored)
+        at_mv_star = spec["detector"] == "grains" and spec.get("speed_fraction") is None
+        if at_mv_star and spec["material"] in baseline_materials:
+            for f in force_thresholds:
+                if "force_records" not in r:
+                    continue
+                k = f"{spec['material']}@force{f:g}N"
+                gf = groups.setdefault(k, _group(spec["material"], r["speed_fraction"], float(f), "force"))
+                add(gf, r, outcome_at(r, f, signal="force"))
     for g in groups.values():
         z = np.asarray(g["zeta_m"])
         g["zeta_median_m"] = float(np.median(z)) if len(z) else None
     return groups
+
+
+def tuned_force_threshold(results: Iterable[dict[str, Any]], material: str) -> float | None:
+    """The fixed force threshold tuned on ``material``: 1.1 × the largest force of its empty
+    runs (the smallest threshold with a margin that raises no alarm in them); None without
+    empty runs there."""
+    forces = [r["max_force_n"] for r in results if r["spec"]["material"] == material and r["spec"]["empty"]]
+    return round(1.1 * max(forces), 3) if forces else None
 
 
 # -- the paper's studies ------------------------------------------------------------------------
@@ -378,38 +497,154 @@ def summarize(results: Iterable[dict[str, Any]]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Profile:
-    """How big a study is: ``full`` is the paper's (20 trials per material, 10 cm approach);
-    ``quick`` is a smoke run for CI (one trial and one empty run in sand, 6 cm approach)."""
+    """How big a study is. ``full``: the paper's 20 trials per material on 10 packings (two
+    cylinder positions each), 10 empty runs per material, a 10 cm approach. ``quick``: a smoke
+    run for CI (one trial and one empty run in sand, 6 cm approach)."""
 
     trials: int
     start_gap_m: float
     materials: tuple[str, ...]
+    packings: int
+    empty_runs: int
 
     @classmethod
     def named(cls, quick: bool) -> Profile:
         if quick:
-            return cls(trials=1, start_gap_m=0.06, materials=("sand",))
-        return cls(trials=20, start_gap_m=0.10, materials=("sand", "cat_litter", "cassia_seed", "soybean"))
+            return cls(trials=1, start_gap_m=0.06, materials=("sand",), packings=1, empty_runs=1)
+        return cls(
+            trials=20,
+            start_gap_m=0.10,
+            materials=("sand", "cat_litter", "cassia_seed", "soybean"),
+            packings=10,
+            empty_runs=10,
+        )
+
+    def with_trials(self, trials: int) -> Profile:
+        """This profile with ``trials`` trials per material; packings and empty runs are
+        capped at ``trials``."""
+        if not (isinstance(trials, int) and trials >= 1):
+            raise InvalidInputError(f"trials must be an integer >= 1, got {trials!r}")
+        return dataclasses.replace(
+            self, trials=trials, packings=min(self.packings, trials), empty_runs=min(self.empty_runs, trials)
+        )
 
 
-def study_trials(profile: Profile, *, tuned_force_n: float | None = None) -> list[TrialSpec]:
+def study_trials(profile: Profile, *, tune_on: str | None = None) -> list[TrialSpec]:
     """The trials of the paper's experiments for ``profile``: per material ``trials`` object
-    runs and as many empty runs; in cat litter also at the non-optimal MV = 0.5; in sand the
-    fixed-force baselines (15 N, and ``tuned_force_n`` if given) on the first trial's bed."""
-    out: list[TrialSpec] = []
+    runs on ``packings`` packings and ``empty_runs`` empty runs; in cat litter also the same
+    object runs at the non-optimal MV = 0.5. The fixed-force baselines need no runs of their
+    own (:func:`summarize` applies them to the same runs); the threshold tuned on ``tune_on``
+    comes from that material's empty runs, added here if it is not in the profile."""
+    per: list[list[TrialSpec]] = []
+    kw = dict(n=profile.trials, packings=profile.packings, start_gap_m=profile.start_gap_m)
     for m in profile.materials:
-        out += material_trials(m, n=profile.trials, start_gap_m=profile.start_gap_m)
+        per.append(material_trials(m, n_empty=profile.empty_runs, **kw))
         if m == "cat_litter":
-            out += material_trials(
-                m, n=profile.trials, start_gap_m=profile.start_gap_m, speed_fraction=0.5, tag="-mv0.5"
+            per.append(material_trials(m, n_empty=0, speed_fraction=0.5, tag="-mv0.5", **kw))
+    if tune_on and tune_on not in profile.materials:
+        per.append([t for t in material_trials(tune_on, n_empty=profile.empty_runs, **kw) if t.empty])
+    # Round robin over the materials, so that a study cut short has some of each; a
+    # packing's trials come together (its settled bed is cached once).
+    return [t for batch in itertools.zip_longest(*per) for t in batch if t is not None]
+
+
+def threshold_sweep(
+    results: Iterable[dict[str, Any]], factors: Sequence[float] = tuple(np.round(np.arange(0.8, 2.01, 0.1), 2))
+) -> dict[str, list[dict[str, Any]]]:
+    """The GRAINS trials of each group (material, MV) again at thresholds ``factor × z̄``, from
+    the same runs (:func:`outcome_at`): per factor the median and quartiles of ζ, collisions,
+    runs without a stop and false alarms in the empty runs."""
+    by: dict[str, list[dict[str, Any]]] = {}
+    for r in results:
+        spec = r["spec"]
+        if spec["detector"] != "grains" or "z_records" not in r:
+            continue
+        key = spec["material"] + ("" if spec.get("speed_fraction") is None else f"@MV{r['speed_fraction']:g}")
+        by.setdefault(key, []).append(r)
+    out: dict[str, list[dict[str, Any]]] = {}
+    for key, rs in by.items():
+        rows = []
+        for f in factors:
+            zeta, coll, nostop, fa, ne = [], 0, 0, 0, 0
+            for r in rs:
+                o = outcome_at(r, float(f) * r["threshold"])
+                if r["spec"]["empty"]:
+                    ne += 1
+                    fa += int(o["alarm"])
+                elif o["sensing_range_m"] is not None:
+                    zeta.append(o["sensing_range_m"])
+                elif o["collided"]:
+                    coll += 1
+                else:
+                    nostop += 1
+            q = np.percentile(zeta, [25, 50, 75]).tolist() if zeta else [None, None, None]
+            rows.append(
+                {
+                    "factor": float(f),
+                    "threshold": float(f) * rs[0]["threshold"],
+                    "trials": sum(1 for r in rs if not r["spec"]["empty"]),
+                    "zeta_q25_m": q[0],
+                    "zeta_median_m": q[1],
+                    "zeta_q75_m": q[2],
+                    "collisions": coll,
+                    "no_stop": nostop,
+                    "empty_runs": ne,
+                    "false_alarms": fa,
+                }
             )
-    if "sand" in profile.materials:
-        first = next(t for t in out if t.material == "sand" and not t.empty)
-        thresholds = [15.0] + ([tuned_force_n] if tuned_force_n else [])
-        for f in thresholds:
-            out.append(
-                dataclasses.replace(first, trial_id=f"sand-baseline-{f:.3g}N", detector="force", force_threshold_n=f)
-            )
+        out[key] = rows
+    return out
+
+
+def plot_threshold_sweep(sweep: dict[str, list[dict[str, Any]]], path: str | os.PathLike[str]) -> Path:
+    """ζ (median and quartiles), collisions and false alarms against the threshold factor
+    (threshold / calibrated z̄), one column per group."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = list(sweep)
+    fig, axes = plt.subplots(
+        2,
+        max(1, len(keys)),
+        figsize=(3.2 * max(1, len(keys)), 5.5),
+        squeeze=False,
+        sharex=True,
+        constrained_layout=True,
+    )
+    for j, k in enumerate(keys):
+        rows = sweep[k]
+        f = np.array([r["factor"] for r in rows])
+        med = np.array([np.nan if r["zeta_median_m"] is None else 100 * r["zeta_median_m"] for r in rows])
+        lo = np.array([np.nan if r["zeta_q25_m"] is None else 100 * r["zeta_q25_m"] for r in rows])
+        hi = np.array([np.nan if r["zeta_q75_m"] is None else 100 * r["zeta_q75_m"] for r in rows])
+        ax = axes[0, j]
+        ax.fill_between(f, lo, hi, color="tab:blue", alpha=0.2, label="quartiles")
+        ax.plot(f, med, "o-", color="tab:blue", ms=3, label="median ζ")
+        ax.axvline(1.0, color="tab:orange", ls="--", lw=1, label="calibrated z̄")
+        ax.set_title(k.replace("@", " "))
+        ax.set_ylim(bottom=0)
+        if j == 0:
+            ax.set_ylabel("ζ (cm)")
+            ax.legend(fontsize=7)
+        ax = axes[1, j]
+        n = max(1, rows[0]["trials"])
+        ne = rows[0]["empty_runs"]
+        ax.plot(f, [r["collisions"] / n for r in rows], "s-", color="tab:red", ms=3, label="collisions / trials")
+        if ne:
+            ax.plot(f, [r["false_alarms"] / ne for r in rows], "^-", color="k", ms=3, label="false alarms / empty runs")
+        ax.axvline(1.0, color="tab:orange", ls="--", lw=1)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel("threshold / z̄")
+        if j == 0:
+            ax.set_ylabel("fraction")
+            ax.legend(fontsize=7)
+    fig.suptitle("The same runs at other thresholds")
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
     return out
 
 
@@ -448,15 +683,24 @@ def plot_zeta_boxplot(groups: dict[str, dict[str, Any]], path: str | os.PathLike
 
 
 def write_summary(
-    results: list[dict[str, Any]], calibrations: dict[str, grains.Calibration], path: str | os.PathLike[str]
+    results: list[dict[str, Any]],
+    calibrations: dict[str, grains.Calibration],
+    path: str | os.PathLike[str],
+    *,
+    force_thresholds: Sequence[float] = (),
+    extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Writes the numbers of a study as JSON: per material the calibration (D and the sweep),
-    the ζ of every trial, collisions and false alarms."""
-    groups = summarize(results)
+    the ζ of every trial, collisions and false alarms (and the force baselines at
+    ``force_thresholds``); ``extra`` is stored as it is."""
+    groups = summarize(results, force_thresholds=force_thresholds)
     doc = {
         "software_version": grains.__version__,
         "calibrations": {m: c._content() for m, c in calibrations.items()},
+        "force_thresholds_n": [float(f) for f in force_thresholds],
+        **(extra or {}),
         "groups": groups,
+        "threshold_sweep": threshold_sweep(results),
         "trials": results,
     }
     p = Path(path)

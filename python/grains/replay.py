@@ -268,5 +268,10 @@ def plot_log(
         f"{log.meta['material']['name']}: "
         + (f"stop with ζ = {100 * sr:.1f} cm" if sr is not None else "no stop")
         + (", collided" if log.collided else "")
+        + (
+            ", then on to contact"
+            if log.stop_index is not None and log.contact_index is not None and not log.collided
+            else ""
+        )
     )
     return plot_run(log, result, target, window=cal.window, horizon=cal.horizon, title=title)

@@ -254,6 +254,19 @@ impl PySettledBed {
         Ok(PySettledBed { inner: bed })
     }
 
+    /// This bed with `objects` (dicts, as for `settle`) buried in it: the grains in their way
+    /// are removed and those near them settle again, the rest stay as they are (releases the
+    /// GIL; a fraction of a second to a few seconds).
+    fn bury(&self, py: Python<'_>, objects: &Bound<'_, PyList>) -> PyResult<Self> {
+        let mut objs = Vec::new();
+        for o in objects.iter() {
+            let d = o.cast::<PyDict>().map_err(|_| invalid(py, "each object must be a dict"))?;
+            objs.push(object_from_dict(d)?);
+        }
+        let bed = py.detach(|| self.inner.bury(&objs)).map_err(|e| to_pyerr(py, e))?;
+        Ok(PySettledBed { inner: bed })
+    }
+
     /// (positions (N, 3), rotations (N, 4), diameters (N,)) as float64 arrays.
     #[allow(clippy::type_complexity)]
     fn grains<'py>(

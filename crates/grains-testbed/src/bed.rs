@@ -468,38 +468,9 @@ impl SettledBed {
         world.add_box(spec, lz.max(pour_top));
         world.add_objects(&provisional);
         let handles: Vec<RigidBodyHandle> = grains.iter().map(|g| world.add_grain(m, g, true)).collect();
-        let mut steps = 0;
-        let mut vmax = f64::INFINITY;
         let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.settle_dt_s) as usize + 10;
-        while steps < spec.sim.max_settle_steps {
-            world.w.step();
-            steps += 1;
-            if steps % 25 == 0 && !keep_going(steps, spec.sim.max_settle_steps) {
-                return Err(TestbedError::Interrupted);
-            }
-            if spec.sim.quench_every > 0 && steps >= min_steps && steps % spec.sim.quench_every == 0 {
-                // Kinetic-energy quench: drain the rattling of the pile so it reaches a
-                // resting packing in hundreds of steps instead of thousands.
-                for h in &handles {
-                    let rb = &mut world.w.bodies[*h];
-                    rb.set_linvel(Vector::ZERO, false);
-                    rb.set_angvel(Vector::ZERO, false);
-                }
-            }
-            if steps >= min_steps && steps % 25 == 24 {
-                // The 99.5th percentile of speed: a few surface grains rocking in their
-                // pockets must not hold up the whole bed.
-                let mut v: Vec<f64> = handles.iter().map(|h| world.w.bodies[*h].linvel().length() as f64).collect();
-                v.sort_by(|a, b| a.total_cmp(b));
-                vmax = v[(v.len() * 995 / 1000).min(v.len() - 1)];
-                if vmax < spec.sim.settle_speed_m_s {
-                    break;
-                }
-            }
-        }
-        if !vmax.is_finite() {
-            vmax = handles.iter().map(|h| world.w.bodies[*h].linvel().length() as f64).fold(0.0, f64::max);
-        }
+        let (steps, vmax) =
+            settle_loop(&mut world, &handles, spec, min_steps, spec.sim.max_settle_steps, &mut keep_going)?;
         let settled: Vec<Grain> =
             handles.iter().zip(&grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g.diameter)).collect();
         let surface = surface_height(&settled, spec.size_m, d0);
@@ -511,6 +482,135 @@ impl SettledBed {
             objects,
             settle_steps: steps,
             final_max_speed_m_s: vmax,
+        })
+    }
+}
+
+/// Steps `world` until the 99.5th percentile of the speed of the grains `handles` falls
+/// below `sim.settle_speed_m_s` (checked from `min_steps` on) or `max_steps` ran out,
+/// quenching their velocities every `sim.quench_every` steps from `min_steps` on. Calls
+/// `keep_going(step, max_steps)` every 25 steps. Returns (steps, final 99.5th-percentile speed).
+fn settle_loop(
+    world: &mut World,
+    handles: &[RigidBodyHandle],
+    spec: &BedSpec,
+    min_steps: usize,
+    max_steps: usize,
+    keep_going: &mut impl FnMut(usize, usize) -> bool,
+) -> Result<(usize, f64), TestbedError> {
+    let mut steps = 0;
+    let mut vmax = f64::INFINITY;
+    let speed = |world: &World, h: &RigidBodyHandle| world.w.bodies[*h].linvel().length() as f64;
+    while steps < max_steps {
+        world.w.step();
+        steps += 1;
+        if steps % 25 == 0 && !keep_going(steps, max_steps) {
+            return Err(TestbedError::Interrupted);
+        }
+        if spec.sim.quench_every > 0 && steps >= min_steps && steps % spec.sim.quench_every == 0 {
+            // Kinetic-energy quench: drain the rattling of the pile so it reaches a
+            // resting packing in hundreds of steps instead of thousands.
+            for h in handles {
+                let rb = &mut world.w.bodies[*h];
+                rb.set_linvel(Vector::ZERO, false);
+                rb.set_angvel(Vector::ZERO, false);
+            }
+        }
+        if steps >= min_steps && steps % 25 == 24 {
+            // The 99.5th percentile of speed: a few surface grains rocking in their
+            // pockets must not hold up the whole bed.
+            let mut v: Vec<f64> = handles.iter().map(|h| speed(world, h)).collect();
+            v.sort_by(|a, b| a.total_cmp(b));
+            vmax = v.get((v.len() * 995 / 1000).min(v.len().saturating_sub(1))).copied().unwrap_or(0.0);
+            if vmax < spec.sim.settle_speed_m_s {
+                break;
+            }
+        }
+    }
+    if !vmax.is_finite() {
+        vmax = handles.iter().map(|h| speed(world, h)).fold(0.0, f64::max);
+    }
+    Ok((steps, vmax))
+}
+
+/// Most steps a burial's resettling may take (4 s at the settling step of 4 ms).
+const BURY_MAX_STEPS: usize = 1000;
+/// Grains within this many grain diameters (horizontally) of a buried object resettle.
+const BURY_REACH_DIAMETERS: f64 = 4.0;
+
+impl SettledBed {
+    /// This bed with `objects` buried in it, as if dug in and covered again: the grains that
+    /// overlap an object are removed, and the grains within 4 grain diameters of it (across,
+    /// at any height) settle again with the object in place, the rest held fixed. A burial
+    /// costs a fraction of a second to a few seconds, against tens of seconds for settling a
+    /// new bed around the objects; the packing away from the objects is this bed's, grain for
+    /// grain. The objects join any already in the bed and are placed as in a new bed (against
+    /// the nominal fill height).
+    pub fn bury(&self, objects: &[ObjectSpec]) -> Result<SettledBed, TestbedError> {
+        self.bury_with(objects, |_, _| true)
+    }
+
+    /// [`SettledBed::bury`], calling `keep_going(step, max_steps)` every 25 steps.
+    pub fn bury_with(
+        &self,
+        objects: &[ObjectSpec],
+        mut keep_going: impl FnMut(usize, usize) -> bool,
+    ) -> Result<SettledBed, TestbedError> {
+        let mut spec = self.spec.clone();
+        spec.objects.extend(objects.iter().cloned());
+        spec.validate()?;
+        let m = &spec.material;
+        let placed: Vec<PlacedObject> =
+            objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        // A grain overlaps an object when its bounding sphere reaches into the object's
+        // footprint anywhere in the grain's height range.
+        let overlap_or_reach = |g: &Grain, extra: f64| {
+            let r = m.grain_length(g.diameter as f64) / 2.0;
+            let z = g.position[2] as f64;
+            placed.iter().any(|o| {
+                let c = o.spec.shape.center_xy();
+                let p = [g.position[0] as f64, g.position[1] as f64];
+                let (lo, hi) = if extra > 0.0 { (f64::NEG_INFINITY, f64::INFINITY) } else { (z - r, z + r) };
+                o.horizontal_distance(p, c, lo, hi).is_some_and(|d| d < r + extra)
+            })
+        };
+        let kept: Vec<Grain> = self.grains.iter().filter(|g| !overlap_or_reach(g, 0.0)).copied().collect();
+        let reach = BURY_REACH_DIAMETERS * m.grain_diameter_m;
+        let all_placed: Vec<PlacedObject> =
+            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
+        world.add_box(&spec, spec.size_m[2]);
+        world.add_objects(&all_placed);
+        let mut moving = Vec::new();
+        let handles: Vec<(RigidBodyHandle, bool)> = kept
+            .iter()
+            .map(|g| {
+                let dynamic = overlap_or_reach(g, reach);
+                let h = world.add_grain(m, g, dynamic);
+                if dynamic {
+                    moving.push(h);
+                }
+                (h, dynamic)
+            })
+            .collect();
+        let (steps, vmax) = if moving.is_empty() {
+            (0, 0.0)
+        } else {
+            settle_loop(&mut world, &moving, &spec, 50, BURY_MAX_STEPS, &mut keep_going)?
+        };
+        let grains: Vec<Grain> = handles
+            .iter()
+            .zip(&kept)
+            .map(|((h, dynamic), g)| if *dynamic { grain_of(&world.w.bodies[*h], g.diameter) } else { *g })
+            .collect();
+        let surface = surface_height(&grains, spec.size_m, m.grain_diameter_m);
+        Ok(SettledBed {
+            grains,
+            surface_height_m: surface,
+            objects: all_placed,
+            settle_steps: self.settle_steps + steps,
+            final_max_speed_m_s: vmax.max(self.final_max_speed_m_s),
+            spec,
         })
     }
 }
@@ -1093,6 +1193,64 @@ mod tests {
         let g2 = pose(&mut run, Rotation::from_rotation_y(0.3));
         assert!(g2.is_finite() && g2 < g0 - 5e-4, "{g2} vs {g0}");
         assert!(g1 < g0 - 5e-4, "{g1} vs {g0}");
+    }
+
+    #[test]
+    fn burying_removes_the_grains_in_the_way_and_keeps_the_rest() {
+        let bed = SettledBed::settle(&BedSpec { size_m: [0.10, 0.05, 0.05], ..tiny(3) }).unwrap();
+        let cyl = ObjectSpec {
+            shape: ObjectShape::Cylinder {
+                center_xy_m: [0.05, 0.025],
+                radius_m: 0.008,
+                top_depth_m: 0.005,
+                height_m: None,
+            },
+            density_kg_m3: None,
+        };
+        let buried = bed.bury(std::slice::from_ref(&cyl)).unwrap();
+        assert_eq!(buried.spec.objects, vec![cyl.clone()]);
+        assert_eq!(buried.objects.len(), 1);
+        let o = &buried.objects[0];
+        let m = &bed.spec.material;
+        // As many grains went as the solid fraction of the object's volume, give or take the
+        // grains cut by its surface.
+        let removed = (bed.grains.len() - buried.grains.len()) as f64;
+        let expect =
+            PACKING_FRACTION * o.spec.shape.volume(bed.spec.fill_height_m) / m.grain_volume(m.grain_diameter_m);
+        assert!(removed > 0.7 * expect && removed < 2.5 * expect, "removed {removed}, expected about {expect}");
+        // No grain is left inside the object.
+        let c = o.spec.shape.center_xy();
+        for g in &buried.grains {
+            let z = g.position[2] as f64;
+            if let Some(d) = o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, z, z) {
+                assert!(d > 0.3 * g.diameter as f64 / 2.0, "a grain's centre is {d} m from the cylinder's side");
+            }
+        }
+        // Far from it, the packing is the old one grain for grain; near it, grains moved.
+        let reach = (BURY_REACH_DIAMETERS + 1.0) * m.grain_diameter_m;
+        let far = |g: &Grain| {
+            o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, f64::NEG_INFINITY, f64::INFINITY)
+                .is_some_and(|d| d > reach)
+        };
+        let n_far = buried.grains.iter().filter(|g| far(g)).count();
+        assert!(n_far > 100, "{n_far}");
+        assert!(buried.grains.iter().filter(|g| far(g)).all(|g| bed.grains.contains(g)));
+        let moved = buried.grains.iter().filter(|g| !far(g) && !bed.grains.contains(g)).count();
+        assert!(moved > 0);
+        assert!(buried.final_max_speed_m_s < bed.spec.sim.settle_speed_m_s.max(bed.final_max_speed_m_s) + 1e-12);
+        assert!((buried.surface_height_m - bed.surface_height_m).abs() < m.grain_diameter_m);
+        // The probe sees it: the gap closes as it approaches.
+        let opts = RunOptions { depth_m: 0.015, start_xy_m: [0.012, 0.025], ..RunOptions::default() };
+        let mut run = ProbeRun::new(&buried, opts).unwrap();
+        let g0 = run.gap();
+        run.advance([0.015, 0.025]).unwrap();
+        assert!((g0 - (0.05 - 0.008 - 0.012 - PROBE_DIAMETER_M / 2.0)).abs() < 1e-6, "{g0}");
+        assert!(run.gap() < g0);
+        // An object outside the bed is an error, and the bed is unchanged.
+        let mut out = cyl.clone();
+        out.shape =
+            ObjectShape::Cylinder { center_xy_m: [0.095, 0.025], radius_m: 0.008, top_depth_m: 0.005, height_m: None };
+        assert!(matches!(bed.bury(&[out]), Err(TestbedError::InvalidObject { .. })));
     }
 
     #[test]

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import os
 import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -58,6 +59,29 @@ _MEMORY_CACHE: dict[str, Any] = {}
 
 class _Detector(Protocol):
     def push(self, t_s: float, fx: float, fy: float) -> Any: ...
+
+
+@contextlib.contextmanager
+def _cache_lock(path: Path | None) -> Iterator[None]:
+    """Holds an exclusive lock beside the cache file ``path`` (none for None), so that
+    processes wanting the same bed settle it once: the others wait and then load it."""
+    if path is None:
+        yield
+        return
+    try:
+        import fcntl
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        f = open(path.with_suffix(".lock"), "a")  # noqa: SIM115 (held for the block)
+    except (ImportError, OSError):
+        yield  # no locking here (not POSIX, or an unwritable cache): at worst settled twice
+        return
+    with f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _default_cache_dir() -> Path:
@@ -182,6 +206,9 @@ class GranularBed:
         self.cache = bool(cache)
         _grains.testbed_validate(**self._spec_kwargs())
         self._settled: Any = None
+        #: The objects :meth:`bury` put into an already settled bed (empty for a bed settled
+        #: around its objects).
+        self.buried_: tuple[BuriedObject, ...] = ()
 
     def _spec_kwargs(self) -> dict[str, Any]:
         return {
@@ -200,7 +227,8 @@ class GranularBed:
     def __repr__(self) -> str:
         return (
             f"GranularBed(material={self.material.name!r}, size_m={self.size_m}, "
-            f"fill_height_m={self.fill_height_m}, seed={self.seed}, objects={list(self.objects)})"
+            f"fill_height_m={self.fill_height_m}, seed={self.seed}, objects={list(self.objects)}"
+            + (f", buried after settling: {list(self.buried_)})" if self.buried_ else ")")
         )
 
     # -- settling ---------------------------------------------------------------------------
@@ -214,6 +242,41 @@ class GranularBed:
             self._settled = _MEMORY_CACHE[key]
             return self
         path = _default_cache_dir() / f"bed-{key}.npz"
+        with _cache_lock(path if self.cache else None):
+            bed = self._load_or_settle(path)
+        if self.cache:
+            _MEMORY_CACHE[key] = bed
+        self._settled = bed
+        return self
+
+    def bury(self, *objects: BuriedObject) -> GranularBed:
+        """A new bed: this one (settled first if needed) with ``objects`` buried in it, as if
+        dug in and covered again. The grains in their way are removed and the grains within 4
+        grain diameters of them (across, at any height) settle again around them; the rest of
+        the packing is this bed's, grain for grain. A burial takes a fraction of a second to a
+        few seconds where settling a new bed around the objects takes tens of seconds, so many
+        object positions can share one packing. The objects are placed as in a new bed (depths
+        below the nominal fill height) and join any already in the bed.
+
+        Raises InvalidInputError for an object outside the bed or below the floor."""
+        for i, o in enumerate(objects):
+            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
+                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
+        new = GranularBed(
+            material=self.material,
+            size_m=self.size_m,
+            fill_height_m=self.fill_height_m,
+            seed=self.seed,
+            objects=self.objects + tuple(objects),
+            cache=self.cache,
+        )
+        self.settle()
+        new._settled = self._settled.bury([o._spec() for o in objects])
+        new.buried_ = self.buried_ + tuple(objects)
+        return new
+
+    def _load_or_settle(self, path: Path) -> Any:
+        """The settled bed from the disk cache at ``path``, else settled now (and stored)."""
         bed = None
         if self.cache and path.exists():
             try:
@@ -248,10 +311,7 @@ class GranularBed:
                     os.replace(tmp, path)
                 except OSError:
                     pass  # an unwritable cache only costs time
-        if self.cache:
-            _MEMORY_CACHE[key] = bed
-        self._settled = bed
-        return self
+        return bed
 
     @property
     def surface_height_m_(self) -> float:
@@ -424,6 +484,7 @@ class GranularBed:
             "surface_height_m": run.surface_height_m,
             "seed": self.seed,
             "objects": [o._spec() for o in self.objects],
+            "buried_after_settling": [o._spec() for o in self.buried_],
             "depth_m": float(depth_m),
             "noise_std_n": float(noise_std_n),
             "zero_offset_n": [float(v) for v in zero_offset_n],
@@ -452,7 +513,7 @@ class GranularBed:
             contact_index=contact_index,
             stop_index=stop_index,
             sensing_range_m=sensing,
-            collided=contact_index is not None,
+            collided=contact_index is not None and (stop_index is None or contact_index <= stop_index),
             meta=meta,
         )
 

@@ -49,12 +49,14 @@ class ProbeLog:
     contact_index : int or None
         First sample at which the probe touched an object (the run ends there).
     stop_index : int or None
-        Sample at which the detector raised the alarm and the probe stopped.
+        Sample at which the detector raised the alarm (the probe stopped there, unless the run
+        was made with ``stop_on_alarm=False``).
     sensing_range_m : float or None
         ζ of eq:sensing_range: plan distance from the probe axis at the stop sample to the
         nearest object surface (``gap_m + probe radius``); None without a stop or an object.
     collided : bool
-        Whether the probe touched an object.
+        Whether the probe touched an object before any alarm (at or without one): a collision.
+        A run that goes on past its alarm and then touches the object did not collide.
     meta : dict
         Bed and run settings (material, size, seed, depth, objects, timings, ...).
     """

@@ -75,7 +75,8 @@ def plot_top_view(
             ax.plot([], [], "o", color="tab:red", label=lab)
         if log.contact_index is not None:
             xy = log.xy_m[log.contact_index]
-            ax.plot(*xy, "X", color="k", ms=9, zorder=6, label="contact (collision)")
+            lab = "contact (collision)" if log.collided else "contact, after the stop"
+            ax.plot(*xy, "X", color="k", ms=9, zorder=6, label=lab)
     ax.set_xlim(-0.01, size[0] + 0.01)
     ax.set_ylim(-0.01, size[1] + 0.01)
     ax.set_aspect("equal")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -16,12 +17,14 @@ from grains import InvalidInputError, calibrate  # noqa: E402
 from grains.experiments import (  # noqa: E402
     Profile,
     TrialSpec,
+    groups_markdown,
     material_trials,
     outcome_at,
     run_study,
     run_trial,
     study_trials,
     summarize,
+    threshold_sweep,
 )
 from grains.replay import replay  # noqa: E402
 
@@ -149,8 +152,56 @@ def test_full_study_plan():
     full = Profile.named(False)
     t = study_trials(full, tune_on="soybean")
     names = [x.name() for x in t]
-    assert len(names) == len(set(names)) == 4 * 30 + 20
-    assert sum(1 for x in t if x.material == "cat_litter" and x.speed_fraction == 0.5) == 20
-    assert full.with_trials(4) == Profile(4, 0.10, full.materials, packings=4, empty_runs=4)
+    assert len(names) == len(set(names)) == 4 * (20 + 5) + 10
+    assert sum(1 for x in t if x.material == "cat_litter" and x.speed_fraction == 0.5) == 10
+    assert len({x.seed for x in t if x.material == "sand"}) == 10
+    assert full.with_trials(4) == Profile(4, 0.10, full.materials, packings=4, empty_runs=4, off_optimal_trials=4)
+    # a material to tune the force baseline on that is not in the study adds its empty runs
+    extra = study_trials(dataclasses.replace(full, materials=("sand",)), tune_on="soybean")
+    assert sum(1 for x in extra if x.material == "soybean") == 5 and all(
+        x.empty for x in extra if x.material == "soybean"
+    )
     with pytest.raises(InvalidInputError):
         full.with_trials(0)
+
+
+def _result(name, *, empty, z_records, force_records, contact, threshold=4.0, material="sand", mv=None):
+    """A trial result as run_trial stores it, for a made-up run (gaps in m, R = probe radius)."""
+    spec = dataclasses.asdict(TrialSpec(material=material, trial_id=name, empty=empty, speed_fraction=mv))
+    r = {"spec": spec, "trial": name, "threshold": threshold, "speed_fraction": 0.7 if mv is None else mv}
+    r.update(z_records=z_records, force_records=force_records, contact_index=contact)
+    r.update(samples=1000, scored_samples=750, max_force_n=max(f[1] for f in force_records))
+    o = outcome_at(r, threshold)
+    r.update(stop_index=o["stop_index"], sensing_range_m=o["sensing_range_m"], collided=o["collided"])
+    r["alarm_episodes"] = int(o["alarm"])
+    return r
+
+
+def test_outcomes_baselines_and_sweep_from_records():
+    R = testbed.PROBE_RADIUS_M
+    # z records: [index, running max, gap]; the object run crosses 4 at a gap of 3 cm, 8 at 1 cm
+    a = _result(
+        "a",
+        empty=False,
+        z_records=[[250, 1.0, 0.08], [700, 4.5, 0.03], [900, 8.0, 0.01]],
+        force_records=[[0, 2.0, 0.10], [950, 16.0, 0.002]],
+        contact=960,
+    )
+    assert a["sensing_range_m"] == pytest.approx(0.03 + R) and not a["collided"]
+    assert outcome_at(a, 9.0) == {"stop_index": None, "sensing_range_m": None, "collided": True, "alarm": False}
+    assert outcome_at(a, 6.0)["sensing_range_m"] == pytest.approx(0.01 + R)
+    assert outcome_at(a, 15.0, signal="force")["stop_index"] == 950
+    assert outcome_at(a, 1.0, signal="force")["stop_index"] == 0  # stops at once
+    e = _result("e", empty=True, z_records=[[250, 4.2, 0.1]], force_records=[[0, 1.5, 0.1]], contact=None)
+    assert e["stop_index"] == 250 and e["sensing_range_m"] is None and not e["collided"]
+    g = summarize([a, e], force_thresholds=(15.0, 20.0))
+    assert g["sand"]["trials"] == 1 and g["sand"]["false_alarms"] == 1 and g["sand"]["zeta_m"] == [a["sensing_range_m"]]
+    assert g["sand@force15N"]["zeta_m"] == [pytest.approx(0.002 + R)] and g["sand@force15N"]["false_alarms"] == 0
+    assert g["sand@force20N"]["collisions"] == 1
+    sweep = threshold_sweep([a, e], factors=(1.0, 1.2, 2.5))["sand"]
+    assert [row["false_alarms"] for row in sweep] == [1, 0, 0]
+    assert [row["collisions"] for row in sweep] == [0, 0, 1]
+    assert sweep[1]["zeta_median_m"] == pytest.approx(0.01 + R)
+    md = groups_markdown(g)
+    assert "| sand | z̄ = 4.00 | 1 | 3.5 cm (3.5–3.5) | 0 | 0 |" in md
+    assert "| sand force20N | 20 N | 1 | – | 1 |" in md

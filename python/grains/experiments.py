@@ -113,12 +113,12 @@ def _episodes(above: np.ndarray) -> int:
     return int(a[0]) + int((a[1:] & ~a[:-1]).sum()) if len(a) else 0
 
 
-def _records(values: np.ndarray, gap_m: np.ndarray) -> list[list[float]]:
+def _records(values: np.ndarray, gap_m: np.ndarray) -> list[list[float | None]]:
     """The running-maximum records of ``values``: ``[index, value, gap]`` at each sample that
     exceeds every earlier one. The first sample where ``values >= t`` is the first record
     ``>= t``, so a stream's alarm for any threshold ``t`` follows from these alone."""
     v = np.asarray(values, dtype=float)
-    out = []
+    out: list[list[float | None]] = []
     best = -np.inf
     for i in np.flatnonzero(np.isfinite(v)):
         if v[i] > best:
@@ -299,7 +299,7 @@ def material_trials(
     for i in range(n):
         dx, dy = rng.uniform(-0.01, 0.01, size=2)
         base = f"{material}{tag}-{i:02d}"
-        common = dict(
+        common: dict[str, Any] = dict(
             material=material, seed=seed0 + i % packings, start_gap_m=start_gap_m, speed_fraction=speed_fraction
         )
         out.append(TrialSpec(trial_id=f"{base}-object", object_x_m=0.20 + dx, object_dy_m=dy, **common))
@@ -426,6 +426,7 @@ def _group(material: str, speed_fraction: float, threshold: float, detector: str
         "empty_runs": 0,
         "false_alarms": 0,
         "empty_scored_s": 0.0,
+        "empty_alarm_episodes": 0,
     }
 
 
@@ -448,6 +449,8 @@ def summarize(
             g["empty_runs"] += 1
             g["false_alarms"] += int(o["alarm"])
             g["empty_scored_s"] += r.get("scored_samples", r["samples"]) / fs
+            if g["detector"] == "grains":
+                g["empty_alarm_episodes"] += r.get("alarm_episodes", int(o["alarm"]))
             return
         g["trials"] += 1
         g["collisions"] += int(o["collided"])
@@ -498,49 +501,57 @@ def tuned_force_threshold(results: Iterable[dict[str, Any]], material: str) -> f
 @dataclass(frozen=True)
 class Profile:
     """How big a study is. ``full``: the paper's 20 trials per material on 10 packings (two
-    cylinder positions each), 10 empty runs per material, a 10 cm approach. ``quick``: a smoke
-    run for CI (one trial and one empty run in sand, 6 cm approach)."""
+    cylinder positions each), 5 empty runs per material, 10 trials of cat litter at the
+    non-optimal MV 0.5, a 10 cm approach. ``quick``: a smoke run for CI (one trial and one
+    empty run in sand, 6 cm approach)."""
 
     trials: int
     start_gap_m: float
     materials: tuple[str, ...]
     packings: int
     empty_runs: int
+    off_optimal_trials: int = 0
 
     @classmethod
     def named(cls, quick: bool) -> Profile:
         if quick:
-            return cls(trials=1, start_gap_m=0.06, materials=("sand",), packings=1, empty_runs=1)
+            return cls(trials=1, start_gap_m=0.06, materials=("sand",), packings=1, empty_runs=1, off_optimal_trials=1)
         return cls(
             trials=20,
             start_gap_m=0.10,
             materials=("sand", "cat_litter", "cassia_seed", "soybean"),
             packings=10,
-            empty_runs=10,
+            empty_runs=5,
+            off_optimal_trials=10,
         )
 
     def with_trials(self, trials: int) -> Profile:
-        """This profile with ``trials`` trials per material; packings and empty runs are
-        capped at ``trials``."""
+        """This profile with ``trials`` trials per material; packings, empty runs and the
+        non-optimal-MV trials are capped at ``trials``."""
         if not (isinstance(trials, int) and trials >= 1):
             raise InvalidInputError(f"trials must be an integer >= 1, got {trials!r}")
         return dataclasses.replace(
-            self, trials=trials, packings=min(self.packings, trials), empty_runs=min(self.empty_runs, trials)
+            self,
+            trials=trials,
+            packings=min(self.packings, trials),
+            empty_runs=min(self.empty_runs, trials),
+            off_optimal_trials=min(self.off_optimal_trials, trials),
         )
 
 
 def study_trials(profile: Profile, *, tune_on: str | None = None) -> list[TrialSpec]:
     """The trials of the paper's experiments for ``profile``: per material ``trials`` object
-    runs on ``packings`` packings and ``empty_runs`` empty runs; in cat litter also the same
-    object runs at the non-optimal MV = 0.5. The fixed-force baselines need no runs of their
+    runs on ``packings`` packings and ``empty_runs`` empty runs; in cat litter also the first
+    ``off_optimal_trials`` of them at the non-optimal MV = 0.5. The fixed-force baselines need no runs of their
     own (:func:`summarize` applies them to the same runs); the threshold tuned on ``tune_on``
     comes from that material's empty runs, added here if it is not in the profile."""
     per: list[list[TrialSpec]] = []
-    kw = dict(n=profile.trials, packings=profile.packings, start_gap_m=profile.start_gap_m)
+    kw: dict[str, Any] = dict(n=profile.trials, packings=profile.packings, start_gap_m=profile.start_gap_m)
     for m in profile.materials:
         per.append(material_trials(m, n_empty=profile.empty_runs, **kw))
-        if m == "cat_litter":
-            per.append(material_trials(m, n_empty=0, speed_fraction=0.5, tag="-mv0.5", **kw))
+        if m == "cat_litter" and profile.off_optimal_trials:
+            off = {**kw, "n": profile.off_optimal_trials, "packings": min(profile.packings, profile.off_optimal_trials)}
+            per.append(material_trials(m, n_empty=0, speed_fraction=0.5, tag="-mv0.5", **off))
     if tune_on and tune_on not in profile.materials:
         per.append([t for t in material_trials(tune_on, n_empty=profile.empty_runs, **kw) if t.empty])
     # Round robin over the materials, so that a study cut short has some of each; a
@@ -637,9 +648,9 @@ def plot_threshold_sweep(sweep: dict[str, list[dict[str, Any]]], path: str | os.
         ax.axvline(1.0, color="tab:orange", ls="--", lw=1)
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("threshold / z̄")
+        ax.legend(fontsize=6)
         if j == 0:
             ax.set_ylabel("fraction")
-            ax.legend(fontsize=7)
     fig.suptitle("The same runs at other thresholds")
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -717,5 +728,33 @@ def format_groups(groups: dict[str, dict[str, Any]]) -> str:
         fa = f"{g['false_alarms']}/{g['empty_runs']}" if g["empty_runs"] else "-"
         lines.append(
             f"{k:<28} {g['threshold']:>6.2f} {g['trials']:>6} {med:>9} {g['collisions']:>8} {g['no_stop']:>7} {fa:>9}"
+        )
+    return "\n".join(lines)
+
+
+def groups_markdown(groups: dict[str, dict[str, Any]]) -> str:
+    """The study's table as Markdown (for the results page): per group the threshold (z̄, or
+    N for the force baselines), trials, ζ (median and quartiles), collisions, runs without a
+    stop, the median time of the stops, and false alarms in the empty runs (runs with one, and
+    separate crossings of z̄ per hour of scored probing)."""
+    lines = [
+        "| group | threshold | trials | ζ median (quartiles) | collisions | no stop | stop time, median | "
+        "false alarms (empty runs) | crossings of z̄ per hour (empty runs) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for k, g in groups.items():
+        z = np.asarray(g["zeta_m"]) * 100
+        zeta = "–" if not len(z) else f"{np.median(z):.1f} cm ({np.percentile(z, 25):.1f}–{np.percentile(z, 75):.1f})"
+        thr = f"{g['threshold']:g} N" if g["detector"] == "force" else f"z̄ = {g['threshold']:.2f}"
+        st = f"{np.median(g['stop_t_s']):.1f} s" if g["stop_t_s"] else "–"
+        if g["empty_runs"]:
+            fa = f"{g['false_alarms']}/{g['empty_runs']}"
+            hours = g["empty_scored_s"] / 3600
+            rate = f"{g['empty_alarm_episodes'] / hours:.0f}" if hours > 0 and g["detector"] == "grains" else "–"
+        else:
+            fa = rate = "–"
+        name = k.replace("@", " ")
+        lines.append(
+            f"| {name} | {thr} | {g['trials']} | {zeta} | {g['collisions']} | {g['no_stop']} | {st} | {fa} | {rate} |"
         )
     return "\n".join(lines)

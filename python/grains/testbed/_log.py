@@ -147,11 +147,13 @@ class ProbeLog:
         n = len(arrays["t_s"])
         if any(len(a) != n for a in arrays.values()):
             raise GrainsError(f"{os.fspath(path)!r} is corrupt: its arrays differ in length")
+        contact, stop = header["contact_index"], header["stop_index"]
         return cls(
             **arrays,
-            contact_index=header["contact_index"],
-            stop_index=header["stop_index"],
+            contact_index=contact,
+            stop_index=stop,
             sensing_range_m=header["sensing_range_m"],
-            collided=header["collided"],
+            # From the indices (a log written before this rule counted any contact).
+            collided=contact is not None and (stop is None or contact <= stop),
             meta=header["meta"],
         )

@@ -60,3 +60,22 @@ def test_cli_generated_demo(tmp_path):
 def test_cli_info():
     proc = subprocess.run([sys.executable, "-m", "grains", "info"], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0 and proc.stdout.startswith("grains ")
+
+
+def test_results_page_matches_the_committed_study():
+    """docs/results.md's tables are the ones made from docs/results/summary.json, and the
+    figures it shows exist."""
+    from grains.experiments import fill_results_page
+
+    page = ROOT / "docs" / "results.md"
+    summary = ROOT / "docs" / "results" / "summary.json"
+    if not summary.exists():
+        pytest.skip("no study committed yet")
+    import json
+
+    text = page.read_text(encoding="utf-8")
+    doc = json.loads(summary.read_text(encoding="utf-8"))
+    assert text.count("<!-- table:") >= 4
+    assert fill_results_page(text, doc) == text, "regenerate the tables: python -m grains.experiments docs/results.md"
+    for fig in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
+        assert (page.parent / fig).exists(), fig

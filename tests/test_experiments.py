@@ -94,6 +94,13 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     # a second run skips both (nothing is submitted: the executor is never made)
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
     assert len(seen) == 2 and again == res
+    # a stored result of another spec under the same name is stale: that trial runs again
+    f = tmp_path / "a-empty.json"
+    stale = json.loads(f.read_text())
+    stale["spec"]["seed"] = 99
+    f.write_text(json.dumps(stale))
+    again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
+    assert [r["trial"] for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 2
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
 
@@ -202,6 +209,12 @@ def test_outcomes_baselines_and_sweep_from_records():
     assert [row["false_alarms"] for row in sweep] == [1, 0, 0]
     assert [row["collisions"] for row in sweep] == [0, 0, 1]
     assert sweep[1]["zeta_median_m"] == pytest.approx(0.01 + R)
+    # an alarm no z crossing explains (force limit, model fault) stops the run at any z̄
+    f = dict(a, fixed_alarm=[100, 0.09])
+    assert outcome_at(f, 9.0)["stop_index"] == 100 and outcome_at(f, 9.0)["sensing_range_m"] == pytest.approx(0.09 + R)
+    assert outcome_at(f, 15.0, signal="force")["stop_index"] == 950
+    # a threshold given twice is one group, counted once
+    assert summarize([a], force_thresholds=(15.0, 15.0, 15))["sand@force15N"]["trials"] == 1
     md = groups_markdown(g)
     assert "| sand | z̄ = 4.00 | 1 | 3.5 cm (3.5–3.5) | 0 | 0 |" in md
     assert "| sand force20N | 20 N | 1 | – | 1 |" in md

@@ -210,6 +210,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if tuned is not None:
         print(f"force threshold tuned on {args.tune_on}: {tuned:g} N (1.1 x its largest empty-run force)")
         thresholds.append(tuned)
+    elif args.tune_on:
+        print(f"no empty runs in {args.tune_on}: no tuned force threshold", file=sys.stderr)
     doc = ex.write_summary(
         [r for r in results if r["spec"]["material"] in profile.materials],
         {m: cals[m] for m in profile.materials},

@@ -120,7 +120,7 @@ def _records(values: np.ndarray, gap_m: np.ndarray) -> list[list[float | None]]:
     v = np.asarray(values, dtype=float)
     out: list[list[float | None]] = []
     best = -np.inf
-    for i in np.flatnonzero(np.isfinite(v)):
+    for i in np.flatnonzero(~np.isnan(v) & (v > -np.inf)):
         if v[i] > best:
             best = v[i]
             g = float(gap_m[i])
@@ -132,12 +132,16 @@ def outcome_at(result: dict[str, Any], threshold: float, *, signal: str = "z") -
     """What a trial's run does with another alarm threshold on the same run: ``signal`` ``"z"``
     (GRAINS at z̄ = ``threshold``) or ``"force"`` (the fixed force threshold, N). Returns
     ``{"stop_index", "sensing_range_m", "collided", "alarm"}``: the first sample at or over the
-    threshold before contact, ζ there (object runs), whether the probe reached the object
+    threshold before contact (or the run's alarm that no z crossing explains, if earlier), ζ
+    there (object runs), whether the probe reached the object
     first, and whether it alarmed at all (a false alarm in an empty run)."""
     from grains.testbed import PROBE_RADIUS_M
 
     recs = result[f"{signal}_records"]
     hit = next((r for r in recs if r[1] >= threshold), None)
+    fixed = result.get("fixed_alarm") if signal == "z" else None
+    if fixed is not None and (hit is None or fixed[0] < hit[0]):
+        hit = [fixed[0], None, fixed[1]]
     empty = result["spec"]["empty"]
     contact = result["contact_index"]
     sr = None
@@ -209,7 +213,10 @@ def run_trial(
     end = len(log) if contact is None else contact
     gap = np.asarray(log.gap_m)
     fmag = np.asarray(log.force_magnitude_n)
-    zz = np.where(np.isfinite(z), z, -np.inf)
+    zz = np.where(np.isnan(z), -np.inf, z)  # NaN: not scored yet; +inf is a score (and alarms)
+    # An alarm that no z crossing explains (the detector's hard force limit, a sample no model
+    # covered) stops the probe at any z̄: kept apart from the z records.
+    fixed = None if stop is None or zz[stop] >= threshold else [int(stop), float(gap[stop])]
     result: dict[str, Any] = {
         "trial": spec.name(),
         "spec": dataclasses.asdict(spec),
@@ -223,8 +230,9 @@ def run_trial(
         "contact_index": contact,
         "gap_at_stop_m": None if stop is None or not np.isfinite(gap[stop]) else float(gap[stop]),
         "alarm_episodes": _episodes(zz[:end] >= threshold),
-        "scored_samples": int(np.isfinite(z[:end]).sum()),
-        "max_z": float(zz[:end].max()) if np.isfinite(zz[:end]).any() else None,
+        "scored_samples": int((~np.isnan(z[:end])).sum()),
+        "max_z": float(zz[:end].max()) if (~np.isnan(z[:end])).any() else None,
+        "fixed_alarm": fixed,
         "max_force_n": float(fmag[:end].max()) if end else 0.0,
         "z_records": _records(zz[:end], gap[:end]),
         "force_records": _records(fmag[:end], gap[:end]),
@@ -371,10 +379,15 @@ def run_study(
         f = out / f"{t.name()}.json"
         if f.exists():
             try:
-                results[t.name()] = json.loads(f.read_text())
-                continue
+                stored = json.loads(f.read_text())
             except (OSError, ValueError):
-                pass  # a damaged result is run again
+                stored = None  # a damaged result is run again
+            # A result of another spec of the same name, or from before the runs kept their
+            # records, is stale: run again.
+            if stored is not None and stored.get("spec") == json.loads(json.dumps(dataclasses.asdict(t))):
+                if "z_records" in stored:
+                    results[t.name()] = stored
+                    continue
         if t.material not in calibrations:
             raise InvalidInputError(f"no calibration given for material {t.material!r}")
         todo.append(t)
@@ -442,6 +455,7 @@ def summarize(
     ``baseline_materials``: groups ``"<material>@force<F>N"``."""
     results = list(results)
     groups: dict[str, dict[str, Any]] = {}
+    force_thresholds = list(dict.fromkeys(float(f"{float(f):g}") for f in force_thresholds))  # one group each
 
     def add(g: dict[str, Any], r: dict[str, Any], o: dict[str, Any]) -> None:
         fs = 62.5
@@ -464,7 +478,7 @@ def summarize(
         spec = r["spec"]
         key = spec["material"] + ("" if spec.get("speed_fraction") is None else f"@MV{r['speed_fraction']:g}")
         if spec["detector"] == "force":
-            key += f"@force{spec['force_threshold_n']:g}N"
+            key += f"@force{spec['force_threshold_n']:g}N-own-run"
         g = groups.setdefault(key, _group(spec["material"], r["speed_fraction"], r["threshold"], spec["detector"]))
         stored = {
             "stop_index": r["stop_index"],
@@ -758,3 +772,114 @@ def groups_markdown(groups: dict[str, dict[str, Any]]) -> str:
             f"| {name} | {thr} | {g['trials']} | {zeta} | {g['collisions']} | {g['no_stop']} | {st} | {fa} | {rate} |"
         )
     return "\n".join(lines)
+
+
+# -- the results page ---------------------------------------------------------------------------
+
+#: The paper's reported medians of ζ (cm) and its calibrations D = {MV*, T*, z̄} where given.
+PAPER_MEDIAN_ZETA_CM = {"sand": 4.2, "cat_litter": 4.5, "cassia_seed": 2.7, "soybean": 1.3}
+PAPER_SAND_D = {"speed_fraction": 0.2, "period_samples": 439, "threshold": 3.9}
+PAPER_SAND_TABLE1 = {
+    0.2: (0.9191, 3.9),
+    0.3: (1.3739, 7.0),
+    0.4: (1.4695, 8.7),
+    0.5: (1.2284, 4.2),
+    0.6: (1.9801, 12.4),
+    0.7: (1.2498, 4.3),
+}
+
+
+def _calibration_table(doc: dict[str, Any]) -> str:
+    lines = ["| material | MV_i | T_i | RMSE | max z | paper (sand): RMSE, max z |", "|---|---|---|---|---|---|"]
+    for m, c in doc["calibrations"].items():
+        for row in c["sweep"]:
+            b = "**" if row["best"] else ""
+            paper = PAPER_SAND_TABLE1.get(round(row["speed_fraction"], 1)) if m == "sand" else None
+            p = "" if paper is None else f"{paper[0]:.4f}, {paper[1]:.1f}"
+            lines.append(
+                f"| {m} | {b}{row['speed_fraction']:g}{b} | {row['period_samples']:.0f} | {b}{row['rmse']:.3f}{b} "
+                f"| {row['max_z']:.2f} | {p} |"
+            )
+    return "\n".join(lines)
+
+
+def _paper_table(doc: dict[str, Any]) -> str:
+    lines = [
+        "| material | D = {MV*, T*, z̄} here | median ζ here | median ζ, paper | collisions here | false alarms here |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m, c in doc["calibrations"].items():
+        d = c["calibration"]
+        g = doc["groups"].get(m)
+        if g is None:
+            continue
+        med = "–" if g["zeta_median_m"] is None else f"{100 * g['zeta_median_m']:.1f} cm"
+        fa = f"{g['false_alarms']}/{g['empty_runs']}" if g["empty_runs"] else "–"
+        lines.append(
+            f"| {m} | {{{d['speed_fraction']:g}, {d['period_samples']:.0f}, {d['threshold']:.2f}}} | {med} "
+            f"| ≈ {PAPER_MEDIAN_ZETA_CM.get(m, float('nan')):g} cm | {g['collisions']}/{g['trials']} | {fa} |"
+        )
+    return "\n".join(lines)
+
+
+def _sweep_table(doc: dict[str, Any], factors: Sequence[float] = (1.0, 1.2, 1.5, 2.0)) -> str:
+    head = " | ".join(f"× {f:g}" for f in factors)
+    lines = [f"| group (ζ median / collisions / false alarms) | {head} |", "|---" * (len(factors) + 1) + "|"]
+    for k, rows in doc["threshold_sweep"].items():
+        cells = []
+        for f in factors:
+            row = next((r for r in rows if abs(r["factor"] - f) < 1e-9), None)
+            if row is None:
+                cells.append("–")
+                continue
+            med = "–" if row["zeta_median_m"] is None else f"{100 * row['zeta_median_m']:.1f} cm"
+            fa = f"{row['false_alarms']}/{row['empty_runs']}" if row["empty_runs"] else "–"
+            cells.append(f"{med} / {row['collisions']}/{row['trials']} / {fa}")
+        lines.append(f"| {k.replace('@', ' ')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+RESULTS_TABLES: dict[str, Callable[[dict[str, Any]], str]] = {
+    "groups": lambda doc: groups_markdown(doc["groups"]),
+    "paper": _paper_table,
+    "calibration": _calibration_table,
+    "sweep": _sweep_table,
+}
+
+
+def fill_results_page(text: str, doc: dict[str, Any]) -> str:
+    """``text`` (Markdown) with each region between ``<!-- table:NAME -->`` and
+    ``<!-- /table -->`` replaced by that table made from ``doc`` (a study's summary.json):
+    ``groups``, ``paper``, ``calibration``, ``sweep``. A page is up to date when this returns
+    it unchanged."""
+    import re
+
+    def repl(m: re.Match[str]) -> str:
+        name = m.group(1)
+        if name not in RESULTS_TABLES:
+            raise InvalidInputError(f"unknown table {name!r}; known: {', '.join(RESULTS_TABLES)}")
+        return f"<!-- table:{name} -->\n{RESULTS_TABLES[name](doc)}\n<!-- /table -->"
+
+    return re.sub(r"<!-- table:(\w+) -->\n.*?<!-- /table -->", repl, text, flags=re.S)
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    """``python -m grains.experiments PAGE.md [SUMMARY.json]``: fills the tables of a results
+    page from a study's summary (default: ``results/summary.json`` beside the page)."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m grains.experiments", description=_main.__doc__)
+    p.add_argument("page", help="the Markdown page with <!-- table:NAME --> ... <!-- /table --> regions")
+    p.add_argument("summary", nargs="?", help="summary.json of the study (default: results/summary.json beside it)")
+    a = p.parse_args(argv)
+    page = Path(a.page)
+    summary = Path(a.summary) if a.summary else page.parent / "results" / "summary.json"
+    text = page.read_text(encoding="utf-8")
+    new = fill_results_page(text, json.loads(summary.read_text(encoding="utf-8")))
+    page.write_text(new, encoding="utf-8")
+    print(f"{page}: {'updated' if new != text else 'already up to date'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

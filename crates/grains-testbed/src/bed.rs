@@ -580,7 +580,17 @@ impl SettledBed {
             spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
         world.add_box(&spec, spec.size_m[2]);
-        world.add_objects(&all_placed);
+        // The objects hold still while the grains settle around them (a heavy object would
+        // sink into the gap under it, and the bed records objects at their placed poses).
+        let held: Vec<PlacedObject> = all_placed
+            .iter()
+            .map(|o| {
+                let mut o = o.clone();
+                o.spec.density_kg_m3 = None;
+                o
+            })
+            .collect();
+        world.add_objects(&held);
         let mut moving = Vec::new();
         let handles: Vec<(RigidBodyHandle, bool)> = kept
             .iter()

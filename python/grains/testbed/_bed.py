@@ -77,7 +77,11 @@ def _cache_lock(path: Path | None) -> Iterator[None]:
         yield  # no locking here (not POSIX, or an unwritable cache): at worst settled twice
         return
     with f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX)
+        except OSError:
+            yield  # a file system without locks (some network mounts): unlocked
+            return
         try:
             yield
         finally:

@@ -133,7 +133,8 @@ def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys):
     assert g["trials"] == 1 and g["empty_runs"] == 1
     assert "sand@force15N" in summary["groups"]
     assert summary["calibrations"]["sand"]["calibration"]["threshold"] > 0
-    assert (out / "zeta_boxplot.png").exists() and (out / "trials" / "sand-00-object.json").exists()
+    assert (out / "zeta_boxplot.png").exists() and (out / "threshold_sweep.png").exists()
+    assert (out / "trials" / "sand-00-object.json").exists()
     assert "median ζ" in text
     # run again: everything is skipped
     assert main(["experiment", "--quick", "--workers", "2", "--out", str(out), "--quiet"]) == EXIT_OK

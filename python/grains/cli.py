@@ -221,15 +221,15 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     )
     print(ex.format_groups(doc["groups"]))
     png = ex.plot_zeta_boxplot(doc["groups"], out / "zeta_boxplot.png")
-    print(f"wrote {out / 'summary.json'} and {png}")
+    sweep = ex.plot_threshold_sweep(doc["threshold_sweep"], out / "threshold_sweep.png")
+    print(f"wrote {out / 'summary.json'}, {png} and {sweep}")
     if log_dir is not None:
         from grains.replay import plot_log
 
         first = next((r for r in results if r["spec"]["material"] == "sand" and not r["spec"]["empty"]), None)
-        for r in [first]:
-            if r is not None and (log_dir / f"{r['trial']}.npz").exists():
-                fig = plot_log(log_dir / f"{r['trial']}.npz", out / f"{r['trial']}.png", calibration=cals["sand"])
-                print(f"wrote {fig}")
+        if first is not None and (log_dir / f"{first['trial']}.npz").exists():
+            fig = plot_log(log_dir / f"{first['trial']}.npz", out / f"{first['trial']}.png", calibration=cals["sand"])
+            print(f"wrote {fig}")
     return EXIT_OK
 
 

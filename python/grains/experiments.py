@@ -697,6 +697,10 @@ def plot_zeta_boxplot(groups: dict[str, dict[str, Any]], path: str | os.PathLike
             fontsize=7,
             annotation_clip=False,
         )
+    paper = [(i, PAPER_MEDIAN_ZETA_CM[k]) for i, k in enumerate(keys, 1) if k in PAPER_MEDIAN_ZETA_CM]
+    if paper:
+        ax.scatter(*zip(*paper, strict=True), marker="D", s=40, color="tab:red", zorder=4, label="paper's median")
+        ax.legend(fontsize=8, loc="upper right")
     ax.set_ylabel("sensing range ζ (cm)")
     ax.set_title("GRAINS on the test bed: proximity sensing range per material")
     ax.set_ylim(bottom=0)

@@ -684,12 +684,13 @@ def plot_zeta_boxplot(groups: dict[str, dict[str, Any]], path: str | os.PathLike
     keys = [k for k, g in groups.items() if g["detector"] == "grains" and g["trials"]]
     fig, ax = plt.subplots(figsize=(1.8 * max(3, len(keys)) + 1, 4.5), constrained_layout=True)
     data = [np.asarray(groups[k]["zeta_m"]) * 100 for k in keys]
-    ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=[k.replace("@", "\n") for k in keys])
+    ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=[k.replace("@", " ") for k in keys])
     for i, k in enumerate(keys, 1):
         g = groups[k]
         ax.scatter(np.full(len(data[i - 1]), i), data[i - 1], s=10, color="tab:blue", alpha=0.6, zorder=3)
         ax.annotate(
-            f"{g['collisions']}/{g['trials']} collided\n{g['false_alarms']}/{g['empty_runs']} false alarms",
+            f"{g['collisions']}/{g['trials']} collided\n"
+            + (f"{g['false_alarms']}/{g['empty_runs']} false alarms" if g["empty_runs"] else "no empty runs"),
             (i, 0),
             xytext=(0, -38),
             textcoords="offset points",

@@ -37,6 +37,7 @@ import numpy as np
 import grains
 from grains._errors import InvalidInputError
 from grains.calibration import pattern_samples
+from grains.plots import save_figure
 
 __all__ = ["TrialSpec", "run_trial", "run_study", "material_trials", "make_executor", "summarize"]
 
@@ -666,11 +667,7 @@ def plot_threshold_sweep(sweep: dict[str, list[dict[str, Any]]], path: str | os.
         if j == 0:
             ax.set_ylabel("fraction")
     fig.suptitle("The same runs at other thresholds")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_zeta_boxplot(groups: dict[str, dict[str, Any]], path: str | os.PathLike[str]) -> Path:
@@ -705,11 +702,7 @@ def plot_zeta_boxplot(groups: dict[str, dict[str, Any]], path: str | os.PathLike
     ax.set_ylabel("sensing range ζ (cm)")
     ax.set_title("GRAINS on the test bed: proximity sensing range per material")
     ax.set_ylim(bottom=0)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=120)
 
 
 def write_summary(

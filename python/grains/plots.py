@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["plot_detection"]
+__all__ = ["plot_detection", "save_figure"]
 
 
 def plot_detection(
@@ -59,8 +61,15 @@ def plot_detection(
             ax.axvline(t[contact_index], color="tab:purple", lw=1.2, ls=":", label="contact")
         ax.legend(loc="upper left", fontsize=8)
     ax_f.set_title(title)
+    return save_figure(fig, path, dpi=120)
+
+
+def save_figure(fig: Any, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:
+    """Writes ``fig`` as a PNG to ``path`` (making its folder), closes it; returns the path."""
+    import matplotlib.pyplot as plt
+
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out

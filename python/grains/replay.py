@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from grains._errors import InvalidInputError
+from grains.plots import save_figure
 
 __all__ = ["read_force_log", "write_force_csv", "replay", "ReplayResult", "plot_run", "plot_log"]
 
@@ -238,11 +239,7 @@ def plot_run(
     plot_top_view(log, ax=ax_d, title="(d) top view")
     if title:
         fig.suptitle(title)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_log(

@@ -560,8 +560,9 @@ impl SettledBed {
         spec.objects.extend(objects.iter().cloned());
         spec.validate()?;
         let m = &spec.material;
-        let placed: Vec<PlacedObject> =
-            objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        let all_placed: Vec<PlacedObject> =
+            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        let placed = &all_placed[self.spec.objects.len()..];
         // A grain overlaps an object when its bounding sphere reaches into the object's
         // footprint anywhere in the grain's height range.
         let overlap_or_reach = |g: &Grain, extra: f64| {
@@ -576,8 +577,6 @@ impl SettledBed {
         };
         let kept: Vec<Grain> = self.grains.iter().filter(|g| !overlap_or_reach(g, 0.0)).copied().collect();
         let reach = BURY_REACH_DIAMETERS * m.grain_diameter_m;
-        let all_placed: Vec<PlacedObject> =
-            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
         world.add_box(&spec, spec.size_m[2]);
         // The objects hold still while the grains settle around them (a heavy object would

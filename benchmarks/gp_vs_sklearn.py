@@ -156,7 +156,7 @@ def hour_replay() -> float:
     timed = 2
     sk_times = sklearn_loop_refit_times(f, timed)
     sk_total = float(np.mean(sk_times)) * refits
-    det = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD)
+    det = grains.ProximityDetector(threshold=3.9, period_samples=PERIOD)
     ours, result = once(lambda: det.run(t_s, fx, fy))
     row(
         "one hour (225 000 samples), stride M* = 1000",
@@ -172,7 +172,7 @@ def stride_one(sk_warm_refit_s: float) -> None:
     n = int(5 * 60 * FS)  # five minutes
     f = force(n, seed=2)
     t_s, fx, fy = stream(f)
-    det = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=1)
+    det = grains.ProximityDetector(threshold=3.9, period_samples=PERIOD, stride=1)
     ours, result = once(lambda: det.run(t_s, fx, fy))
     row(
         "five minutes (18 750 samples), stride 1",
@@ -199,7 +199,7 @@ def detection() -> None:
             t_s, fx, fy = stream(force(onset + 800, seed=seed, onset=onset, slope=slope))
             cells = []
             for stride in (1000, 1):
-                r = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=stride).run(t_s, fx, fy)
+                r = grains.ProximityDetector(threshold=3.9, period_samples=PERIOD, stride=stride).run(t_s, fx, fy)
                 if r.stop_index is None:
                     cells.append("no alarm")
                 elif r.stop_index < onset:
@@ -215,7 +215,7 @@ def detection() -> None:
     t_s, fx, fy = stream(force(n, seed=20))
     cells = []
     for stride in (1000, 1):
-        r = grains.ProximityDetector(threshold=3.9, periodicity=PERIOD, stride=stride).run(t_s, fx, fy)
+        r = grains.ProximityDetector(threshold=3.9, period_samples=PERIOD, stride=stride).run(t_s, fx, fy)
         z = r.z[np.isfinite(r.z)]
         cells.append(f"max z {z.max():.2f}, rms {np.sqrt(np.mean(z**2)):.2f}")
     print(f"{'no rise, seed 20':34s} {cells[0]:>22s} {cells[1]:>22s}")

@@ -78,14 +78,18 @@ def test_gp_bad_theta():
         dict(stride=0),
         dict(stride=300),
         dict(threshold=np.nan),
-        dict(periodicity=-5.0),
-        dict(variance=0.0),
+        dict(period_samples=-5.0),
+        dict(gp=grains.GaussianProcess(variance=0.0)),
         dict(max_gap_s=0.0),
-        dict(periodicity_bounds=(1.0,)),
+        dict(gp=grains.GaussianProcess(periodicity_bounds=(1.0,))),
+        dict(gp=grains.GaussianProcess(periodicity=49.0)),  # the detector's period is period_samples
+        dict(gp=grains.GaussianProcess(engine="magic")),
+        dict(gp=grains.GaussianProcess(max_iter=True)),
+        dict(gp="not a GaussianProcess"),
     ],
 )
 def test_detector_bad_settings(kw):
-    args = dict(threshold=3.0, periodicity=50.0, window=400, horizon=200)
+    args = dict(threshold=3.0, period_samples=50.0, window=400, horizon=200)
     args.update(kw)
     with pytest.raises(grains.InvalidInputError):
         grains.ProximityDetector(**args)
@@ -97,7 +101,7 @@ def test_detector_bad_settings(kw):
     ids=["negative-window", "negative-horizon", "negative-stride", "huge-window", "huge-horizon"],
 )
 def test_detector_sizes_are_checked_before_allocating(kw):
-    args = dict(threshold=3.0, periodicity=50.0, window=400, horizon=200)
+    args = dict(threshold=3.0, period_samples=50.0, window=400, horizon=200)
     args.update(kw)
     with pytest.raises(grains.InvalidInputError):
         grains.ProximityDetector(**args)
@@ -128,7 +132,7 @@ def test_large_prediction_sets_are_blocked_not_materialised():
 
 
 def test_detector_bad_samples_change_nothing():
-    d = grains.ProximityDetector(threshold=3.0, periodicity=50.0, window=10, horizon=5)
+    d = grains.ProximityDetector(threshold=3.0, period_samples=50.0, window=10, horizon=5)
     d.push(0.0, 1.0, 0.0)
     d.push(0.016, 1.0, 0.0)
     with pytest.raises(grains.TimestampError, match="backwards"):
@@ -144,7 +148,7 @@ def test_detector_bad_samples_change_nothing():
 
 
 def test_detector_run_bad_arrays():
-    d = grains.ProximityDetector(threshold=3.0, periodicity=50.0, window=10, horizon=5)
+    d = grains.ProximityDetector(threshold=3.0, period_samples=50.0, window=10, horizon=5)
     t = np.arange(20) / 62.5
     with pytest.raises(ValueError, match="length"):
         d.run(t, np.ones(20), np.ones(19))

@@ -242,6 +242,42 @@ def test_summary_is_json_serialisable(cal):
     json.dumps(cal._content())
 
 
+def test_operating_point_is_the_smallest_rmse_and_z_bar_its_max_z():
+    from grains.calibration import SweepRow, operating_point
+
+    rows = [
+        SweepRow(mv, 100.0, 200, rmse, mz, 10, 400, {})
+        for mv, rmse, mz in ((0.2, 1.3, 5.0), (0.3, 0.9, 3.1), (0.4, 1.1, 2.0))
+    ]
+    assert operating_point(rows) == 1
+    rep = calibrate(_recorded((0.3, 0.5)), speed_fractions=(0.3, 0.5), material="x", progress=False)
+    k = operating_point(rep.rows)
+    assert rep.rows[k].best and rep.calibration.speed_fraction == rep.rows[k].speed_fraction
+    assert rep.calibration.threshold == rep.rows[k].max_z
+    with pytest.raises(InvalidInputError):
+        operating_point([])
+
+
+def test_a_material_name_is_not_a_source():
+    with pytest.raises(InvalidInputError, match="GranularBed"):
+        calibrate("sand", speed_fractions=(0.2,))
+
+
+def test_detector_takes_the_fitted_kernel_as_its_gp_template(cal):
+    gp = cal.gp()
+    assert gp is not None and gp.periodicity is None
+    assert (gp.variance, gp.length_scale, gp.noise_level) == tuple(
+        cal.kernel[k] for k in ("variance", "length_scale", "noise_level")
+    )
+    det = cal.detector()
+    assert (det.period_samples, det.window, det.horizon, det.threshold) == (
+        cal.period_samples,
+        cal.window,
+        cal.horizon,
+        cal.threshold,
+    )
+
+
 # -- on the test bed ---------------------------------------------------------------------------
 
 

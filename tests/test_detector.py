@@ -25,7 +25,11 @@ def stream(n=1600, period=80.0, ramp_at=1100, slope=0.01, seed=0, noise=0.05):
 
 def detector(**kw):
     args = dict(
-        threshold=4.0, periodicity=80.0, window=400, horizon=200, variance=0.3, length_scale=1.0, noise_level=0.01
+        threshold=4.0,
+        period_samples=80.0,
+        window=400,
+        horizon=200,
+        gp=grains.GaussianProcess(variance=0.3, length_scale=1.0, noise_level=0.01),
     )
     args.update(kw)
     return grains.ProximityDetector(**args)
@@ -58,7 +62,7 @@ def test_push_by_push_equals_run():
         dec = d.push(t[i], fx[i], fy[i])
         states.append(dec.state)
         np.testing.assert_equal([dec.z, dec.mean, dec.std], [r.z[i], r.mean[i], r.std[i]])
-        assert dec.force_n == pytest.approx(np.hypot(fx[i], fy[i]), rel=1e-15)
+        assert dec.force_magnitude_n == pytest.approx(np.hypot(fx[i], fy[i]), rel=1e-15)
     assert d.alarm_index == r.stop_index
     assert states[0] == "warming_up" and states[500] == "clear" and states[-1] == "proximity"
 
@@ -127,7 +131,28 @@ def test_detector_repr_and_settings():
     d = detector(stride=50)
     assert "ProximityDetector(threshold=4" in repr(d)
     assert (d.window, d.horizon, d.stride, d.optimize) == (400, 200, 50, True)
-    assert grains.ProximityDetector(threshold=3.9, periodicity=438.6).stride == 1000
+    assert grains.ProximityDetector(threshold=3.9, period_samples=438.6).stride == 1000
+    assert d.period_samples == 80.0 and "period_samples=80" in repr(d)
+
+
+def test_gp_settings_template_is_read_once_and_fully():
+    """The detector reads its GP settings from one GaussianProcess: the same stream with the
+    template's bounds spelled out as the detector's defaults gives the same z bit for bit, and
+    a template setting changes the result (so it is read)."""
+    t, fx, fy = stream(n=1300, ramp_at=1000, seed=5)
+    base = detector().run(t, fx, fy)
+    spelled = grains.GaussianProcess(
+        variance=0.3,
+        length_scale=1.0,
+        noise_level=0.01,
+        length_scale_bounds=(0.2, 1e5),
+        variance_bounds=(1e-5, 1e5),
+        noise_level_bounds=(1e-5, 1e5),
+        periodicity_bounds=(80.0 * (1 - 0.1), 80.0 * (1 + 0.1)),
+    )
+    np.testing.assert_array_equal(detector(gp=spelled).run(t, fx, fy).z, base.z)
+    other = detector(gp=grains.GaussianProcess(variance=0.3, length_scale=1.0, noise_level=0.01, normalize_y=True))
+    assert not np.array_equal(other.run(t, fx, fy).z[400:], base.z[400:], equal_nan=True)
 
 
 def test_preprocessing_only_when_given():

@@ -76,6 +76,6 @@ def test_results_page_matches_the_committed_study():
     text = page.read_text(encoding="utf-8")
     doc = json.loads(summary.read_text(encoding="utf-8"))
     assert text.count("<!-- table:") >= 4
-    assert fill_results_page(text, doc) == text, "regenerate the tables: python -m grains.experiments docs/results.md"
+    assert fill_results_page(text, doc) == text, "regenerate the tables: grains results-page docs/results.md"
     for fig in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
         assert (page.parent / fig).exists(), fig

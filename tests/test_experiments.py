@@ -15,7 +15,11 @@ testbed = pytest.importorskip(
 import grains  # noqa: E402
 from grains import InvalidInputError, calibrate  # noqa: E402
 from grains.experiments import (  # noqa: E402
+    FixedAlarm,
+    Outcome,
     Profile,
+    Record,
+    TrialResult,
     TrialSpec,
     groups_markdown,
     material_trials,
@@ -48,49 +52,48 @@ def _spec(**kw) -> TrialSpec:
 
 def test_trial_with_a_cylinder_stops_or_collides_and_logs_replay_identically(tmp_path, cal):
     r = run_trial(_spec(seed=1, trial_id="t1"), cal, out_dir=tmp_path, figure=True, progress=False)
-    assert r["stop_index"] is not None or r["collided"]
-    if r["stop_index"] is not None:
-        assert r["sensing_range_m"] == pytest.approx(r["gap_at_stop_m"] + testbed.PROBE_RADIUS_M)
+    assert r.stop_index is not None or r.collided
+    if r.stop_index is not None:
+        assert r.sensing_range_m == pytest.approx(r.gap_at_stop_m + testbed.PROBE_RADIUS_M)
     assert (tmp_path / "t1.png").stat().st_size > 10_000
+    # What is returned is what is stored, and reads back equal.
+    assert TrialResult.from_json(json.loads(json.dumps(r.to_json()))) == r
     # replaying the saved log through a fresh detector gives the live run's decisions
     log = testbed.ProbeLog.load(tmp_path / "t1.npz")
-    rr = replay(log.t_s, log.force_n, cal.detector())
+    rr = replay(log.t_s, log.force_xy_n, cal.detector())
     np.testing.assert_array_equal(rr.z, log.z)
     assert list(rr.state) == list(log.state)
     assert rr.stop_index == log.stop_index
     # The run went on past the alarm; the stop is its first alarm before contact.
     end = len(log) if log.contact_index is None else log.contact_index
-    over = np.flatnonzero(np.nan_to_num(log.z[:end], nan=-np.inf) >= r["threshold"])
-    assert r["stop_index"] == (int(over[0]) if len(over) else None)
-    assert r["collided"] == (r["stop_index"] is None and log.contact_index is not None)
+    over = np.flatnonzero(np.nan_to_num(log.z[:end], nan=-np.inf) >= r.threshold)
+    assert r.stop_index == (int(over[0]) if len(over) else None)
+    assert r.collided == (r.stop_index is None and log.contact_index is not None)
     # The same run at other thresholds, from its records, as from the log itself.
-    assert outcome_at(r, r["threshold"]) == {
-        "stop_index": r["stop_index"],
-        "sensing_range_m": r["sensing_range_m"],
-        "collided": r["collided"],
-        "alarm": r["stop_index"] is not None,
-    }
-    never = outcome_at(r, r["max_z"] + 1)
-    assert never["stop_index"] is None and never["collided"] == (log.contact_index is not None)
+    assert outcome_at(r, r.threshold) == Outcome(
+        stop_index=r.stop_index, sensing_range_m=r.sensing_range_m, collided=r.collided, alarm=r.stop_index is not None
+    )
+    never = outcome_at(r, r.max_z + 1)
+    assert never.stop_index is None and never.collided == (log.contact_index is not None)
     fmag = log.force_magnitude_n[:end]
     for f in (0.5 * fmag.max(), 0.9 * fmag.max(), 15.0):
         o = outcome_at(r, f, signal="force")
         k = np.flatnonzero(fmag >= f)
-        assert o["stop_index"] == (int(k[0]) if len(k) else None)
+        assert o.stop_index == (int(k[0]) if len(k) else None)
         if len(k):
-            assert o["sensing_range_m"] == pytest.approx(log.gap_m[k[0]] + testbed.PROBE_RADIUS_M)
+            assert o.sensing_range_m == pytest.approx(log.gap_m[k[0]] + testbed.PROBE_RADIUS_M)
 
 
 def test_study_writes_each_result_and_resumes(tmp_path, cal):
     trials = [_spec(seed=2, trial_id="a-object"), _spec(seed=2, trial_id="a-empty", empty=True)]
     seen = []
     res = run_study(trials, {"sand": cal}, tmp_path, workers=2, progress=False, on_result=seen.append)
-    assert {r["trial"] for r in res} == {"a-object", "a-empty"} and len(seen) == 2
+    assert {r.trial for r in res} == {"a-object", "a-empty"} and len(seen) == 2
     for t in trials:
         stored = json.loads((tmp_path / f"{t.name()}.json").read_text())
         assert stored["trial"] == t.name()
-    empty = next(r for r in res if r["spec"]["empty"])
-    assert not empty["collided"] and empty["samples"] == empty["planned_samples"] or empty["false_alarm"]
+    empty = next(r for r in res if r.empty)
+    assert not empty.collided and empty.samples == empty.planned_samples or empty.false_alarm
     # a second run skips both (nothing is submitted: the executor is never made)
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
     assert len(seen) == 2 and again == res
@@ -100,7 +103,7 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     stale["spec"]["seed"] = 99
     f.write_text(json.dumps(stale))
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
-    assert [r["trial"] for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 2
+    assert [r.trial for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 2
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
 
@@ -109,8 +112,8 @@ def test_study_on_a_dask_local_cluster(tmp_path, cal):
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
         res = run_study([_spec(seed=3, trial_id="d-object")], {"sand": cal}, tmp_path, scheduler=lc.scheduler_address)
-    assert res[0]["trial"] == "d-object" and (tmp_path / "d-object.json").exists()
-    assert res[0]["stop_index"] is not None or res[0]["collided"]
+    assert res[0].trial == "d-object" and (tmp_path / "d-object.json").exists()
+    assert res[0].stop_index is not None or res[0].collided
 
 
 def test_bad_trials():
@@ -174,15 +177,42 @@ def test_full_study_plan():
 
 
 def _result(name, *, empty, z_records, force_records, contact, threshold=4.0, material="sand", mv=None):
-    """A trial result as run_trial stores it, for a made-up run (gaps in m, R = probe radius)."""
-    spec = dataclasses.asdict(TrialSpec(material=material, trial_id=name, empty=empty, speed_fraction=mv))
-    r = {"spec": spec, "trial": name, "threshold": threshold, "speed_fraction": 0.7 if mv is None else mv}
-    r.update(z_records=z_records, force_records=force_records, contact_index=contact)
-    r.update(samples=1000, scored_samples=750, max_force_n=max(f[1] for f in force_records))
+    """A trial result as run_trial makes it, for a made-up run (gaps in m, R = probe radius)."""
+    spec = TrialSpec(material=material, trial_id=name, empty=empty, speed_fraction=mv)
+    r = TrialResult(
+        trial=name,
+        spec=spec,
+        speed_fraction=0.7 if mv is None else mv,
+        threshold=threshold,
+        sensing_range_m=None,
+        collided=False,
+        false_alarm=False,
+        stop_index=None,
+        stop_t_s=None,
+        contact_index=contact,
+        gap_at_stop_m=None,
+        alarm_episodes=0,
+        scored_samples=750,
+        max_z=max(v for _, v, _ in z_records),
+        fixed_alarm=None,
+        max_force_n=max(f[1] for f in force_records),
+        z_records=tuple(Record(*x) for x in z_records),
+        force_records=tuple(Record(*x) for x in force_records),
+        samples=1000,
+        planned_samples=1000,
+        wall_s=1.0,
+        run_wall_s=1.0,
+        software_version=grains.__version__,
+    )
     o = outcome_at(r, threshold)
-    r.update(stop_index=o["stop_index"], sensing_range_m=o["sensing_range_m"], collided=o["collided"])
-    r["alarm_episodes"] = int(o["alarm"])
-    return r
+    return dataclasses.replace(
+        r,
+        stop_index=o.stop_index,
+        sensing_range_m=o.sensing_range_m,
+        collided=o.collided,
+        false_alarm=empty and o.alarm,
+        alarm_episodes=int(o.alarm),
+    )
 
 
 def test_outcomes_baselines_and_sweep_from_records():
@@ -195,15 +225,17 @@ def test_outcomes_baselines_and_sweep_from_records():
         force_records=[[0, 2.0, 0.10], [950, 16.0, 0.002]],
         contact=960,
     )
-    assert a["sensing_range_m"] == pytest.approx(0.03 + R) and not a["collided"]
-    assert outcome_at(a, 9.0) == {"stop_index": None, "sensing_range_m": None, "collided": True, "alarm": False}
-    assert outcome_at(a, 6.0)["sensing_range_m"] == pytest.approx(0.01 + R)
-    assert outcome_at(a, 15.0, signal="force")["stop_index"] == 950
-    assert outcome_at(a, 1.0, signal="force")["stop_index"] == 0  # stops at once
+    assert a.sensing_range_m == pytest.approx(0.03 + R) and not a.collided
+    assert outcome_at(a, 9.0) == Outcome(stop_index=None, sensing_range_m=None, collided=True, alarm=False)
+    assert outcome_at(a, 6.0).sensing_range_m == pytest.approx(0.01 + R)
+    assert outcome_at(a, 15.0, signal="force").stop_index == 950
+    assert outcome_at(a, 1.0, signal="force").stop_index == 0  # stops at once
+    with pytest.raises(InvalidInputError, match="signal"):
+        outcome_at(a, 1.0, signal="torque")
     e = _result("e", empty=True, z_records=[[250, 4.2, 0.1]], force_records=[[0, 1.5, 0.1]], contact=None)
-    assert e["stop_index"] == 250 and e["sensing_range_m"] is None and not e["collided"]
+    assert e.stop_index == 250 and e.sensing_range_m is None and not e.collided
     g = summarize([a, e], force_thresholds=(15.0, 20.0))
-    assert g["sand"]["trials"] == 1 and g["sand"]["false_alarms"] == 1 and g["sand"]["zeta_m"] == [a["sensing_range_m"]]
+    assert g["sand"]["trials"] == 1 and g["sand"]["false_alarms"] == 1 and g["sand"]["zeta_m"] == [a.sensing_range_m]
     assert g["sand@force15N"]["zeta_m"] == [pytest.approx(0.002 + R)] and g["sand@force15N"]["false_alarms"] == 0
     assert g["sand@force20N"]["collisions"] == 1
     sweep = threshold_sweep([a, e], factors=(1.0, 1.2, 2.5))["sand"]
@@ -211,11 +243,31 @@ def test_outcomes_baselines_and_sweep_from_records():
     assert [row["collisions"] for row in sweep] == [0, 0, 1]
     assert sweep[1]["zeta_median_m"] == pytest.approx(0.01 + R)
     # an alarm no z crossing explains (force limit, model fault) stops the run at any z̄
-    f = dict(a, fixed_alarm=[100, 0.09])
-    assert outcome_at(f, 9.0)["stop_index"] == 100 and outcome_at(f, 9.0)["sensing_range_m"] == pytest.approx(0.09 + R)
-    assert outcome_at(f, 15.0, signal="force")["stop_index"] == 950
+    f = dataclasses.replace(a, fixed_alarm=FixedAlarm(100, 0.09))
+    assert outcome_at(f, 9.0).stop_index == 100 and outcome_at(f, 9.0).sensing_range_m == pytest.approx(0.09 + R)
+    assert outcome_at(f, 15.0, signal="force").stop_index == 950
     # a threshold given twice is one group, counted once
     assert summarize([a], force_thresholds=(15.0, 15.0, 15))["sand@force15N"]["trials"] == 1
     md = groups_markdown(g)
     assert "| sand | z̄ = 4.00 | 1 | 3.5 cm (3.5–3.5) | 0 | 0 |" in md
     assert "| sand force20N | 20 N | 1 | – | 1 |" in md
+
+
+def test_stored_results_of_the_study_read_back_and_summarize_as_stored():
+    """The study's stored trials (docs/results) read as TrialResults, write back to the same
+    JSON, and summarise to exactly the groups and sweep of its summary.json."""
+    from pathlib import Path
+
+    from grains.experiments import load_results
+
+    root = Path(__file__).resolve().parents[1] / "docs" / "results"
+    doc = json.loads((root / "summary.json").read_text(encoding="utf-8"))
+    results = load_results(doc)
+    assert len(results) == len(doc["trials"]) > 100
+    for r, d in zip(results, doc["trials"], strict=True):
+        back = r.to_json()
+        back.pop("sample_rate_hz")  # recorded since; the stored trials are all at 62.5 Hz
+        assert back == d
+    groups = summarize(results, force_thresholds=doc["force_thresholds_n"])
+    assert json.loads(json.dumps(groups)) == doc["groups"]
+    assert json.loads(json.dumps(threshold_sweep(results))) == doc["threshold_sweep"]

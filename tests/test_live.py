@@ -25,7 +25,8 @@ def test_waiting_after_every_push_equals_the_synchronous_detector():
 
 def test_a_model_that_does_not_arrive_in_time_is_a_fault():
     # A dense refit of 1500 points takes far longer than pushing 20 samples.
-    sync = detector(window=1500, horizon=20, stride=10, engine="dense", optimize=False)
+    dense = grains.GaussianProcess(variance=0.3, length_scale=1.0, noise_level=0.01, engine="dense")
+    sync = detector(window=1500, horizon=20, stride=10, gp=dense, optimize=False)
     live = grains.LiveDetector(sync)
     t, fx, fy = stream(n=1600, ramp_at=10**9)
     decisions = [live.push(t[i], fx[i], fy[i]) for i in range(len(t))]

@@ -59,7 +59,7 @@ def test_replay_equals_the_live_push_loop():
     t, f = _stream(1200, T, 1, ramp_at=900)
 
     def det():
-        return grains.ProximityDetector(threshold=4.0, periodicity=T, window=250, horizon=125)
+        return grains.ProximityDetector(threshold=4.0, period_samples=T, window=250, horizon=125)
 
     live = det()
     decisions = [live.push(float(t[k]), float(f[k, 0]), float(f[k, 1])) for k in range(len(t))]
@@ -74,18 +74,20 @@ def test_cli_replay_csv_with_explicit_settings(tmp_path, capsys):
     t, f = _stream(1200, T, 2, ramp_at=900)
     p = write_force_csv(tmp_path / "log.csv", t, f)
     out = tmp_path / "decisions.csv"
-    code = main(["replay", str(p), "--threshold", "4", "--periodicity", str(T), "--window", "250", "--out", str(out)])
+    code = main(
+        ["replay", str(p), "--threshold", "4", "--period-samples", str(T), "--window", "250", "--out", str(out)]
+    )
     assert code == EXIT_OK
     text = capsys.readouterr().out
     assert "alarm (z_score)" in text
     lines = out.read_text().splitlines()
-    assert lines[0] == "t_s,force_n,mean_n,std_n,z,state" and len(lines) == 1201
+    assert lines[0] == "t_s,force_magnitude_n,mean_n,std_n,z,state" and len(lines) == 1201
 
 
 def test_cli_user_errors_exit_2_without_traceback(tmp_path, capsys):
     p = write_force_csv(tmp_path / "log.csv", *_stream(100, T, 3))
     assert main(["replay", str(tmp_path / "missing.csv")]) == EXIT_USER_ERROR
-    assert main(["replay", str(p), "--threshold", "4"]) == EXIT_USER_ERROR  # no --periodicity
+    assert main(["replay", str(p), "--threshold", "4"]) == EXIT_USER_ERROR  # no --period-samples
     assert main(["replay", str(p)]) == EXIT_USER_ERROR  # no material, no calibration
     bad = tmp_path / "bad.toml"
     bad.write_text("schema = 1")

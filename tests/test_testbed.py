@@ -11,6 +11,7 @@ testbed = pytest.importorskip(
     "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
 )
 
+import grains  # noqa: E402
 from grains import InvalidInputError  # noqa: E402
 from grains.testbed import (  # noqa: E402
     MATERIALS,
@@ -120,11 +121,11 @@ def test_same_seed_same_stream_bit_for_bit_and_seeds_differ():
     bed_b, b = _stream(0)
     for x, y in zip(bed_a.grains_(), bed_b.grains_(), strict=True):
         np.testing.assert_array_equal(x, y)
-    np.testing.assert_array_equal(a.force_n, b.force_n)
+    np.testing.assert_array_equal(a.force_xy_n, b.force_xy_n)
     np.testing.assert_array_equal(a.force_z_n, b.force_z_n)
-    assert np.abs(a.force_n).sum() > 0  # the grains do push on the probe
+    assert np.abs(a.force_xy_n).sum() > 0  # the grains do push on the probe
     _, c = _stream(1)
-    assert not np.array_equal(a.force_n, c.force_n)
+    assert not np.array_equal(a.force_xy_n, c.force_xy_n)
 
 
 def test_cached_bed_gives_the_same_stream(tmp_path, monkeypatch):
@@ -135,7 +136,7 @@ def test_cached_bed_gives_the_same_stream(tmp_path, monkeypatch):
     testbed._bed._MEMORY_CACHE.clear()
     assert list((tmp_path / "testbed").glob("bed-*.npz"))
     from_disk = GranularBed(seed=5, **SMALL).run_probe(path, depth_m=0.02, progress=False)
-    np.testing.assert_array_equal(fresh.force_n, from_disk.force_n)
+    np.testing.assert_array_equal(fresh.force_xy_n, from_disk.force_xy_n)
 
 
 def test_noise_and_offset():
@@ -144,7 +145,7 @@ def test_noise_and_offset():
     path = np.c_[x, np.full_like(x, 0.03)]
     clean = bed.run_probe(path, depth_m=0.02, progress=False)
     noisy = bed.run_probe(path, depth_m=0.02, noise_std_n=0.1, zero_offset_n=(1.0, -2.0), noise_seed=3, progress=False)
-    diff = noisy.force_n - clean.force_n - np.array([1.0, -2.0])
+    diff = noisy.force_xy_n - clean.force_xy_n - np.array([1.0, -2.0])
     assert 0.02 < diff.std() < 0.3
     np.testing.assert_array_equal(noisy.force_z_n, clean.force_z_n)
 
@@ -162,7 +163,7 @@ def test_run_log_fields_stop_and_save_load(tmp_path):
     assert log.sensing_range_m == pytest.approx(cyl.distance_m(tuple(log.xy_m[10])), abs=1e-9)
     np.testing.assert_allclose(log.gap_m, [cyl.distance_m(tuple(p)) - 0.005 for p in log.xy_m], atol=1e-9)
     assert log.t_s[1] == pytest.approx(0.016)
-    assert log.xy_m.shape == (11, 2) and log.force_n.shape == (11, 2)
+    assert log.xy_m.shape == (11, 2) and log.force_xy_n.shape == (11, 2)
     assert set(log.state) == {"clear", "proximity"}
     # Without stopping: it runs until the probe touches the cylinder, and ends there.
     x = np.linspace(0.015, 0.05, 45)
@@ -174,7 +175,7 @@ def test_run_log_fields_stop_and_save_load(tmp_path):
     f = tmp_path / "run.npz"
     log.save(f)
     back = ProbeLog.load(f)
-    for name in ("t_s", "xy_m", "force_n", "force_z_n", "gap_m", "state", "z", "dynamic_grains"):
+    for name in ("t_s", "xy_m", "force_xy_n", "force_z_n", "gap_m", "state", "z", "dynamic_grains"):
         np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
     assert (back.stop_index, back.contact_index, back.collided) == (10, None, False)
     assert back.sensing_range_m == log.sensing_range_m and back.meta == log.meta
@@ -193,9 +194,11 @@ def test_plot_top_view_png(tmp_path):
     x = np.linspace(0.015, 0.03, 10)
     log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=_AlarmAt(5), progress=False)
     out = tmp_path / "top.png"
-    bed.plot(log, out)
+    from grains.plots import plot_top_view
+
+    plot_top_view(log, bed=bed, path=out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    testbed.plot_top_view(log, path=tmp_path / "from_log.png")  # from the log alone
+    plot_top_view(log, path=tmp_path / "from_log.png")  # from the log alone
     assert (tmp_path / "from_log.png").stat().st_size > 1000
 
 
@@ -219,7 +222,7 @@ def test_drives_the_real_proximity_detector():
 
     bed = GranularBed(**SMALL)
     x = np.linspace(0.02, 0.04, 80)
-    det = grains.ProximityDetector(threshold=50.0, periodicity=40.0, window=40, horizon=20)
+    det = grains.ProximityDetector(threshold=50.0, period_samples=40.0, window=40, horizon=20)
     log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=det, progress=False)
     assert log.state[0] == "warming_up" and log.state[-1] in ("clear", "proximity")
     assert np.isnan(log.z[:39]).all() and np.isfinite(log.z[45:]).all()
@@ -227,7 +230,11 @@ def test_drives_the_real_proximity_detector():
 
 def test_bury_digs_an_object_into_a_settled_packing():
     bed = GranularBed(material="sand", seed=4, **SMALL)
-    p0, _, _ = bed.grains_()
+    with pytest.raises(grains.NotFittedError, match="settle"):
+        bed.grains_()  # settling takes tens of seconds: never as a side effect of a read
+    with pytest.raises(grains.NotFittedError):
+        _ = bed.n_grains_
+    p0, _, _ = bed.settle().grains_()
     cyl = BuriedCylinder(center_xy_m=(0.05, 0.03), radius_m=0.012, top_depth_m=0.008)
     buried = bed.bury(cyl)
     # The old bed is untouched; the new one has the object and fewer grains.

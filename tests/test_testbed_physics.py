@@ -61,7 +61,7 @@ def test_spiral_force_period_is_the_trajectory_period(short_bed):
     period = traj.period_samples
     path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(4.2 * period)]
     log = short_bed.run_probe(path, depth_m=0.04, progress=False)
-    lag = C.autocorrelation_peak(log.force_n[int(0.5 * period) :], period)
+    lag = C.autocorrelation_peak(log.force_xy_n[int(0.5 * period) :], period)
     print(
         f"\nspiral MV 0.7: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)"
     )
@@ -121,7 +121,7 @@ def test_full_spiral_period_mv02(full_bed):
     period = traj.period_samples
     path = np.asarray(traj.sample_positions((0.04, 0.07), (0.20, 0.07)))[: int(4.5 * period)]
     log = full_bed.run_probe(path, depth_m=0.04, progress=False)
-    lag = C.autocorrelation_peak(log.force_n[int(0.5 * period) :], period)
+    lag = C.autocorrelation_peak(log.force_xy_n[int(0.5 * period) :], period)
     print(
         f"\nspiral MV 0.2: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)"
     )
@@ -146,9 +146,9 @@ def test_full_cylinder_under_spiral(full_bed):
 
 @pytest.mark.slow
 def test_quick_start_demo(tmp_path):
-    from grains.testbed.demo import testbed_demo
+    from grains.demo import testbed_demo
 
     r = testbed_demo(tmp_path, progress=False)
-    print(f"\ndemo: z̄ = {r['threshold']:.2f}, ζ = {r['sensing_range_m']}, collided = {r['collided']}")
+    print(f"\ndemo: z̄ = {r.threshold:.2f}, ζ = {r.sensing_range_m}, collided = {r.collided}")
     assert (tmp_path / "demo_sand.png").stat().st_size > 1000
-    assert r["stop_index"] is not None or r["collided"]
+    assert r.stop_index is not None or r.collided

@@ -16,7 +16,12 @@ Main names:
 * :class:`GaussianProcess` — the GP itself, scikit-learn style.
 * :func:`calibrate` / :class:`Calibration` — D = {MV*, T*, z̄} for a material, its file, and
   the calibrations shipped for the test bed's presets.
+* :class:`ProbeLog` — the record of one probe run (test bed or arm) and its file.
 * :class:`GrainsError` — the base of every error raised here.
+
+The layers, each importing only those below it: the extension ``grains._grains`` and
+``grains._errors``; ``gp``, ``preprocess``, ``probelog``; ``calibration``; ``replay``;
+``testbed``; ``plots``; ``experiments``; ``demo``; ``cli``.
 """
 
 from __future__ import annotations
@@ -37,9 +42,11 @@ from grains._grains import (
     RunResult,
     SpiralTrajectory,
 )
+from grains._version import __version__
 from grains.calibration import Calibration, CalibrationReport, calibrate
 from grains.gp import GaussianProcess
 from grains.preprocess import ButterworthLowPass, ForcePipeline, Zeroing
+from grains.probelog import ProbeLog
 
 __all__ = [
     "ButterworthLowPass",
@@ -55,11 +62,12 @@ __all__ = [
     "LiveDetector",
     "NotFittedError",
     "NumericalError",
+    "ProbeLog",
     "ProximityDetector",
     "RunResult",
     "SpiralTrajectory",
     "TimestampError",
     "Zeroing",
+    "__version__",
     "calibrate",
 ]
-__version__ = "0.1.0"

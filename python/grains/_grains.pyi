@@ -9,7 +9,6 @@ __all__ = [
     "ButterworthLowPass",
     "Decision",
     "DEFAULT_ALPHA",
-    "default_bounds",
     "FittedGp",
     "ForcePipeline",
     "ForceThresholdDetector",
@@ -26,8 +25,6 @@ __all__ = [
     "Zeroing",
 ]
 DEFAULT_ALPHA: float
-
-def default_bounds(periodicity: float) -> tuple[list[float], list[float]]: ...
 
 @final
 class SpiralTrajectory:
@@ -69,14 +66,8 @@ class FittedGp:
         t: npt.ArrayLike,
         y: npt.ArrayLike,
         *,
-        hyper: list[float],
-        lower: list[float],
-        upper: list[float],
-        alpha: float,
-        normalize_y: bool,
-        engine: str,
+        gp: Any,
         optimize: bool,
-        max_iter: int,
     ) -> FittedGp: ...
     def predict(self, t_star: npt.ArrayLike, return_std: bool = False) -> Any: ...
     def log_marginal_likelihood(self, theta: list[float], eval_gradient: bool = False) -> Any: ...
@@ -98,7 +89,7 @@ class Decision:
     @property
     def index(self) -> int: ...
     @property
-    def force_n(self) -> float: ...
+    def force_magnitude_n(self) -> float: ...
     @property
     def z(self) -> float: ...
     @property
@@ -115,7 +106,7 @@ class Decision:
 @final
 class RunResult:
     @property
-    def force_n(self) -> npt.NDArray[np.float64]: ...
+    def force_magnitude_n(self) -> npt.NDArray[np.float64]: ...
     @property
     def z(self) -> npt.NDArray[np.float64]: ...
     @property
@@ -133,21 +124,12 @@ class ProximityDetector:
         cls,
         *,
         threshold: float,
-        periodicity: float,
+        period_samples: float,
         window: int = 2000,
         horizon: int = 1000,
         stride: int | None = None,
         optimize: bool = True,
-        variance: float = 1.0,
-        length_scale: float = 1.0,
-        noise_level: float = 0.1,
-        periodicity_bounds: tuple[float, float] | None = None,
-        variance_bounds: tuple[float, float] | None = None,
-        length_scale_bounds: tuple[float, float] | None = None,
-        noise_level_bounds: tuple[float, float] | None = None,
-        normalize_y: bool = False,
-        engine: str = "auto",
-        alpha: float = ...,
+        gp: Any = None,
         max_gap_s: float | None = ...,
         force_limit_n: float | None = ...,
         preprocess: ForcePipeline | None = None,
@@ -157,6 +139,8 @@ class ProximityDetector:
     def reset(self) -> None: ...
     @property
     def threshold(self) -> float: ...
+    @property
+    def period_samples(self) -> float: ...
     @property
     def window(self) -> int: ...
     @property
@@ -184,6 +168,8 @@ class LiveDetector:
     def reset(self) -> None: ...
     @property
     def threshold(self) -> float: ...
+    @property
+    def period_samples(self) -> float: ...
     @property
     def window(self) -> int: ...
     @property

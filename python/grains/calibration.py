@@ -48,6 +48,8 @@ import numpy as np
 
 from grains import _grains
 from grains._errors import CalibrationError, GrainsError, InvalidInputError
+from grains._version import __version__
+from grains.gp import GaussianProcess
 
 __all__ = [
     "Calibration",
@@ -56,6 +58,7 @@ __all__ = [
     "calibrate",
     "score_stream",
     "pattern_samples",
+    "operating_point",
     "DEFAULT_SPEED_FRACTIONS",
     "SCHEMA",
     "SCHEMA_VERSION",
@@ -70,12 +73,6 @@ _KERNEL_NAMES = ("variance", "length_scale", "periodicity", "noise_level")
 _SHIPPED = Path(__file__).with_name("calibrations")
 # Relative tolerance when comparing a file's trajectory and sample rate with the caller's.
 _MATCH_RTOL = 1e-9
-
-
-def _version() -> str:
-    import grains
-
-    return grains.__version__
 
 
 # ---------------------------------------------------------------------------------------------
@@ -117,7 +114,7 @@ def pattern_samples(period: float, pattern_loops: float) -> int:
 
 
 def score_stream(
-    force_n: Any,
+    force_xy_n: Any,
     *,
     period_samples: float,
     pattern_loops: float = 2.0,
@@ -127,19 +124,19 @@ def score_stream(
 ) -> SweepRow:
     """Fit pattern k, z-score pattern k+1 over one recorded empty-container stream.
 
-    ``force_n`` is (N, 2) (fx, fy) or (N,) force magnitudes, one row a sample. Returns the
+    ``force_xy_n`` is (N, 2) (fx, fy), N, or (N,) force magnitudes, one row a sample. Returns the
     RMSE and the largest of the z-scores, and the kernel fitted last. Raises
     :class:`InvalidInputError` if the stream holds fewer than two patterns.
     """
-    f = np.asarray(force_n, dtype=np.float64)
+    f = np.asarray(force_xy_n, dtype=np.float64)
     if f.ndim == 1:
         fx, fy = f, np.zeros_like(f)
     elif f.ndim == 2 and f.shape[1] == 2:
         fx, fy = f[:, 0], f[:, 1]
     else:
-        raise InvalidInputError(f"force_n must be (N, 2) or (N,), got shape {f.shape}")
+        raise InvalidInputError(f"force_xy_n must be (N, 2) or (N,), got shape {f.shape}")
     if not np.isfinite(f).all():
-        raise InvalidInputError("force_n holds NaN or Inf")
+        raise InvalidInputError("force_xy_n holds NaN or Inf")
     if not (math.isfinite(period_samples) and period_samples > 1):
         raise InvalidInputError(f"period_samples must be > 1, got {period_samples}")
     if not (math.isfinite(pattern_loops) and pattern_loops > 0):
@@ -152,7 +149,7 @@ def score_stream(
         )
     det = _grains.ProximityDetector(
         threshold=1e12,
-        periodicity=float(period_samples),
+        period_samples=float(period_samples),
         window=p,
         horizon=p,
         stride=p,
@@ -301,18 +298,29 @@ class Calibration:
             sample_rate_hz=self.sample_rate_hz,
         )
 
+    def gp(self) -> GaussianProcess | None:
+        """The GP-settings template of the detector (:class:`grains.GaussianProcess`, unfitted,
+        ``periodicity=None``): the kernel fitted last at MV* as its starting point, the
+        detector's defaults otherwise. None when the file holds no fitted kernel."""
+        if not all(k in self.kernel for k in ("variance", "length_scale", "noise_level")):
+            return None
+        return GaussianProcess(
+            variance=self.kernel["variance"],
+            length_scale=self.kernel["length_scale"],
+            noise_level=self.kernel["noise_level"],
+        )
+
     def detector(self, **overrides: Any) -> Any:
         """A :class:`grains.ProximityDetector` with z̄, T*, M and M* of this calibration (and the
-        fitted kernel as its starting point); keyword arguments override any of its options."""
+        fitted kernel as its starting point, :meth:`gp`); keyword arguments override any of its
+        options."""
         kw: dict[str, Any] = {
             "threshold": self.threshold,
-            "periodicity": self.period_samples,
+            "period_samples": self.period_samples,
             "window": self.window,
             "horizon": self.horizon,
+            "gp": self.gp(),
         }
-        for k in ("variance", "length_scale", "noise_level"):
-            if k in self.kernel:
-                kw[k] = self.kernel[k]
         kw.update(overrides)
         return _grains.ProximityDetector(**kw)
 
@@ -548,9 +556,13 @@ class CalibrationReport:
         return p
 
 
-#: A source of empty-container force streams: given the (N, 2) planned path at fs, returns the
-#: measured (N, 2) horizontal force (fx, fy), N, one row a sample (a robot, a simulator, ...).
-ProbeSource = Callable[[np.ndarray], Any]
+def operating_point(rows: Sequence[SweepRow]) -> int:
+    """The paper's choice of D from the sweep (*Generalization to Various GMs*): the index of the
+    row with the smallest z-score RMSE. Its speed fraction is MV*, its period T*, and its
+    largest z-score z̄ (nothing larger is normal in the empty container)."""
+    if not rows:
+        raise InvalidInputError("the sweep is empty")
+    return min(range(len(rows)), key=lambda k: rows[k].rmse)
 
 
 def _check_fractions(speed_fractions: Iterable[float]) -> list[float]:
@@ -569,7 +581,7 @@ def _check_fractions(speed_fractions: Iterable[float]) -> list[float]:
 
 
 def _recorded_stream(value: Any, mv: float) -> np.ndarray:
-    f = getattr(value, "force_n", value)
+    f = getattr(value, "force_xy_n", value)
     arr = np.asarray(f, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise InvalidInputError(f"the recorded stream at MV {mv} must be (N, 2) (fx, fy), got shape {arr.shape}")
@@ -588,7 +600,6 @@ def calibrate(
     max_speed_m_s: float | None = None,
     sample_rate_hz: float | None = None,
     material: str | None = None,
-    seed: int = 0,
     optimize: bool = True,
     progress: bool | None = None,
 ) -> CalibrationReport:
@@ -599,8 +610,10 @@ def calibrate(
     source
         Where the empty-container force streams come from:
 
-        * a material name (``"sand"``, ...: a :class:`grains.testbed.GranularBed` of that
-          preset with ``seed``, no objects) or a ``GranularBed`` without objects;
+        * a test bed without objects (a :class:`grains.testbed.GranularBed`, e.g.
+          ``GranularBed(material="sand", seed=0)``; ``grains calibrate --material sand`` makes
+          it), or anything with its ``size_m``, ``objects``, ``material``, ``seed``, ``settle()``
+          and ``run_probe(path, depth_m=...)``;
         * a callable ``source(path_xy) -> (N, 2) force`` that drives a real probe along the
           planned (N, 2) path at ``sample_rate_hz`` and returns fx, fy (N) per sample;
         * a mapping ``{speed_fraction: (N, 2) force or ProbeLog}`` of recorded streams (one per
@@ -620,8 +633,6 @@ def calibrate(
         Vmax and fs of eq:T_equation (defaults: the paper's 0.08968 m/s and 62.5 Hz).
     material : str, optional
         Name recorded in the calibration (default: the test bed's material, else "unknown").
-    seed : int, default 0
-        Seed of the test bed made from a material name.
     optimize : bool, default True
         Tune the kernel at each fit (warm-started), as the detector does.
     progress : bool, optional
@@ -670,13 +681,13 @@ def calibrate(
             return _recorded_stream(recorded[mv], mv)
 
     else:
-        bed = None
+        bed = source if hasattr(source, "run_probe") and hasattr(source, "size_m") else None
         if isinstance(source, str):
-            from grains.testbed import GranularBed
-
-            bed = GranularBed(material=source, seed=seed)
-        elif hasattr(source, "run_probe") and hasattr(source, "size_m"):
-            bed = source
+            raise InvalidInputError(
+                f"source {source!r}: a test-bed material is calibrated on a bed: "
+                f"calibrate(grains.testbed.GranularBed(material={source!r}, seed=0)), "
+                f"or `grains calibrate --material {source}`"
+            )
         if bed is not None:
             if bed.objects:
                 raise InvalidInputError("calibration needs an empty container: the bed has buried objects")
@@ -695,7 +706,7 @@ def calibrate(
 
             def probe(mv: float, path: np.ndarray) -> np.ndarray:
                 log = bed.run_probe(path, depth_m=depth_m, progress=progress)
-                return log.force_n
+                return log.force_xy_n
 
         elif callable(source):
             source_name = getattr(source, "__name__", type(source).__name__)
@@ -711,7 +722,7 @@ def calibrate(
 
         else:
             raise InvalidInputError(
-                "source must be a material name, a GranularBed, a callable path -> force, or a mapping "
+                "source must be a GranularBed, a callable path -> force, or a mapping "
                 f"{{speed_fraction: force}}; got {type(source).__name__}"
             )
 
@@ -743,14 +754,14 @@ def calibrate(
             print(
                 f"      RMSE {row.rmse:.4f}, max z {row.max_z:.2f} over {row.n_scored} scored samples", file=sys.stderr
             )
-    best = min(range(len(rows)), key=lambda k: rows[k].rmse)
+    best = operating_point(rows)
     rows = [SweepRow(**{**r.__dict__, "best": k == best}) for k, r in enumerate(rows)]
     win = rows[best]
     t_best = trajs[win.speed_fraction]
     cal = Calibration(
         speed_fraction=win.speed_fraction,
         period_samples=float(t_best.period_samples),
-        threshold=win.max_z,
+        threshold=win.max_z,  # z̄ of operating_point
         material=material or "unknown",
         circle_radius_m=float(t_best.circle_radius_m),
         advance_m=float(t_best.advance_m),
@@ -762,7 +773,7 @@ def calibrate(
         kernel=dict(win.hyperparameters),
         sweep=tuple(rows),
         source=source_name,
-        software_version=_version(),
+        software_version=__version__,
         created_utc=_dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
     )
     return CalibrationReport(rows=rows, calibration=cal, streams=streams)

@@ -71,7 +71,9 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         material = args.material or "unknown"
     else:
         _need_testbed("calibrating on a material")
-        source = args.material or "sand"
+        from grains.testbed import GranularBed
+
+        source = GranularBed(material=args.material or "sand", seed=args.seed)
         fractions = args.speed_fractions or list(grains.calibration.DEFAULT_SPEED_FRACTIONS)
         material = None
     report = calibrate(
@@ -83,7 +85,6 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         pattern_loops=args.pattern_loops,
         depth_m=args.depth_cm / 100,
         material=material,
-        seed=args.seed,
         progress=_progress(args),
     )
     print(report.table())
@@ -118,16 +119,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     out = Path(args.out)
     result = run_trial(spec, cal, out_dir=out, figure=True, progress=_progress(args))
-    zeta = result["sensing_range_m"]
+    zeta = result.sensing_range_m
     who = "GRAINS" if spec.detector == "grains" else f"the {spec.force_threshold_n:g} N force threshold"
-    if result["stop_index"] is not None:
-        print(f"{who} stopped the probe {result['stop_t_s']:.2f} s into the run: sensing range ζ = {100 * zeta:.1f} cm")
+    if result.stop_index is not None and zeta is not None:
+        print(f"{who} stopped the probe {result.stop_t_s:.2f} s into the run: sensing range ζ = {100 * zeta:.1f} cm")
     else:
         print(f"{who} raised no alarm")
-    print(f"collided: {'yes' if result['collided'] else 'no'}")
-    for key in ("figure", "log"):
-        if result.get(key):
-            print(f"wrote {result[key]}")
+    print(f"collided: {'yes' if result.collided else 'no'}")
+    for path in (result.figure, result.log):
+        if path:
+            print(f"wrote {path}")
     return EXIT_OK
 
 
@@ -136,11 +137,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     t, force, material = read_force_log(args.log)
     if args.threshold is not None:
-        if args.periodicity is None:
-            raise grains.InvalidInputError("--threshold needs --periodicity (samples)")
+        if args.period_samples is None:
+            raise grains.InvalidInputError("--threshold needs --period-samples")
         detector = grains.ProximityDetector(
             threshold=args.threshold,
-            periodicity=args.periodicity,
+            period_samples=args.period_samples,
             window=args.window,
             horizon=args.horizon or args.window // 2,
         )
@@ -149,7 +150,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         if cal is None:
             if material is None:
                 raise grains.InvalidInputError(
-                    "the log names no material: give --calibration FILE, or --threshold and --periodicity"
+                    "the log names no material: give --calibration FILE, or --threshold and --period-samples"
                 )
             cal = grains.Calibration.for_material(material)
         detector = cal.detector()
@@ -162,7 +163,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from grains.replay import plot_log
+    from grains.plots import plot_log
 
     out = plot_log(args.log, args.out, calibration=args.calibration)
     print(f"wrote {out}")
@@ -213,22 +214,22 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     elif args.tune_on:
         print(f"no empty runs in {args.tune_on}: no tuned force threshold", file=sys.stderr)
     doc = ex.write_summary(
-        [r for r in results if r["spec"]["material"] in profile.materials],
+        [r for r in results if r.spec.material in profile.materials],
         {m: cals[m] for m in profile.materials},
         out / "summary.json",
         force_thresholds=thresholds,
         extra={"tuned_force_threshold": {"material": args.tune_on, "threshold_n": tuned}} if tuned else None,
     )
     print(ex.format_groups(doc["groups"]))
-    png = ex.plot_zeta_boxplot(doc["groups"], out / "zeta_boxplot.png")
-    sweep = ex.plot_threshold_sweep(doc["threshold_sweep"], out / "threshold_sweep.png")
+    from grains import plots
+
+    png = plots.plot_zeta_boxplot(doc["groups"], out / "zeta_boxplot.png", reference_cm=ex.paper.MEDIAN_ZETA_CM)
+    sweep = plots.plot_threshold_sweep(doc["threshold_sweep"], out / "threshold_sweep.png")
     print(f"wrote {out / 'summary.json'}, {png} and {sweep}")
     if log_dir is not None:
-        from grains.replay import plot_log
-
-        first = next((r for r in results if r["spec"]["material"] == "sand" and not r["spec"]["empty"]), None)
-        if first is not None and (log_dir / f"{first['trial']}.npz").exists():
-            fig = plot_log(log_dir / f"{first['trial']}.npz", out / f"{first['trial']}.png", calibration=cals["sand"])
+        first = next((r for r in results if r.spec.material == "sand" and not r.empty), None)
+        if first is not None and (log_dir / f"{first.trial}.npz").exists():
+            fig = plots.plot_log(log_dir / f"{first.trial}.npz", out / f"{first.trial}.png", calibration=cals["sand"])
             print(f"wrote {fig}")
     return EXIT_OK
 
@@ -242,9 +243,33 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
         replay_generated(args.out, seed=args.seed)
     else:
-        from grains.testbed.demo import testbed_demo
+        from grains.demo import testbed_demo
 
         testbed_demo(args.out, seed=args.seed, progress=_progress(args))
+    return EXIT_OK
+
+
+def _cmd_results_page(args: argparse.Namespace) -> int:
+    import json
+
+    from grains.experiments import fill_results_page
+
+    page = Path(args.page)
+    summary = Path(args.summary) if args.summary else page.parent / "results" / "summary.json"
+    try:
+        text = page.read_text(encoding="utf-8")
+        doc = json.loads(summary.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise grains.InvalidInputError(f"cannot read the page or its summary: {e}") from None
+    new = fill_results_page(text, doc)
+    if args.check:
+        if new != text:
+            print(f"{page}: out of date; run grains results-page {page}", file=sys.stderr)
+            return EXIT_USER_ERROR
+        print(f"{page}: up to date")
+        return EXIT_OK
+    page.write_text(new, encoding="utf-8")
+    print(f"{page}: {'updated' if new != text else 'already up to date'}")
     return EXIT_OK
 
 
@@ -325,10 +350,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("log", help="the recorded log: .csv (t_s, fx_n, fy_n) or .npz (ProbeLog)")
     rp.add_argument("--calibration", help="calibration TOML (default: the shipped one for the log's material)")
-    rp.add_argument("--threshold", type=float, help="z̄ instead of a calibration (needs --periodicity)")
-    rp.add_argument("--periodicity", type=float, help="force period T, samples (with --threshold)")
-    rp.add_argument("--window", type=int, default=2000, help="window M, samples (with --threshold; default 2000)")
-    rp.add_argument("--horizon", type=int, help="horizon M*, samples (with --threshold; default M/2)")
+    rp.add_argument("--threshold", type=float, metavar="Z", help="z̄ instead of a calibration (needs --period-samples)")
+    rp.add_argument(
+        "--period-samples", type=float, metavar="SAMPLES", help="force period T, samples (with --threshold)"
+    )
+    rp.add_argument(
+        "--window",
+        type=int,
+        default=2000,
+        metavar="SAMPLES",
+        help="window M, samples (with --threshold; default 2000)",
+    )
+    rp.add_argument(
+        "--horizon", type=int, metavar="SAMPLES", help="horizon M*, samples (with --threshold; default M/2)"
+    )
     rp.add_argument("--out", help="write the decisions as CSV")
     rp.set_defaults(func=_cmd_replay)
 
@@ -381,6 +416,17 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int, default=0, help="bed seed (default 0)")
     d.add_argument("--quiet", action="store_true", help="no progress output")
     d.set_defaults(func=_cmd_demo)
+
+    rpg = sub.add_parser(
+        "results-page",
+        help="fill the tables of a results page (docs/results.md) from a study's summary.json",
+        description="Replaces each region between <!-- table:NAME --> and <!-- /table --> of a Markdown page "
+        "with that table made from a study's summary (groups, paper, calibration, sweep).",
+    )
+    rpg.add_argument("page", help="the Markdown page")
+    rpg.add_argument("summary", nargs="?", help="the study's summary.json (default: results/summary.json beside it)")
+    rpg.add_argument("--check", action="store_true", help="only check: exit 2 if the page is out of date")
+    rpg.set_defaults(func=_cmd_results_page)
 
     i = sub.add_parser("info", help="print the version, the build and the shipped calibrations")
     i.set_defaults(func=_cmd_info)

@@ -27,32 +27,6 @@ from grains._errors import InvalidInputError, NotFittedError
 
 __all__ = ["GaussianProcess"]
 
-Bounds = tuple[float, float]
-_DEFAULT_BOUNDS: Bounds = (1e-5, 1e5)
-
-
-def _bounds(value: Sequence[float] | None, default: Bounds, name: str) -> Bounds:
-    if value is None:
-        return default
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be a (low, high) pair, got {value!r}") from exc
-    return lo, hi
-
-
-def _number(value: Any, name: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be a number, got {value!r}") from exc
-
-
-def _integer(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InvalidInputError(f"{name} must be an integer, got {value!r}")
-    return int(value)
-
 
 class GaussianProcess:
     """Exact Gaussian-process regression, kernel ``variance * ESS(length_scale, periodicity) +
@@ -62,7 +36,10 @@ class GaussianProcess:
     checked by :meth:`fit`. ``periodicity_bounds`` defaults to ±10 % around ``periodicity``
     (scikit-learn's wide default lets the optimiser jump to 2T or T/3); the other bounds
     default to scikit-learn's ``(1e-5, 1e5)``. ``alpha`` is added to the training diagonal as
-    in scikit-learn. ``engine`` is ``"auto"``, ``"dense"`` or ``"features"``.
+    in scikit-learn. ``engine`` is ``"auto"``, ``"dense"`` or ``"features"``. ``periodicity``
+    (in samples on the detector's grid) is needed by :meth:`fit`; an unfitted instance with
+    ``periodicity=None`` is the GP-settings template a :class:`grains.ProximityDetector` takes
+    as ``gp`` (the detector sets the period from its ``period_samples``).
 
     Fitted attributes: ``theta_`` (log of [variance, length_scale, periodicity, noise_level],
     scikit-learn's order), ``hyperparameters_`` (a dict in natural units),
@@ -73,7 +50,7 @@ class GaussianProcess:
     def __init__(
         self,
         *,
-        periodicity: float,
+        periodicity: float | None = None,
         variance: float = 1.0,
         length_scale: float = 1.0,
         noise_level: float = 1.0,
@@ -130,39 +107,13 @@ class GaussianProcess:
         args = ", ".join(f"{k}={getattr(self, k)!r}" for k in self._PARAMS)
         return f"GaussianProcess({args})"
 
-    def _bounds(self) -> tuple[list[float], list[float]]:
-        lower, upper = _grains.default_bounds(_number(self.periodicity, "periodicity"))
-        named = [
-            ("variance_bounds", self.variance_bounds),
-            ("length_scale_bounds", self.length_scale_bounds),
-            ("periodicity_bounds", self.periodicity_bounds),
-            ("noise_level_bounds", self.noise_level_bounds),
-        ]
-        for i, (name, value) in enumerate(named):
-            if value is not None:
-                lower[i], upper[i] = _bounds(value, _DEFAULT_BOUNDS, name)
-        return list(lower), list(upper)
-
     def fit(self, t: ArrayLike, y: ArrayLike, optimize: bool = True) -> GaussianProcess:
         """Fits on inputs ``t`` (1-D) and targets ``y``; with ``optimize`` the hyperparameters
         maximise the log marginal likelihood within the bounds, starting from the constructor's
         values (one start, as scikit-learn with ``n_restarts_optimizer=0``). Returns self."""
-        lower, upper = self._bounds()
-        hyper = [
-            _number(getattr(self, name), name) for name in ("variance", "length_scale", "periodicity", "noise_level")
-        ]
-        self._model = _grains.FittedGp.fit(
-            t,
-            y,
-            hyper=hyper,
-            lower=lower,
-            upper=upper,
-            alpha=_number(self.alpha, "alpha"),
-            normalize_y=bool(self.normalize_y),
-            engine=str(self.engine),
-            optimize=bool(optimize),
-            max_iter=_integer(self.max_iter, "max_iter"),
-        )
+        # The settings cross into the core in one place: the shim reads this object's
+        # constructor parameters (the detector reads its ``gp`` template the same way).
+        self._model = _grains.FittedGp.fit(t, y, gp=self, optimize=bool(optimize))
         h = self._model.hyper
         self.theta_: NDArray[np.float64] = np.log(np.asarray(h, dtype=np.float64))
         self.hyperparameters_ = dict(zip(("variance", "length_scale", "periodicity", "noise_level"), h, strict=True))

@@ -1,17 +1,21 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
-use crate::conv::{array_1d, count, pair, vec_1d};
+use crate::conv::{array_1d, count, vec_1d};
 use crate::errors::{invalid_input, IntoPy};
 use crate::filters::PyForcePipeline;
-use crate::gp::engine as parse_engine;
+use crate::gp::gp_config;
 use grains_core::detector::{
     self, Decision, Detector, DetectorConfig, FitInfo, ForceThresholdDetector, ProximityDetector, RunResult,
 };
-use grains_core::gp::{self as core_gp, GpConfig};
 use grains_core::live::LiveDetector;
 use std::time::Duration;
 
 use grains_core::kernel::Hyper;
+
+/// The detector's initial hyperparameters when it is given no `gp` (its period aside).
+const DEFAULT_VARIANCE: f64 = 1.0;
+const DEFAULT_LENGTH_SCALE: f64 = 1.0;
+const DEFAULT_NOISE_LEVEL: f64 = 0.1;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -19,7 +23,7 @@ use pyo3::types::PyDict;
 /// The decision for one sample: ``state`` is ``"warming_up"``, ``"clear"`` or ``"proximity"``.
 ///
 /// ``z``, ``mean`` and ``std`` are the z-score and the GP's predicted mean and standard
-/// deviation of the force magnitude ``force_n`` (NaN while warming up, and always for the
+/// deviation of the force magnitude ``force_magnitude_n`` (NaN while warming up, and always for the
 /// force-threshold baseline). ``alarm_index`` is the sample where the latched alarm was raised
 /// and ``alarm_reason`` is ``"z_score"`` or ``"force_limit"``.
 #[pyclass(name = "Decision", module = "grains._grains", frozen)]
@@ -41,7 +45,7 @@ impl PyDecision {
     }
     /// Force magnitude √(fx² + fy²), N.
     #[getter]
-    fn force_n(&self) -> f64 {
+    fn force_magnitude_n(&self) -> f64 {
         self.inner.force_n
     }
     /// z-score (NaN where no prediction covers the sample).
@@ -78,7 +82,7 @@ impl PyDecision {
     fn __repr__(&self) -> String {
         let d = &self.inner;
         format!(
-            "Decision(state={:?}, index={}, force_n={:.4}, z={:.3}, mean={:.4}, std={:.4})",
+            "Decision(state={:?}, index={}, force_magnitude_n={:.4}, z={:.3}, mean={:.4}, std={:.4})",
             d.state.as_str(),
             d.index,
             d.force_n,
@@ -92,8 +96,9 @@ impl PyDecision {
 /// The result of replaying a stream: per-sample arrays and the stop sample.
 #[pyclass(name = "RunResult", module = "grains._grains", frozen)]
 pub struct PyRunResult {
+    /// Force magnitude √(fx² + fy²) per sample, N.
     #[pyo3(get)]
-    force_n: Py<PyArray1<f64>>,
+    force_magnitude_n: Py<PyArray1<f64>>,
     #[pyo3(get)]
     z: Py<PyArray1<f64>>,
     #[pyo3(get)]
@@ -122,7 +127,7 @@ impl PyRunResult {
 
 fn run_result(py: Python<'_>, r: RunResult) -> PyRunResult {
     PyRunResult {
-        force_n: array_1d(py, r.force_n).unbind(),
+        force_magnitude_n: array_1d(py, r.force_n).unbind(),
         z: array_1d(py, r.z).unbind(),
         mean: array_1d(py, r.mean).unbind(),
         std: array_1d(py, r.std).unbind(),
@@ -152,13 +157,18 @@ fn run_any<D: Detector + Send>(
 /// proximity alarm, latched until :meth:`reset`; so does a force magnitude at or above
 /// ``force_limit_n`` (a hard limit independent of the GP; None turns it off).
 ///
-/// ``periodicity`` is the trajectory's period T in samples (``SpiralTrajectory.period_samples``);
-/// the optimiser keeps it within ``periodicity_bounds`` (default ±10 %). ``variance``,
-/// ``length_scale`` and ``noise_level`` are the initial hyperparameters, or the fixed ones with
-/// ``optimize=False``; the length scale is bounded below by 0.2 unless ``length_scale_bounds``
-/// says otherwise (smaller ones model noise, not a pattern, and make refits slow). Timestamps
+/// ``period_samples`` is the trajectory's force period T in samples
+/// (``SpiralTrajectory.period_samples``, ``Calibration.period_samples``); the optimiser keeps
+/// the kernel's periodicity within ±10 % of it. ``window`` (M), ``horizon`` (M*) and ``stride``
+/// are counts of samples. ``gp`` is an unfitted :class:`grains.GaussianProcess` holding the GP's
+/// settings — the initial hyperparameters (or the fixed ones with ``optimize=False``), bounds,
+/// ``alpha``, ``normalize_y``, ``engine``, ``max_iter`` — as a scikit-learn meta-estimator takes
+/// its estimator; its ``periodicity`` is left None (the detector sets it to ``period_samples``)
+/// and bounds it leaves None take the detector's defaults. Without ``gp``: variance 1,
+/// length scale 1, noise level 0.1, the length scale bounded below by 0.2 (smaller ones model
+/// noise, not a pattern, and make refits slow). Timestamps
 /// must increase, with no gap above ``max_gap_s`` (None: no
-/// check). No preprocessing is applied unless ``preprocess`` is a :class:`ForcePipeline`
+/// /// check). No preprocessing is applied unless ``preprocess`` is a :class:`ForcePipeline`
 /// (zeroing, then a low-pass per channel); samples of its still period are ``"warming_up"``
 /// and do not enter the window. The hard force limit looks at the raw force.
 ///
@@ -177,52 +187,31 @@ const _: () = assert!(detector::DEFAULT_WINDOW == 2000 && detector::DEFAULT_HORI
 impl PyProximityDetector {
     #[new]
     #[pyo3(signature = (
-        *, threshold, periodicity, window = 2000, horizon = 1000,
-        stride = None, optimize = true, variance = 1.0, length_scale = 1.0, noise_level = 0.1,
-        periodicity_bounds = None, variance_bounds = None, length_scale_bounds = None, noise_level_bounds = None,
-        normalize_y = false, engine = "auto", alpha = core_gp::DEFAULT_ALPHA,
+        *, threshold, period_samples, window = 2000, horizon = 1000, stride = None, optimize = true, gp = None,
         max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
         preprocess = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         threshold: f64,
-        periodicity: f64,
+        period_samples: f64,
         window: i64,
         horizon: i64,
         stride: Option<i64>,
         optimize: bool,
-        variance: f64,
-        length_scale: f64,
-        noise_level: f64,
-        periodicity_bounds: Option<Bound<'_, PyAny>>,
-        variance_bounds: Option<Bound<'_, PyAny>>,
-        length_scale_bounds: Option<Bound<'_, PyAny>>,
-        noise_level_bounds: Option<Bound<'_, PyAny>>,
-        normalize_y: bool,
-        engine: &str,
-        alpha: f64,
+        gp: Option<Bound<'_, PyAny>>,
         max_gap_s: Option<f64>,
         force_limit_n: Option<f64>,
         preprocess: Option<PyRef<'_, PyForcePipeline>>,
     ) -> PyResult<Self> {
-        let hyper = Hyper::new(variance, length_scale, periodicity, noise_level).py()?;
-        let defaults = DetectorConfig::new(threshold, hyper).py()?;
-        let mut bounds = defaults.gp.bounds;
-        for (i, (b, name)) in [
-            (variance_bounds, "variance_bounds"),
-            (length_scale_bounds, "length_scale_bounds"),
-            (periodicity_bounds, "periodicity_bounds"),
-            (noise_level_bounds, "noise_level_bounds"),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            if let Some(b) = b {
-                (bounds.lower[i], bounds.upper[i]) = pair(&b, name)?;
+        let detector_defaults = |h: Hyper| DetectorConfig::new(threshold, h).py();
+        let gp = match gp {
+            Some(obj) => gp_config(&obj, Some(period_samples), |h| Ok(detector_defaults(h)?.gp))?,
+            None => {
+                let h = Hyper::new(DEFAULT_VARIANCE, DEFAULT_LENGTH_SCALE, period_samples, DEFAULT_NOISE_LEVEL).py()?;
+                detector_defaults(h)?.gp
             }
-        }
-        let gp = GpConfig { bounds, alpha, normalize_y, engine: parse_engine(engine)?, ..defaults.gp };
+        };
         let (window, horizon) = (count(window, "window")?, count(horizon, "horizon")?);
         let stride = match stride {
             Some(s) => count(s, "stride")?,
@@ -265,12 +254,18 @@ impl PyProximityDetector {
     fn threshold(&self) -> f64 {
         self.inner.config().threshold
     }
-    /// M.
+    /// T, the force period in samples the detector was made for (the kernel's initial
+    /// periodicity).
+    #[getter]
+    fn period_samples(&self) -> f64 {
+        self.inner.config().gp.hyper.periodicity
+    }
+    /// M, the training window, samples.
     #[getter]
     fn window(&self) -> usize {
         self.inner.config().window
     }
-    /// M*.
+    /// M*, the prediction horizon, samples.
     #[getter]
     fn horizon(&self) -> usize {
         self.inner.config().horizon
@@ -315,7 +310,7 @@ impl PyProximityDetector {
     fn __repr__(&self) -> String {
         let c = self.inner.config();
         format!(
-            "ProximityDetector(threshold={}, periodicity={}, window={}, horizon={}, stride={}, optimize={})",
+            "ProximityDetector(threshold={}, period_samples={}, window={}, horizon={}, stride={}, optimize={})",
             c.threshold,
             c.gp.hyper.periodicity,
             c.window,
@@ -396,12 +391,18 @@ impl PyLiveDetector {
     fn threshold(&self) -> f64 {
         self.inner.config().threshold
     }
-    /// M.
+    /// T, the force period in samples the detector was made for (the kernel's initial
+    /// periodicity).
+    #[getter]
+    fn period_samples(&self) -> f64 {
+        self.inner.config().gp.hyper.periodicity
+    }
+    /// M, the training window, samples.
     #[getter]
     fn window(&self) -> usize {
         self.inner.config().window
     }
-    /// M*.
+    /// M*, the prediction horizon, samples.
     #[getter]
     fn horizon(&self) -> usize {
         self.inner.config().horizon
@@ -445,7 +446,7 @@ impl PyLiveDetector {
     fn __repr__(&self) -> String {
         let c = self.inner.config();
         format!(
-            "LiveDetector(threshold={}, periodicity={}, window={}, horizon={}, stride={})",
+            "LiveDetector(threshold={}, period_samples={}, window={}, horizon={}, stride={})",
             c.threshold, c.gp.hyper.periodicity, c.window, c.horizon, c.stride
         )
     }

@@ -1,9 +1,9 @@
 //! The fitted GP model behind `grains.GaussianProcess` (which holds the estimator API).
 
-use crate::conv::{array_1d, count, vec_1d};
+use crate::conv::{array_1d, count, pair, vec_1d};
 use crate::errors::{invalid_input, IntoPy};
 use grains_core::gp::{Engine, FittedGp, GpConfig};
-use grains_core::kernel::{Bounds, Hyper};
+use grains_core::kernel::Hyper;
 use grains_core::optimize::Options;
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -18,10 +18,75 @@ pub fn engine(name: &str) -> PyResult<Engine> {
     }
 }
 
-fn hyper(theta_natural: [f64; 4]) -> PyResult<Hyper> {
-    let h = Hyper::from_array(theta_natural);
-    h.validate().py()?;
-    Ok(h)
+/// The names of the bounds a `grains.GaussianProcess` holds, in the core's hyperparameter order.
+const BOUND_NAMES: [&str; 4] = ["variance_bounds", "length_scale_bounds", "periodicity_bounds", "noise_level_bounds"];
+
+/// A setting of the GP-settings object; a missing one means it is no `grains.GaussianProcess`.
+fn attr<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    obj.getattr(name).map_err(|_| {
+        invalid_input(format!(
+            "the GP settings must be a grains.GaussianProcess (unfitted); {} has no `{name}`",
+            repr(obj)
+        ))
+    })
+}
+
+fn number(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    let v = attr(obj, name)?;
+    v.extract::<f64>().map_err(|_| invalid_input(format!("{name} must be a number, got {}", repr(&v))))
+}
+
+fn repr(v: &Bound<'_, PyAny>) -> String {
+    v.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into())
+}
+
+/// The one place where GP settings cross into the core: the constructor parameters of a
+/// `grains.GaussianProcess` (scikit-learn style attributes: `variance`, `length_scale`,
+/// `periodicity`, `noise_level`, the four `*_bounds`, `alpha`, `normalize_y`, `engine`,
+/// `max_iter`) become a `GpConfig`. `period_samples` is the period the caller fixes (the
+/// detector's; the object's `periodicity` must then be None or equal to it). `base` gives the
+/// defaults for the bounds the object leaves None, from the initial hyperparameters.
+pub fn gp_config(
+    obj: &Bound<'_, PyAny>,
+    period_samples: Option<f64>,
+    base: impl FnOnce(Hyper) -> PyResult<GpConfig>,
+) -> PyResult<GpConfig> {
+    let own = attr(obj, "periodicity")?;
+    let own = if own.is_none() { None } else { Some(number(obj, "periodicity")?) };
+    let period = match (period_samples, own) {
+        (Some(p), None) => p,
+        (Some(p), Some(q)) if p == q => p,
+        (Some(p), Some(q)) => {
+            return Err(invalid_input(format!(
+                "the gp's periodicity {q} differs from period_samples {p}; leave it None (the detector sets it)"
+            )))
+        }
+        (None, Some(q)) => q,
+        (None, None) => return Err(invalid_input("periodicity must be a number, got None")),
+    };
+    let hyper =
+        Hyper::new(number(obj, "variance")?, number(obj, "length_scale")?, period, number(obj, "noise_level")?).py()?;
+    let mut cfg = base(hyper)?;
+    for (i, name) in BOUND_NAMES.iter().enumerate() {
+        let b = attr(obj, name)?;
+        if !b.is_none() {
+            (cfg.bounds.lower[i], cfg.bounds.upper[i]) = pair(&b, name)?;
+        }
+    }
+    cfg.alpha = number(obj, "alpha")?;
+    let ny = attr(obj, "normalize_y")?;
+    cfg.normalize_y = ny.extract::<bool>().map_err(|_| invalid_input(format!("normalize_y must be a bool, got {}", repr(&ny))))?;
+    let e = attr(obj, "engine")?;
+    let e: String = e.extract().map_err(|_| invalid_input(format!("engine must be a string, got {}", repr(&e))))?;
+    cfg.engine = engine(&e)?;
+    let mi = attr(obj, "max_iter")?;
+    let mi: i64 = if mi.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(invalid_input(format!("max_iter must be an integer, got {}", repr(&mi))));
+    } else {
+        mi.extract().map_err(|_| invalid_input(format!("max_iter must be an integer, got {}", repr(&mi))))?
+    };
+    cfg.options = Options { max_iter: count(mi, "max_iter")?, ..cfg.options };
+    Ok(cfg)
 }
 
 /// A Gaussian process fitted to one data set (private; use ``grains.GaussianProcess``).
@@ -33,34 +98,14 @@ pub struct PyFittedGp {
 
 #[pymethods]
 impl PyFittedGp {
-    /// Fits on (t, y); ``hyper`` and the bounds are [variance, length_scale, periodicity,
-    /// noise_level] in natural units. Releases the GIL while it works.
+    /// Fits on (t, y) with the settings of ``gp`` (a ``grains.GaussianProcess``: its
+    /// constructor parameters, read by `gp_config`). Releases the GIL while it works.
     #[staticmethod]
-    #[pyo3(signature = (t, y, *, hyper, lower, upper, alpha, normalize_y, engine, optimize, max_iter))]
-    #[allow(clippy::too_many_arguments)]
-    fn fit(
-        py: Python<'_>,
-        t: &Bound<'_, PyAny>,
-        y: &Bound<'_, PyAny>,
-        hyper: [f64; 4],
-        lower: [f64; 4],
-        upper: [f64; 4],
-        alpha: f64,
-        normalize_y: bool,
-        engine: &str,
-        optimize: bool,
-        max_iter: i64,
-    ) -> PyResult<Self> {
+    #[pyo3(signature = (t, y, *, gp, optimize))]
+    fn fit(py: Python<'_>, t: &Bound<'_, PyAny>, y: &Bound<'_, PyAny>, gp: &Bound<'_, PyAny>, optimize: bool) -> PyResult<Self> {
         let (t, y) = (vec_1d(t, "t")?, vec_1d(y, "y")?);
-        let engine = self::engine(engine)?;
-        let cfg = GpConfig {
-            hyper: self::hyper(hyper)?,
-            bounds: Bounds { lower, upper },
-            alpha,
-            normalize_y,
-            engine,
-            options: Options { max_iter: count(max_iter, "max_iter")?, ..Options::default() },
-        };
+        let cfg = gp_config(gp, None, |h| GpConfig::new(h).py())?;
+        let engine = cfg.engine;
         let inner = py.detach(move || FittedGp::fit(&cfg, &t, &y, optimize, None)).py()?;
         Ok(Self { inner, engine })
     }
@@ -134,9 +179,3 @@ impl PyFittedGp {
     }
 }
 
-/// The default bounds used when none are given: (1e-5, 1e5), and ±10 % around the period.
-#[pyfunction]
-pub fn default_bounds(periodicity: f64) -> PyResult<([f64; 4], [f64; 4])> {
-    let b = Bounds::around_period(periodicity, 0.1).py()?;
-    Ok((b.lower, b.upper))
-}

@@ -18,7 +18,6 @@ mod testbed;
 fn _grains(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<spiral::PySpiral>()?;
     m.add_class::<gp::PyFittedGp>()?;
-    m.add_function(wrap_pyfunction!(gp::default_bounds, m)?)?;
     m.add("DEFAULT_ALPHA", grains_core::gp::DEFAULT_ALPHA)?;
     m.add_class::<detector::PyDecision>()?;
     m.add_class::<detector::PyRunResult>()?;

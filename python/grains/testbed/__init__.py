@@ -10,14 +10,14 @@ real (simulated) granular physics::
         BuriedCylinder(center_xy_m=(0.20, 0.07), radius_m=0.02, top_depth_m=0.01)])
     path = spiral_towards((0.05, 0.07), (0.20, 0.07))
     traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2)
-    det = grains.ProximityDetector(threshold=3.9, periodicity=traj.period_samples)
+    det = grains.ProximityDetector(threshold=3.9, period_samples=traj.period_samples)
     log = bed.run_probe(path, depth_m=0.04, detector=det)
     print(log.sensing_range_m, log.collided)
-    bed.plot(log, "run.png")
+    grains.plots.plot_top_view(log, bed=bed, path="run.png")
 
 Names: :class:`GranularBed`, :class:`BuriedCylinder`, :class:`BuriedBox`,
-:class:`BuriedSphere`, :class:`ProbeLog`, :data:`MATERIALS`, :func:`plot_top_view`,
-:func:`spiral_towards`.
+:class:`BuriedSphere`, :class:`ProbeLog` (from :mod:`grains.probelog`), :data:`MATERIALS`,
+:func:`spiral_towards`. Figures of a run are in :mod:`grains.plots`.
 
 The bed needs the extension built with the cargo feature ``testbed``.
 """
@@ -31,6 +31,7 @@ if not hasattr(_grains, "SettledBed"):  # pragma: no cover
         "grains.testbed needs the extension built with the 'testbed' feature: maturin develop --release -F testbed"
     )
 
+from grains.probelog import ProbeLog  # noqa: E402
 from grains.testbed._bed import (  # noqa: E402
     DEFAULT_FILL_HEIGHT_M,
     DEFAULT_SIZE_M,
@@ -39,7 +40,6 @@ from grains.testbed._bed import (  # noqa: E402
     GranularBed,
     spiral_towards,
 )
-from grains.testbed._log import ProbeLog  # noqa: E402
 from grains.testbed._objects import (  # noqa: E402
     MATERIALS,
     BuriedBox,
@@ -47,7 +47,6 @@ from grains.testbed._objects import (  # noqa: E402
     BuriedSphere,
     Material,
 )
-from grains.testbed._plot import plot_top_view  # noqa: E402
 
 __all__ = [
     "BuriedBox",
@@ -61,6 +60,5 @@ __all__ = [
     "PROBE_RADIUS_M",
     "ProbeLog",
     "SAMPLE_RATE_HZ",
-    "plot_top_view",
     "spiral_towards",
 ]

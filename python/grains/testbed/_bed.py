@@ -16,8 +16,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from grains import _grains
-from grains._errors import InvalidInputError
-from grains.testbed._log import ProbeLog
+from grains._errors import InvalidInputError, NotFittedError
+from grains.probelog import ProbeLog
 from grains.testbed._objects import (
     MATERIALS,
     BuriedBox,
@@ -154,7 +154,7 @@ class GranularBed:
         Inner size of the box: x and y from the corner (0, 0), z the wall height, m.
     fill_height_m : float, default 0.065
         Height of granules poured, m. The settled surface lands within a few mm of it
-        (``surface_height_m_``); probe depths are below the settled surface, object depths
+        (``surface_height_m_``, after :meth:`settle`); probe depths are below the settled surface, object depths
         below this nominal one.
     seed : int, default 0
         Seeds the grain sizes, the pour and the orientations. Same seed, same bed, bit for bit.
@@ -238,7 +238,10 @@ class GranularBed:
     # -- settling ---------------------------------------------------------------------------
 
     def settle(self) -> GranularBed:
-        """Pours and settles the bed now (else the first ``run_probe`` does). Returns self."""
+        """Pours and settles the bed now — tens of seconds the first time, then from the cache —
+        (else the first ``run_probe``, ``start_run`` or ``bury`` does). Returns self. The
+        attributes of the settled bed (``n_grains_``, ``surface_height_m_``, ``grains_()``) are
+        read after it; before, they raise :class:`grains.NotFittedError`."""
         if self._settled is not None:
             return self
         key = self._key()
@@ -296,9 +299,7 @@ class GranularBed:
             except (OSError, ValueError, KeyError):
                 bed = None  # a damaged cache file: settle again
         if bed is None:
-            t0 = time.monotonic()
             bed = _grains.SettledBed.settle(**self._spec_kwargs())
-            self.settle_wall_s_ = time.monotonic() - t0
             if self.cache:
                 p, r, d = bed.grains()
                 try:
@@ -317,19 +318,27 @@ class GranularBed:
                     pass  # an unwritable cache only costs time
         return bed
 
+    def _require_settled(self, what: str) -> Any:
+        if self._settled is None:
+            raise NotFittedError(
+                f"{what} is known once the bed is settled: call settle() first (it takes tens of seconds)"
+            )
+        return self._settled
+
     @property
     def surface_height_m_(self) -> float:
-        """Height of the settled surface, m (settles the bed if needed)."""
-        return self.settle()._settled.surface_height_m
+        """Height of the settled surface, m (after :meth:`settle`)."""
+        return self._require_settled("surface_height_m_").surface_height_m
 
     @property
     def n_grains_(self) -> int:
-        """Number of grains (settles the bed if needed)."""
-        return self.settle()._settled.n_grains
+        """Number of grains (after :meth:`settle`)."""
+        return self._require_settled("n_grains_").n_grains
 
     def grains_(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Settled grains: centres (N, 3), quaternions (N, 4) as (x, y, z, w), diameters (N,)."""
-        return self.settle()._settled.grains()
+        """Settled grains: centres (N, 3), quaternions (N, 4) as (x, y, z, w), diameters (N,)
+        (after :meth:`settle`)."""
+        return self._require_settled("grains_()").grains()
 
     # -- probing ----------------------------------------------------------------------------
 
@@ -478,9 +487,6 @@ class GranularBed:
             bar.close()
         wall = time.monotonic() - t_run0
         sl = slice(0, k_end)
-        sensing = None
-        if stop_index is not None and np.isfinite(gap[stop_index]):
-            sensing = float(gap[stop_index] + PROBE_RADIUS_M)
         meta = {
             "material": self.material._spec(),
             "size_m": list(self.size_m),
@@ -508,7 +514,7 @@ class GranularBed:
         return ProbeLog(
             t_s=np.arange(k_end) / SAMPLE_RATE_HZ,
             xy_m=path[sl].copy(),
-            force_n=force[sl],
+            force_xy_n=force[sl],
             force_z_n=fz[sl],
             gap_m=gap[sl],
             state=np.array(states[:k_end], dtype=str),
@@ -516,16 +522,9 @@ class GranularBed:
             dynamic_grains=dyn[sl],
             contact_index=contact_index,
             stop_index=stop_index,
-            sensing_range_m=sensing,
-            collided=contact_index is not None and (stop_index is None or contact_index <= stop_index),
+            probe_radius_m=PROBE_RADIUS_M,
             meta=meta,
         )
-
-    def plot(self, log: ProbeLog | None = None, path: str | os.PathLike[str] | None = None, **kw: Any) -> Any:
-        """Top view of this bed (and of ``log``'s run); see :func:`plot_top_view`."""
-        from grains.testbed._plot import plot_top_view
-
-        return plot_top_view(log, bed=self, path=path, **kw)
 
 
 def spiral_towards(
@@ -533,10 +532,8 @@ def spiral_towards(
 ) -> np.ndarray:
     """Spiral path positions from ``start_xy_m`` towards ``end_xy_m`` (``grains.SpiralTrajectory``
     with ``spiral_kw``, defaults CR 0.02, AV 0.01, MV 0.2), cut to ``duration_s``."""
-    import grains
-
     kw = {"circle_radius_m": 0.02, "advance_m": 0.01, "speed_fraction": 0.2, **spiral_kw}
-    p = np.asarray(grains.SpiralTrajectory(**kw).sample_positions(tuple(start_xy_m), tuple(end_xy_m)))
+    p = np.asarray(_grains.SpiralTrajectory(**kw).sample_positions(tuple(start_xy_m), tuple(end_xy_m)))
     if duration_s is not None:
         p = p[: max(1, int(math.ceil(duration_s * SAMPLE_RATE_HZ)))]
     return p

@@ -113,14 +113,6 @@ class BuriedSphere:
 BuriedObject = BuriedCylinder | BuriedBox | BuriedSphere
 
 
-def object_from_spec(d: Mapping[str, Any]) -> BuriedObject:
-    """The object described by ``obj._spec()`` (used by :meth:`ProbeLog.load`)."""
-    d = dict(d)
-    kind = d.pop("kind")
-    cls = {"cylinder": BuriedCylinder, "box": BuriedBox, "sphere": BuriedSphere}[kind]
-    return cls(**d)
-
-
 @dataclass(frozen=True)
 class Material:
     """A granular material of the test bed (see :data:`MATERIALS`).

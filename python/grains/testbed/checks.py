@@ -29,7 +29,7 @@ def mean_drag_n(bed: GranularBed, depth_m: float, length_m: float, speed_m_s: fl
     """Mean drag (−fx) over the second half of a straight drag along +x."""
     path = straight_path(x0, x0 + length_m, y, speed_m_s)
     log = bed.run_probe(path, depth_m=depth_m, progress=False)
-    f = -log.force_n[:, 0]
+    f = -log.force_xy_n[:, 0]
     return float(f[len(f) // 2 :].mean())
 
 
@@ -68,7 +68,7 @@ def wedge_reach_m(
     return float(ahead.max()), int(moved.sum()), run.active_radius_m
 
 
-def autocorrelation_peak(force_n: np.ndarray, period: float, smooth_samples: int | None = None) -> int:
+def autocorrelation_peak(force_xy_n: np.ndarray, period: float, smooth_samples: int | None = None) -> int:
     """Lag, in samples, of the highest autocorrelation of |f| within [0.5 T, 1.5 T].
 
     |f| is first smoothed by a moving average of ``smooth_samples`` (default T / 5: a
@@ -78,7 +78,7 @@ def autocorrelation_peak(force_n: np.ndarray, period: float, smooth_samples: int
     """
     if smooth_samples is None:
         smooth_samples = max(1, int(round(period / 5)))
-    m = np.hypot(force_n[:, 0], force_n[:, 1])
+    m = np.hypot(force_xy_n[:, 0], force_xy_n[:, 1])
     if smooth_samples > 1:
         m = np.convolve(m, np.ones(smooth_samples) / smooth_samples, mode="valid")
     t = np.arange(len(m))

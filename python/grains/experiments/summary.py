@@ -1,0 +1,234 @@
+"""A study's numbers: per group (material, MV, detector) the sensing ranges, collisions and
+false alarms; the same runs at other thresholds; the fixed-force baselines; the summary file
+(``summary.json``) the results page is made from."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grains._version import __version__
+from grains.calibration import Calibration
+from grains.experiments.spec import Outcome, TrialResult
+from grains.experiments.trial import outcome_at
+
+__all__ = [
+    "format_groups",
+    "group_key",
+    "groups_markdown",
+    "load_results",
+    "summarize",
+    "threshold_sweep",
+    "tuned_force_threshold",
+    "write_summary",
+]
+
+
+def group_key(r: TrialResult) -> str:
+    """The group a result belongs to: its material, ``@MV<mv>`` at a non-optimal speed, and
+    ``@force<F>N-own-run`` for a fixed-force run of its own."""
+    key = r.spec.material + ("" if r.spec.speed_fraction is None else f"@MV{r.speed_fraction:g}")
+    if r.spec.detector == "force":
+        key += f"@force{r.spec.force_threshold_n:g}N-own-run"
+    return key
+
+
+def load_results(doc: dict[str, Any]) -> list[TrialResult]:
+    """The trials of a study's summary (``summary.json``) as results."""
+    return [TrialResult.from_json(d) for d in doc["trials"]]
+
+
+def _group(material: str, speed_fraction: float, threshold: float, detector: str) -> dict[str, Any]:
+    return {
+        "material": material,
+        "speed_fraction": speed_fraction,
+        "threshold": threshold,
+        "detector": detector,
+        "zeta_m": [],
+        "stop_t_s": [],
+        "trials": 0,
+        "collisions": 0,
+        "no_stop": 0,
+        "empty_runs": 0,
+        "false_alarms": 0,
+        "empty_scored_s": 0.0,
+        "empty_alarm_episodes": 0,
+    }
+
+
+def summarize(
+    results: Iterable[TrialResult],
+    *,
+    force_thresholds: Sequence[float] = (),
+    baseline_materials: Sequence[str] = ("sand",),
+) -> dict[str, dict[str, Any]]:
+    """Per material (and speed fraction): ζ of every object trial, collisions (the probe
+    reached the cylinder before any alarm), runs without a stop, and false alarms in the empty
+    runs. With ``force_thresholds`` (N), also the fixed-force baseline on the same runs in
+    ``baseline_materials``: groups ``"<material>@force<F>N"``."""
+    results = list(results)
+    groups: dict[str, dict[str, Any]] = {}
+    force_thresholds = list(dict.fromkeys(float(f"{float(f):g}") for f in force_thresholds))  # one group each
+
+    def add(g: dict[str, Any], r: TrialResult, o: Outcome) -> None:
+        if r.empty:
+            g["empty_runs"] += 1
+            g["false_alarms"] += int(o.alarm)
+            g["empty_scored_s"] += r.scored_s
+            if g["detector"] == "grains":
+                g["empty_alarm_episodes"] += r.alarm_episodes
+            return
+        g["trials"] += 1
+        g["collisions"] += int(o.collided)
+        if o.sensing_range_m is not None:
+            assert o.stop_index is not None
+            g["zeta_m"].append(o.sensing_range_m)
+            g["stop_t_s"].append(o.stop_index / r.sample_rate_hz)
+        elif not o.collided:
+            g["no_stop"] += 1
+
+    for r in results:
+        spec = r.spec
+        g = groups.setdefault(group_key(r), _group(spec.material, r.speed_fraction, r.threshold, spec.detector))
+        stored = Outcome(
+            stop_index=r.stop_index,
+            sensing_range_m=r.sensing_range_m,
+            collided=r.collided,
+            alarm=r.stop_index is not None,
+        )
+        add(g, r, stored)
+        at_mv_star = spec.detector == "grains" and spec.speed_fraction is None
+        if at_mv_star and spec.material in baseline_materials:
+            for f in force_thresholds:
+                k = f"{spec.material}@force{f:g}N"
+                gf = groups.setdefault(k, _group(spec.material, r.speed_fraction, float(f), "force"))
+                add(gf, r, outcome_at(r, f, signal="force"))
+    for g in groups.values():
+        z = np.asarray(g["zeta_m"])
+        g["zeta_median_m"] = float(np.median(z)) if len(z) else None
+    return groups
+
+
+def tuned_force_threshold(results: Iterable[TrialResult], material: str) -> float | None:
+    """The fixed force threshold tuned on ``material``: 1.1 × the largest force of its empty
+    runs (the smallest threshold with a margin that raises no alarm in them); None without
+    empty runs there."""
+    forces = [r.max_force_n for r in results if r.spec.material == material and r.empty]
+    return round(1.1 * max(forces), 3) if forces else None
+
+
+def threshold_sweep(
+    results: Iterable[TrialResult], factors: Sequence[float] = tuple(np.round(np.arange(0.8, 2.01, 0.1), 2))
+) -> dict[str, list[dict[str, Any]]]:
+    """The GRAINS trials of each group (material, MV) again at thresholds ``factor × z̄``, from
+    the same runs (:func:`outcome_at`): per factor the median and quartiles of ζ, collisions,
+    runs without a stop and false alarms in the empty runs."""
+    by: dict[str, list[TrialResult]] = {}
+    for r in results:
+        if r.spec.detector == "grains":
+            by.setdefault(group_key(r), []).append(r)
+    out: dict[str, list[dict[str, Any]]] = {}
+    for key, rs in by.items():
+        rows = []
+        for f in factors:
+            zeta, coll, nostop, fa, ne = [], 0, 0, 0, 0
+            for r in rs:
+                o = outcome_at(r, float(f) * r.threshold)
+                if r.empty:
+                    ne += 1
+                    fa += int(o.alarm)
+                elif o.sensing_range_m is not None:
+                    zeta.append(o.sensing_range_m)
+                elif o.collided:
+                    coll += 1
+                else:
+                    nostop += 1
+            q = np.percentile(zeta, [25, 50, 75]).tolist() if zeta else [None, None, None]
+            rows.append(
+                {
+                    "factor": float(f),
+                    "threshold": float(f) * rs[0].threshold,
+                    "trials": sum(1 for r in rs if not r.empty),
+                    "zeta_q25_m": q[0],
+                    "zeta_median_m": q[1],
+                    "zeta_q75_m": q[2],
+                    "collisions": coll,
+                    "no_stop": nostop,
+                    "empty_runs": ne,
+                    "false_alarms": fa,
+                }
+            )
+        out[key] = rows
+    return out
+
+
+def write_summary(
+    results: list[TrialResult],
+    calibrations: dict[str, Calibration],
+    path: str | os.PathLike[str],
+    *,
+    force_thresholds: Sequence[float] = (),
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Writes the numbers of a study as JSON: per material the calibration (D and the sweep),
+    the ζ of every trial, collisions and false alarms (and the force baselines at
+    ``force_thresholds``); ``extra`` is stored as it is."""
+    groups = summarize(results, force_thresholds=force_thresholds)
+    doc = {
+        "software_version": __version__,
+        "calibrations": {m: c._content() for m, c in calibrations.items()},
+        "force_thresholds_n": [float(f) for f in force_thresholds],
+        **(extra or {}),
+        "groups": groups,
+        "threshold_sweep": threshold_sweep(results),
+        "trials": [r.to_json() for r in results],
+    }
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(doc, indent=1))
+    return doc
+
+
+def format_groups(groups: dict[str, dict[str, Any]]) -> str:
+    """The study's table as text."""
+    lines = [f"{'group':<28} {'z̄':>6} {'trials':>6} {'median ζ':>9} {'collided':>8} {'no stop':>7} {'false al.':>9}"]
+    for k, g in groups.items():
+        med = "-" if g["zeta_median_m"] is None else f"{100 * g['zeta_median_m']:.1f} cm"
+        fa = f"{g['false_alarms']}/{g['empty_runs']}" if g["empty_runs"] else "-"
+        lines.append(
+            f"{k:<28} {g['threshold']:>6.2f} {g['trials']:>6} {med:>9} {g['collisions']:>8} {g['no_stop']:>7} {fa:>9}"
+        )
+    return "\n".join(lines)
+
+
+def groups_markdown(groups: dict[str, dict[str, Any]]) -> str:
+    """The study's table as Markdown (for the results page): per group the threshold (z̄, or
+    N for the force baselines), trials, ζ (median and quartiles), collisions, runs without a
+    stop, the median time of the stops, and false alarms in the empty runs (runs with one, and
+    separate crossings of z̄ per hour of scored probing)."""
+    lines = [
+        "| group | threshold | trials | ζ median (quartiles) | collisions | no stop | stop time, median | "
+        "false alarms (empty runs) | crossings of z̄ per hour (empty runs) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for k, g in groups.items():
+        z = np.asarray(g["zeta_m"]) * 100
+        zeta = "–" if not len(z) else f"{np.median(z):.1f} cm ({np.percentile(z, 25):.1f}–{np.percentile(z, 75):.1f})"
+        thr = f"{g['threshold']:g} N" if g["detector"] == "force" else f"z̄ = {g['threshold']:.2f}"
+        st = f"{np.median(g['stop_t_s']):.1f} s" if g["stop_t_s"] else "–"
+        if g["empty_runs"]:
+            fa = f"{g['false_alarms']}/{g['empty_runs']}"
+            hours = g["empty_scored_s"] / 3600
+            rate = f"{g['empty_alarm_episodes'] / hours:.0f}" if hours > 0 and g["detector"] == "grains" else "–"
+        else:
+            fa = rate = "–"
+        name = k.replace("@", " ")
+        lines.append(
+            f"| {name} | {thr} | {g['trials']} | {zeta} | {g['collisions']} | {g['no_stop']} | {st} | {fa} | {rate} |"
+        )
+    return "\n".join(lines)

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import grains
+from grains import _cli_rig
 
 EXIT_OK = 0
 EXIT_USER_ERROR = 2
@@ -94,6 +95,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     csv_path = Path(args.csv) if args.csv else out.with_suffix(".csv")
     report.to_csv(csv_path)
     print(f"wrote {out} and {csv_path}")
+    _cli_rig.set_result(args, _cli_rig.calibration_doc(report, out, csv_path))
     return EXIT_OK
 
 
@@ -104,6 +106,8 @@ def _calibration_for(args: argparse.Namespace, material: str) -> grains.Calibrat
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    if (code := _cli_rig.run_on_rig(args)) is not None:
+        return code
     _need_testbed("grains run")
     from grains.experiments import TrialSpec, run_trial
 
@@ -128,13 +132,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for key in ("figure", "log"):
         if result.get(key):
             print(f"wrote {result[key]}")
+    _cli_rig.set_result(args, result)
     return EXIT_OK
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from grains.replay import read_force_log, replay
+    from grains.replay import replay
 
-    t, force, material = read_force_log(args.log)
+    t, force, material = _cli_rig.read_log(args)
     if args.threshold is not None:
         if args.periodicity is None:
             raise grains.InvalidInputError("--threshold needs --periodicity (samples)")
@@ -158,6 +163,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         result.to_csv(args.out)
         print(f"wrote {args.out}")
     print(result.summary())
+    _cli_rig.set_result(args, _cli_rig.replay_doc(result))
     return EXIT_OK
 
 
@@ -263,6 +269,7 @@ def _parser() -> argparse.ArgumentParser:
         description="GRAINS: feel a buried object through granules before touching it.",
         epilog="exit codes: 0 done, 2 user error, 3 numerical failure, 130 interrupted",
     )
+    _cli_rig.add_global_options(p)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     c = sub.add_parser(
@@ -289,6 +296,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--out", help="calibration file to write (default calibration_MATERIAL.toml)")
     c.add_argument("--csv", help="table to write as CSV (default: the --out path with .csv)")
     c.add_argument("--quiet", action="store_true", help="no progress output")
+    _cli_rig.add_json_option(c)
     c.set_defaults(func=_cmd_calibrate)
 
     r = sub.add_parser(
@@ -315,6 +323,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--out", default="out", help="folder for the figure and log (default out)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
+    _cli_rig.add_run_options(r)
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser(
@@ -330,6 +339,7 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--window", type=int, default=2000, help="window M, samples (with --threshold; default 2000)")
     rp.add_argument("--horizon", type=int, help="horizon M*, samples (with --threshold; default M/2)")
     rp.add_argument("--out", help="write the decisions as CSV")
+    _cli_rig.add_replay_options(rp)
     rp.set_defaults(func=_cmd_replay)
 
     pl = sub.add_parser(
@@ -384,13 +394,16 @@ def _parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("info", help="print the version, the build and the shipped calibrations")
     i.set_defaults(func=_cmd_info)
+    _cli_rig.add_record_command(sub)
+    _cli_rig.polish(p)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        with _cli_rig.output(args):
+            return int(args.func(args))
     except grains.NumericalError as exc:
         print(f"grains: numerical failure: {exc}", file=sys.stderr)
         return EXIT_NUMERICAL

@@ -1,25 +1,225 @@
-"""Rig descriptions: ``--rig``/``--ft`` strings and rig TOML files."""
+"""Rig descriptions: the ``--rig``/``--ft``/``--source`` strings and rig TOML files.
+
+Strings::
+
+    sim:MATERIAL                 the test bed (default sim:sand)
+    ur:HOST                      a Universal Robots arm (its wrist sensor unless --ft is given)
+    ft300:/dev/ttyUSB0           a Robotiq FT 300 on a serial port (USB converter)
+    urcap:HOST[:PORT]            the FT 300 through the Robotiq URCap (port 63351)
+    ati:HOST[:PORT]              an ATI Net F/T (RDT over UDP, port 49152)
+    onrobot:HOST[:PORT]          an OnRobot HEX (RDT over UDP, port 49152)
+    ur:HOST (as a sensor)        the wrist sensor of an e-Series UR arm
+
+A rig file (TOML) has the tables ``[arm]`` (``kind``, ``host``, ``frequency_hz``,
+``upper_range_registers``, ``speed_m_s``, ...), ``[sensor]`` (``kind``, ``port`` or ``host``,
+``counts_per_force``, ``counts_per_torque``, ``sample_rate_hz``, ``silence_ms``) and
+``[probe]`` (``surface_z_m``, ``clearance_m``, ``depth_m``, ``start_xy_m``, ``end_xy_m``,
+``zero_s``, ``max_missed_periods``), and ``[log]`` (``topic``).
+"""
 
 from __future__ import annotations
 
+import os
+import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-__all__ = ["RigSpec", "parse_rig", "open_rig"]
+from grains.rig._base import RigConfigError
+
+__all__ = ["RigSpec", "parse_rig", "open_rig", "open_source", "parse_endpoint", "ARM_KINDS", "SENSOR_KINDS"]
+
+ARM_KINDS = ("sim", "ur")
+SENSOR_KINDS = ("ft300", "urcap", "ati", "onrobot", "ur")
+_ARM_KEYS = {
+    "kind",
+    "host",
+    "frequency_hz",
+    "upper_range_registers",
+    "speed_m_s",
+    "acceleration_m_s2",
+    "lookahead_time_s",
+    "gain",
+    "stop_deceleration_m_s2",
+    "watchdog_hz",
+    "material",
+    "seed",
+}
+_SENSOR_KEYS = {"kind", "host", "port", "counts_per_force", "counts_per_torque", "sample_rate_hz", "silence_ms"}
+_PROBE_KEYS = {"surface_z_m", "clearance_m", "depth_m", "start_xy_m", "end_xy_m", "zero_s", "max_missed_periods"}
 
 
 @dataclass
 class RigSpec:
-    arm: str = "sim"
-    arm_target: str = "sand"
-    ft: str | None = None
-    ft_target: str | None = None
-    options: dict[str, Any] = field(default_factory=dict)
+    """What to open: the arm (``arm`` table), the sensor (``sensor``), the probe settings."""
+
+    arm: dict[str, Any] = field(default_factory=lambda: {"kind": "sim", "material": "sand"})
+    sensor: dict[str, Any] | None = None
+    probe: dict[str, Any] = field(default_factory=dict)
+    log: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def is_sim(self) -> bool:
+        return self.arm.get("kind") == "sim"
 
 
-def parse_rig(rig: str | None = None, ft: str | None = None, config: Any = None) -> RigSpec:  # placeholder
-    raise NotImplementedError
+def parse_endpoint(text: str, what: str) -> tuple[str, str]:
+    kind, sep, target = text.partition(":")
+    if not sep and text not in ("ur", "sim"):
+        raise RigConfigError(f"{what} is KIND:TARGET (e.g. ur:192.168.1.10, ft300:/dev/ttyUSB0), got {text!r}")
+    return kind.strip().lower(), target.strip()
 
 
-def open_rig(spec: RigSpec) -> Any:  # placeholder
-    raise NotImplementedError
+def _host_port(target: str, default_port: int | None, what: str) -> dict[str, Any]:
+    if not target:
+        raise RigConfigError(f"{what} needs a host (e.g. 192.168.1.10)")
+    host, sep, port = target.rpartition(":")
+    if sep and port.isdigit() and host:
+        return {"host": host, "port": int(port)}
+    return {"host": target, **({"port": default_port} if default_port else {})}
+
+
+def _sensor_from_text(text: str) -> dict[str, Any]:
+    kind, target = parse_endpoint(text, "--ft")
+    if kind not in SENSOR_KINDS:
+        raise RigConfigError(f"unknown sensor {kind!r}; choose one of {', '.join(SENSOR_KINDS)}")
+    if kind == "ft300":
+        if not target:
+            raise RigConfigError("ft300 needs a serial port, e.g. ft300:/dev/ttyUSB0")
+        return {"kind": kind, "port": target}
+    if kind == "ur" and not target:
+        return {"kind": "ur"}
+    return {"kind": kind, **_host_port(target, None, kind)}
+
+
+def _check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise RigConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+
+
+def load_rig_file(path: str | os.PathLike[str]) -> RigSpec:
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RigConfigError(f"{p}: no such rig file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise RigConfigError(f"{p}: not a TOML rig file ({e})") from None
+    unknown = sorted(set(doc) - {"arm", "sensor", "probe", "log"})
+    if unknown:
+        raise RigConfigError(f"{p}: unknown table(s) {', '.join(unknown)}; use [arm], [sensor], [probe], [log]")
+    arm = dict(doc.get("arm", {"kind": "sim", "material": "sand"}))
+    _check_keys(arm, _ARM_KEYS, f"{p} [arm]")
+    if arm.get("kind") not in ARM_KINDS:
+        raise RigConfigError(f"{p} [arm]: kind must be one of {', '.join(ARM_KINDS)}, got {arm.get('kind')!r}")
+    sensor = doc.get("sensor")
+    if sensor is not None:
+        sensor = dict(sensor)
+        _check_keys(sensor, _SENSOR_KEYS, f"{p} [sensor]")
+        if sensor.get("kind") not in SENSOR_KINDS:
+            raise RigConfigError(f"{p} [sensor]: kind must be one of {', '.join(SENSOR_KINDS)}")
+    probe = dict(doc.get("probe", {}))
+    _check_keys(probe, _PROBE_KEYS, f"{p} [probe]")
+    return RigSpec(arm=arm, sensor=sensor, probe=probe, log=dict(doc.get("log", {})))
+
+
+def parse_rig(rig: str | None = None, ft: str | None = None) -> RigSpec:
+    """A :class:`RigSpec` from ``--rig`` (a string or a ``.toml`` rig file) and ``--ft``."""
+    rig = rig or "sim:sand"
+    if rig.endswith(".toml") or (os.sep in rig and Path(rig).suffix == ".toml"):
+        spec = load_rig_file(rig)
+    else:
+        kind, target = parse_endpoint(rig, "--rig")
+        if kind == "sim":
+            spec = RigSpec(arm={"kind": "sim", "material": target or "sand"})
+        elif kind == "ur":
+            if not target:
+                raise RigConfigError("--rig ur:HOST needs the controller's address")
+            spec = RigSpec(arm={"kind": "ur", "host": target})
+        else:
+            raise RigConfigError(f"unknown arm {kind!r} in --rig; choose sim:MATERIAL, ur:HOST or a rig .toml file")
+    if ft is not None:
+        if spec.is_sim:
+            raise RigConfigError("--ft is for a real arm: the test bed has its own virtual sensor")
+        spec.sensor = _sensor_from_text(ft)
+    return spec
+
+
+def open_source(sensor: dict[str, Any], *, control: Any = None, receive: Any = None) -> Any:
+    """The force source a ``[sensor]`` table (or ``--ft``/``--source`` text) describes."""
+    if isinstance(sensor, str):
+        sensor = _sensor_from_text(sensor)
+    kind = sensor["kind"]
+    silence = sensor.get("silence_ms")
+    if kind == "ft300":
+        from grains.rig.ft300 import FT300Serial
+
+        src: Any = FT300Serial(sensor["port"])
+    elif kind == "urcap":
+        from grains.rig.ft300 import URCAP_PORT, FT300URCap
+
+        src = FT300URCap(sensor["host"], int(sensor.get("port") or URCAP_PORT))
+    elif kind in ("ati", "onrobot"):
+        from grains.rig.rdt import RDT_PORT, RDTSource
+
+        src = RDTSource(
+            sensor["host"],
+            int(sensor.get("port") or RDT_PORT),
+            kind=kind,
+            counts_per_force=sensor.get("counts_per_force"),
+            counts_per_torque=sensor.get("counts_per_torque"),
+            sample_rate_hz=float(sensor.get("sample_rate_hz", 1000.0)),
+        )
+    elif kind == "ur":
+        from grains.rig.ur import URForceSource
+
+        src = URForceSource(
+            sensor.get("host"),
+            receive=receive,
+            control=control,
+            frequency_hz=float(sensor.get("sample_rate_hz", 500.0)),
+        )
+    else:
+        raise RigConfigError(f"unknown sensor kind {kind!r}")
+    if silence is not None:
+        src.silence_s = float(silence) / 1000
+    return src
+
+
+def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:
+    """Opens the arm and the sensor of ``spec`` (connects to the hardware)."""
+    from grains.rig._base import Rig
+
+    probe = spec.probe
+    if spec.is_sim:
+        from grains.rig._sim import sim_rig
+        from grains.testbed import GranularBed
+
+        bed = bed or GranularBed(material=spec.arm.get("material", "sand"), seed=int(spec.arm.get("seed", 0)))
+        return sim_rig(bed, clearance_m=float(probe.get("clearance_m", 0.02)))
+    from grains.rig.ur import URArm, _interfaces
+
+    a = spec.arm
+    host = a.get("host")
+    if not host:
+        raise RigConfigError("the UR arm needs its host")
+    freq = float(a.get("frequency_hz", 500.0))
+    upper = bool(a.get("upper_range_registers", False))
+    control, receive = _interfaces(host, freq, upper)
+    arm_kw = {
+        k: float(a[k])
+        for k in ("speed_m_s", "acceleration_m_s2", "lookahead_time_s", "gain", "stop_deceleration_m_s2", "watchdog_hz")
+        if k in a
+    }
+    arm = URArm(control=control, receive=receive, **arm_kw)
+    sensor = spec.sensor or {"kind": "ur"}
+    src = open_source({**sensor, "sample_rate_hz": sensor.get("sample_rate_hz", freq)}, control=control, receive=receive) if sensor["kind"] == "ur" else open_source(sensor)
+    return Rig(
+        arm=arm,
+        source=src,
+        surface_z_m=float(probe.get("surface_z_m", 0.0)),
+        clearance_m=float(probe.get("clearance_m", 0.02)),
+        name=f"ur:{host}+{sensor['kind']}",
+        meta={"arm": {k: v for k, v in a.items()}, "sensor": dict(sensor)},
+    )

@@ -16,6 +16,8 @@ Main names:
 * :class:`GaussianProcess` — the GP itself, scikit-learn style.
 * :func:`calibrate` / :class:`Calibration` — D = {MV*, T*, z̄} for a material, its file, and
   the calibrations shipped for the test bed's presets.
+* :func:`probe` — the one probing loop, for the test bed and for a real arm
+  (:mod:`grains.rig`).
 * :class:`GrainsError` — the base of every error raised here.
 """
 
@@ -40,6 +42,7 @@ from grains._grains import (
 from grains.calibration import Calibration, CalibrationReport, calibrate
 from grains.gp import GaussianProcess
 from grains.preprocess import ButterworthLowPass, ForcePipeline, Zeroing
+from grains.rig import probe
 
 __all__ = [
     "ButterworthLowPass",
@@ -61,5 +64,6 @@ __all__ = [
     "TimestampError",
     "Zeroing",
     "calibrate",
+    "probe",
 ]
 __version__ = "0.1.0"

@@ -132,7 +132,9 @@ def probe(
     Fail-safes (each stops the arm first, latched, then raises a :class:`RigFault` holding the
     log up to the stop): the source silent for more than ``source.silence_s``
     (:class:`SensorTimeoutError`); more than ``max_missed_periods`` missed periods in a row
-    (:class:`LoopOverrunError`, real-time rigs); an arm command refused (:class:`ArmCommandError`);
+    (:class:`LoopOverrunError`, real-time rigs; on those the default detector is the
+    calibration's in a :class:`grains.LiveDetector` refitting every M*/2 samples, so no push
+    waits on a refit); an arm command refused (:class:`ArmCommandError`);
     a ``model_fault`` alarm (:class:`ModelFaultError`). Ctrl-C stops the arm and re-raises
     ``KeyboardInterrupt``. A stop is retried ``stop_retries`` times until the arm confirms it.
 
@@ -149,10 +151,15 @@ def probe(
         path = np.asarray(path_xy, dtype=np.float64)
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1 or not np.isfinite(path).all():
         raise InvalidInputError(f"the path must be a finite (N, 2) array with N >= 1, got shape {path.shape}")
-    if detector is None:
-        detector = make_detector(calibration)
     arm, src = rig.arm, rig.source
     realtime = bool(getattr(arm, "realtime", True))
+    if detector is None:
+        if realtime:  # refits on a worker thread (stride M*/2: each refit has M*/2 samples to arrive)
+            from grains._grains import LiveDetector
+
+            detector = LiveDetector(make_detector(calibration, stride=max(1, int(calibration.horizon) // 2)))
+        else:
+            detector = make_detector(calibration)
     resampler = Resampler(float(src.sample_rate_hz), fs)
     silence = float(getattr(src, "silence_s", 0.08))
     stopper = _Stopper(arm, stop_retries)

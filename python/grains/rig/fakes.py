@@ -624,3 +624,88 @@ class ReplaySource:
 
     def stop(self) -> None:
         pass
+
+
+# -- measuring the adapters and the loop against the fakes ------------------------------------
+
+
+def _rate(src: Any, seconds: float) -> dict[str, float]:
+    src.start()
+    n, t0 = 0, time.monotonic()
+    first = None
+    try:
+        while time.monotonic() - t0 < seconds:
+            w = src.read(0.2)
+            if w is not None:
+                n += 1
+                first = first or time.monotonic()
+    finally:
+        src.stop()
+    return {"samples": n, "per_s": n / seconds}
+
+
+def measure(seconds: float = 3.0) -> dict[str, Any]:
+    """The figures of the README's *On a real arm*: rates the adapters reach against the fakes
+    and the loop's jitter with a fake FT 300 (resampled to 62.5 Hz) and a dry-run arm."""
+    import grains
+    from grains.rig import Rig, probe
+    from grains.rig.ft300 import FT300Serial, FT300URCap
+    from grains.rig.rdt import RDTSource
+
+    out: dict[str, Any] = {"seconds": seconds}
+    with FakeFT300() as dev:
+        out["ft300_serial_pty"] = _rate(FT300Serial(dev.device), seconds)
+    with FakeURCap() as dev:
+        out["ft300_urcap_tcp"] = _rate(FT300URCap(LOOPBACK, dev.port), seconds)
+    for hz in (1000.0, 7000.0):
+        with FakeRDT(rate_hz=hz) as dev:
+            src = RDTSource(LOOPBACK, dev.port, sample_rate_hz=hz)
+            r = _rate(src, seconds)
+            r["lost"] = src.lost
+            out[f"rdt_udp_{int(hz)}hz"] = r
+    if port_free(30004):
+        try:
+            import rtde_receive
+
+            from grains.rig.ur import RECEIVE_VARIABLES, URForceSource
+
+            for hz in (62.5, 500.0):
+                with FakeRTDE():
+                    rr = rtde_receive.RTDEReceiveInterface(LOOPBACK, hz, RECEIVE_VARIABLES)
+                    try:
+                        out[f"rtde_receive_{hz:g}hz"] = _rate(URForceSource(receive=rr, frequency_hz=hz), seconds)
+                    finally:
+                        rr.disconnect()
+        except ImportError:
+            out["rtde_receive"] = "ur-rtde not installed"
+    cal = grains.Calibration.for_material("sand")
+    n = int(seconds * cal.sample_rate_hz)
+    path = np.column_stack([np.linspace(0.4, 0.5, n), np.full(n, -0.1)])
+    for name, make in (
+        ("loop_ft300_100hz_to_62_5hz", lambda: FakeFT300()),
+        ("loop_rdt_1000hz_to_62_5hz", lambda: FakeRDT(rate_hz=1000.0)),
+    ):
+        with make() as dev:
+            src: Any = (
+                FT300Serial(dev.device)
+                if isinstance(dev, FakeFT300)
+                else RDTSource(LOOPBACK, dev.port, sample_rate_hz=1000.0)
+            )
+            log = probe(Rig(arm=FakeArm(), source=src), cal, None, None, 0.04, path_xy=path, zero_s=0.5, progress=False)
+        loop = log.meta["loop"]
+        out[name] = {
+            "ticks": len(log),
+            "detector": log.meta["detector"],
+            "tick_jitter_ms": loop["jitter"],
+            "work_ms": loop["work"],
+            "missed_periods": loop["missed_periods"],
+            "source": loop.get("source"),
+        }
+    return out
+
+
+if __name__ == "__main__":  # python -m grains.rig.fakes [SECONDS]
+    import json
+    import sys
+
+    print(json.dumps(measure(float(sys.argv[1]) if len(sys.argv) > 1 else 3.0), indent=2))

@@ -37,7 +37,11 @@ def _write_bag(path, kind, topics):
     ts = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
     ws_t = "geometry_msgs/msg/WrenchStamped"
     WS, H, Tm = ts.types[ws_t], ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
-    W, V, S = ts.types["geometry_msgs/msg/Wrench"], ts.types["geometry_msgs/msg/Vector3"], ts.types["std_msgs/msg/String"]
+    W, V, S = (
+        ts.types["geometry_msgs/msg/Wrench"],
+        ts.types["geometry_msgs/msg/Vector3"],
+        ts.types["std_msgs/msg/String"],
+    )
     base_ns = 100 * 10**9
 
     def header(k, t):
@@ -61,7 +65,9 @@ def _write_bag(path, kind, topics):
             recv = base_ns + t + 3_000_000  # received 3 ms after the stamp
             for topic, arr in topics.items():
                 v = arr[k]
-                msg = WS(header=header(k, t), wrench=W(force=V(x=v[0], y=v[1], z=v[2]), torque=V(x=v[3], y=v[4], z=v[5])))
+                msg = WS(
+                    header=header(k, t), wrench=W(force=V(x=v[0], y=v[1], z=v[2]), torque=V(x=v[3], y=v[4], z=v[5]))
+                )
                 w.write(conns[topic], recv, ser(msg, ws_t))
             if k % 50 == 0:
                 w.write(chat, recv, ser(S(data=f"noise {k}"), "std_msgs/msg/String"))
@@ -134,7 +140,9 @@ def test_ur_rtde_recording_and_column_mapping(tmp_path):
     q.write_text("time;x\n".replace(";", ",") + "".join(f"{float(t[k])!r},{float(w[k, 0])!r}\n" for k in range(50)))
     with pytest.raises(LogFormatError, match="--columns"):
         read_csv(q)
-    q.write_text("time,Fx,Fy\n" + "".join(f"{float(t[k])!r},{float(w[k, 0])!r},{float(w[k, 1])!r}\n" for k in range(50)))
+    q.write_text(
+        "time,Fx,Fy\n" + "".join(f"{float(t[k])!r},{float(w[k, 0])!r},{float(w[k, 1])!r}\n" for k in range(50))
+    )
     m = read_csv(q, "t_s=time,fx_n=Fx,fy_n=Fy")
     np.testing.assert_array_equal(m.force_xy, w[:, :2])
     with pytest.raises(LogFormatError, match="unknown key"):
@@ -168,7 +176,11 @@ def test_cli_version_bad_input_and_record_conversion(tmp_path, capsys):
     t_ns, w = _stream(30)
     src = tmp_path / "robot.csv"
     cols = ["timestamp"] + [f"actual_TCP_force_{i}" for i in range(6)]
-    src.write_text(",".join(cols) + "\n" + "".join(",".join(repr(float(x)) for x in [t_ns[k] * 1e-9, *w[k]]) + "\n" for k in range(30)))
+    src.write_text(
+        ",".join(cols)
+        + "\n"
+        + "".join(",".join(repr(float(x)) for x in [t_ns[k] * 1e-9, *w[k]]) + "\n" for k in range(30))
+    )
     out_csv = tmp_path / "rec.csv"
     code, out, _ = _run_cli(["record", "--source", str(src), "--out", str(out_csv), "--json"], capsys)
     assert code == 0 and json.loads(out)["samples"] == 30

@@ -143,7 +143,9 @@ def test_ur_watchdog_false_is_a_refusal():
     c = _control()
     c.kickWatchdog.side_effect = [True] * 5 + [False] * 100
     with pytest.raises(ArmCommandError):
-        probe(Rig(arm=_ur_arm(c), source=ReplaySource(_stream(50))), _cal(), None, None, 0.04, path_xy=np.zeros((50, 2)))
+        probe(
+            Rig(arm=_ur_arm(c), source=ReplaySource(_stream(50))), _cal(), None, None, 0.04, path_xy=np.zeros((50, 2))
+        )
     c.servoStop.assert_called()
 
 

@@ -69,7 +69,7 @@ def add_run_options(r: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--rig",
         metavar="RIG",
-        help="sim:MATERIAL (the test bed, the default: sim:sand or sim:--material), ur:HOST (a UR arm), fake (a dry-run arm), "
+        help="sim:MATERIAL (the test bed, the default: sim:--material), ur:HOST (a UR arm), fake (a dry-run arm), "
         "or a rig .toml file",
     )
     g.add_argument(
@@ -387,7 +387,9 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
 
     if args.rig is None:
         if args.ft is not None:
-            raise grains.InvalidInputError("--ft needs --rig ur:HOST (or fake, or a rig file): the test bed has its own sensor")
+            raise grains.InvalidInputError(
+                "--ft needs --rig ur:HOST (or fake, or a rig file): the test bed has its own sensor"
+            )
         return None
     if args.rig == "fake":
         spec = RigSpec(arm={"kind": "fake"})
@@ -413,10 +415,14 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
     start = args.start or (tuple(p["start_xy_m"]) if "start_xy_m" in p else None)
     end = args.end or (tuple(p["end_xy_m"]) if "end_xy_m" in p else None)
     if start is None or end is None:
-        raise grains.InvalidInputError("a real arm needs --start X,Y and --end X,Y (m, base frame) or [probe] in the rig file")
+        raise grains.InvalidInputError(
+            "a real arm needs --start X,Y and --end X,Y (m, base frame) or [probe] in the rig file"
+        )
     surface = args.surface_z if args.surface_z is not None else p.get("surface_z_m")
     if surface is None and spec.arm["kind"] != "fake":
-        raise grains.InvalidInputError("a real arm needs --surface-z M (the granular surface's height) or [probe] surface_z_m")
+        raise grains.InvalidInputError(
+            "a real arm needs --surface-z M (the granular surface's height) or [probe] surface_z_m"
+        )
     depth = args.depth_cm / 100 if args.depth_cm is not None else float(p.get("depth_m", 0.04))
     zero_s = args.zero_s if args.zero_s is not None else float(p.get("zero_s", 2.0))
     if spec.arm["kind"] == "fake":

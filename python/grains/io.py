@@ -59,7 +59,8 @@ class LogFormatError(InvalidInputError):
 
 @dataclass
 class ForceRecord:
-    """A recorded force stream: ``t_s`` (N,) s (a bag's from its first message; a CSV's as written), ``force_xy`` (N, 2) N,
+    """A recorded force stream: ``t_s`` (N,) s (a bag's from its first message; a CSV's as
+    written), ``force_xy`` (N, 2) N,
     ``wrench`` (N, 6) (forces N, torques N·m; NaN where the source has none), the material
     if the log names one, and what it was read from."""
 
@@ -120,9 +121,7 @@ def wrench_topics(path: str | os.PathLike[str]) -> dict[str, int]:
         raise LogFormatError(f"{path}: not a readable ROS bag ({e})") from None
 
 
-def read_bag(
-    path: str | os.PathLike[str], topic: str | None = None, *, stamps: str = "header"
-) -> ForceRecord:
+def read_bag(path: str | os.PathLike[str], topic: str | None = None, *, stamps: str = "header") -> ForceRecord:
     """The wrench stream of one topic of a ROS 1, ROS 2 or MCAP bag (see the module docs)."""
     if stamps not in ("header", "receive"):
         raise LogFormatError(f"stamps must be 'header' or 'receive', got {stamps!r}")
@@ -146,9 +145,7 @@ def read_bag(
                         f"{path} has {len(wrench)} wrench topics; choose one with --topic: " + ", ".join(wrench)
                     )
             if topic not in all_topics:
-                raise LogFormatError(
-                    f"{path}: no topic {topic!r}; its wrench topics: {', '.join(wrench) or 'none'}"
-                )
+                raise LogFormatError(f"{path}: no topic {topic!r}; its wrench topics: {', '.join(wrench) or 'none'}")
             if all_topics[topic] not in WRENCH_TYPES:
                 raise LogFormatError(f"{path}: topic {topic!r} is {all_topics[topic]}, not a WrenchStamped")
             conns = [c for c in reader.connections if c.topic == topic]
@@ -172,7 +169,13 @@ def read_bag(
     t = np.asarray(t_head if used == "header" else t_recv)
     order = np.argsort(t, kind="stable")  # a recorder may store out of order; the stream is by time
     return _record(
-        t[order] - t.min(), np.asarray(rows)[order], None, f"{path}:{topic}", topic=topic, stamps=used, t0_s=float(t.min())
+        t[order] - t.min(),
+        np.asarray(rows)[order],
+        None,
+        f"{path}:{topic}",
+        topic=topic,
+        stamps=used,
+        t0_s=float(t.min()),
     )
 
 

@@ -214,7 +214,11 @@ def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:
     }
     arm = URArm(control=control, receive=receive, **arm_kw)
     sensor = spec.sensor or {"kind": "ur"}
-    src = open_source({**sensor, "sample_rate_hz": sensor.get("sample_rate_hz", freq)}, control=control, receive=receive) if sensor["kind"] == "ur" else open_source(sensor)
+    src = (
+        open_source({**sensor, "sample_rate_hz": sensor.get("sample_rate_hz", freq)}, control=control, receive=receive)
+        if sensor["kind"] == "ur"
+        else open_source(sensor)
+    )
     return Rig(
         arm=arm,
         source=src,

@@ -182,7 +182,6 @@ def probe(
     tick_starts: list[float] = []
     work: list[float] = []
     missed_run = max_missed = missed_total = 0
-    fault: RigFault | None = None
     offset = (0.0, 0.0)
     stats: dict[str, Any] = {}
 
@@ -368,8 +367,7 @@ def probe(
             if retract:
                 xr, yr = (float(c) for c in path[max(k_end - 1, 0)])
                 _check(arm.move_to((xr, yr, z_up)), "retract")
-        except RigFault as e:
-            fault = e
+        except RigFault:
             stopper.stop()
             raise
         except (GrainsError, KeyboardInterrupt):

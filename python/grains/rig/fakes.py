@@ -601,9 +601,7 @@ class ReplaySource:
         self.t0 = time.perf_counter() - self.clock_k / self.sample_rate_hz
 
     def read(self, timeout_s: float) -> Wrench | None:
-        if self.streaming and (
-            self.i >= len(self.force) or (self.stall_at is not None and self.i >= self.stall_at)
-        ):
+        if self.streaming and (self.i >= len(self.force) or (self.stall_at is not None and self.i >= self.stall_at)):
             time.sleep(max(0.0, timeout_s))
             return None
         t = self.clock_k / self.sample_rate_hz

@@ -114,7 +114,9 @@ class RDTSource:
         except TimeoutError:
             return None
         except ConnectionRefusedError:
-            raise DeviceProtocolError(f"the RDT sensor at {self.host}:{self.port} refused (nothing listening)") from None
+            raise DeviceProtocolError(
+                f"the RDT sensor at {self.host}:{self.port} refused (nothing listening)"
+            ) from None
         self._decode(data, time.monotonic())
         # Take what else is queued without waiting (a 7 kHz box sends in bursts).
         self._sock.setblocking(False)

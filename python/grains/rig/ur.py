@@ -29,9 +29,7 @@ __all__ = ["URArm", "URForceSource", "ur_rig", "RECEIVE_VARIABLES"]
 RECEIVE_VARIABLES = ["timestamp", "actual_TCP_pose", "actual_TCP_force"]
 
 
-def _interfaces(
-    host: str, frequency_hz: float, upper_range_registers: bool, control: bool = True
-) -> tuple[Any, Any]:
+def _interfaces(host: str, frequency_hz: float, upper_range_registers: bool, control: bool = True) -> tuple[Any, Any]:
     rr = require_extra("rtde_receive", "ur", "a Universal Robots arm")
     receive = rr.RTDEReceiveInterface(host, frequency_hz, RECEIVE_VARIABLES, False, upper_range_registers)
     if not control:

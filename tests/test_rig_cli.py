@@ -62,3 +62,86 @@ def test_run_fault_exit_2_and_partial_log(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "silent" in err and "Traceback" not in err
     assert (tmp_path / "rig_run.npz").exists()
+
+
+def test_rig_file_dry_run_plot_and_ctrl_c(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("matplotlib")
+    cal = Calibration.for_material("sand")
+    cal_path = tmp_path / "cal.toml"
+    cal.save(cal_path)
+    with FakeFT300(_spike) as dev:
+        rig = tmp_path / "rig.toml"
+        rig.write_text(
+            f'[arm]\nkind = "fake"\n[sensor]\nkind = "ft300"\nport = "{dev.device}"\nsilence_ms = 80\n'
+            "[probe]\nsurface_z_m = 0.1\ndepth_m = 0.03\nstart_xy_m = [0.4, -0.1]\nend_xy_m = [0.5, -0.1]\n"
+            "zero_s = 0.3\n"
+        )
+        code = cli.main(["run", "--rig", str(rig), "--calibration", str(cal_path), "--out", str(tmp_path), "--json"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert json.loads(out.out)["rig"] == "fake+ft300"
+    png = tmp_path / "run.png"
+    assert cli.main(["plot", str(tmp_path / "rig_run.npz"), "--out", str(png), "--calibration", str(cal_path)]) == 0
+    assert png.stat().st_size > 1000
+    # Ctrl-C in the loop: the arm is stopped, then the command exits 130.
+    from grains.rig.fakes import FakeArm
+
+    stops = []
+    real_stop = FakeArm.stop
+
+    def servo(self, xyz, dt_s):
+        if self.servos >= 5:
+            raise KeyboardInterrupt
+        self.servos += 1
+        return True
+
+    def stop(self):
+        stops.append(1)
+        return real_stop(self)
+
+    monkeypatch.setattr(FakeArm, "servo", servo)
+    monkeypatch.setattr(FakeArm, "stop", stop)
+    with FakeFT300(_spike) as dev:
+        argv = ["run", "--rig", "fake", "--ft", f"ft300:{dev.device}", "--calibration", str(cal_path)]
+        argv += ["--start", "0.4,-0.1", "--end", "0.5,-0.1", "--zero-s", "0.2", "--out", str(tmp_path)]
+        assert cli.main(argv) == 130
+    assert stops
+
+
+def test_bad_rig_files_are_exit_2(tmp_path, capsys):
+    for text, msg in (
+        ("[arm]\nkind = 'robot'\n", "kind must be one of"),
+        ("[arm]\nkind = 'ur'\nhots = 'x'\n", "unknown key"),
+        ("not toml [", "not a TOML rig file"),
+        ("[arm]\nkind = 'fake'\n", "needs a sensor"),
+    ):
+        rig = tmp_path / "rig.toml"
+        rig.write_text(text)
+        argv = ["run", "--rig", str(rig), "--calibration", "x.toml", "--start", "0,0", "--end", "1,0"]
+        code = cli.main(argv)
+        err = capsys.readouterr().err
+        assert code == 2 and msg in err and "Traceback" not in err, (text, err)
+    code = cli.main(["run", "--ft", "ft300:/dev/null"])
+    assert code == 2 and "--rig" in capsys.readouterr().err
+
+
+def test_calibrate_json(tmp_path, capsys):
+    import grains
+
+    paths = []
+    for mv in (0.5, 0.7):
+        period = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=mv).period_samples
+        k = np.arange(int(6 * period))
+        mag = 1.5 + 0.4 * np.sin(2 * np.pi * k / period) + 0.03 * np.random.default_rng(0).standard_normal(k.size)
+        p = tmp_path / f"mv{mv}.csv"
+        from grains.replay import write_force_csv
+
+        write_force_csv(p, k / 62.5, np.column_stack([mag * np.cos(2 * np.pi * k / period), mag * 0]))
+        paths += ["--log", f"{mv}={p}"]
+    out = tmp_path / "cal.toml"
+    code = cli.main(["calibrate", *paths, "--material", "gravel", "--out", str(out), "--json", "--quiet"])
+    res = capsys.readouterr()
+    assert code == 0, res.err
+    doc = json.loads(res.out)
+    assert doc["material"] == "gravel" and doc["speed_fraction"] in (0.5, 0.7) and len(doc["rows"]) == 2
+    assert "wrote" in res.err  # the human text went to stderr

@@ -383,7 +383,6 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
     """``grains run --rig ...``: None for the test bed (``cli.py`` runs its own path, with
     ``args.material`` set from ``sim:MATERIAL``), else the exit code of the real-arm run."""
     from grains.rig import RigFault, open_rig, parse_rig, probe
-    from grains.rig._config import RigSpec
 
     if args.rig is None:
         if args.ft is not None:
@@ -391,15 +390,7 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
                 "--ft needs --rig ur:HOST (or fake, or a rig file): the test bed has its own sensor"
             )
         return None
-    if args.rig == "fake":
-        spec = RigSpec(arm={"kind": "fake"})
-        if args.ft is None:
-            raise grains.InvalidInputError("--rig fake needs --ft SENSOR (the dry-run arm has no sensor)")
-        from grains.rig._config import _sensor_from_text
-
-        spec.sensor = _sensor_from_text(args.ft)
-    else:
-        spec = parse_rig(args.rig, args.ft)
+    spec = parse_rig(args.rig, args.ft)
     if spec.is_sim:
         m = spec.arm.get("material", "sand")
         if args.material not in ("sand", m):  # "sand": --material's default
@@ -411,6 +402,8 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
         raise grains.InvalidInputError(
             "a real arm needs --calibration FILE, made on this rig and material (grains calibrate --log MV=rec.csv ...)"
         )
+    if spec.arm.get("kind") == "fake" and spec.sensor is None:
+        raise grains.InvalidInputError("a dry-run (fake) arm needs a sensor: --ft SENSOR or [sensor] in the rig file")
     cal = grains.Calibration.load(args.calibration)
     start = args.start or (tuple(p["start_xy_m"]) if "start_xy_m" in p else None)
     end = args.end or (tuple(p["end_xy_m"]) if "end_xy_m" in p else None)
@@ -425,14 +418,8 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
         )
     depth = args.depth_cm / 100 if args.depth_cm is not None else float(p.get("depth_m", 0.04))
     zero_s = args.zero_s if args.zero_s is not None else float(p.get("zero_s", 2.0))
-    if spec.arm["kind"] == "fake":
-        from grains.rig import Rig
-        from grains.rig._config import open_source
-        from grains.rig.fakes import FakeArm
-
-        rig = Rig(arm=FakeArm(), source=open_source(spec.sensor), surface_z_m=float(surface or 0.0), name="fake")
-    else:
-        rig = open_rig(spec)
+    rig = open_rig(spec)
+    if surface is not None:
         rig.surface_z_m = float(surface)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ Strings::
 
     sim:MATERIAL                 the test bed (default sim:sand)
     ur:HOST                      a Universal Robots arm (its wrist sensor unless --ft is given)
+    fake                         a dry-run arm that accepts every command (with a real --ft)
     ft300:/dev/ttyUSB0           a Robotiq FT 300 on a serial port (USB converter)
     urcap:HOST[:PORT]            the FT 300 through the Robotiq URCap (port 63351)
     ati:HOST[:PORT]              an ATI Net F/T (RDT over UDP, port 49152)
@@ -29,7 +30,7 @@ from grains.rig._base import RigConfigError
 
 __all__ = ["RigSpec", "parse_rig", "open_rig", "open_source", "parse_endpoint", "ARM_KINDS", "SENSOR_KINDS"]
 
-ARM_KINDS = ("sim", "ur")
+ARM_KINDS = ("sim", "ur", "fake")
 SENSOR_KINDS = ("ft300", "urcap", "ati", "onrobot", "ur")
 _ARM_KEYS = {
     "kind",
@@ -65,7 +66,7 @@ class RigSpec:
 
 def parse_endpoint(text: str, what: str) -> tuple[str, str]:
     kind, sep, target = text.partition(":")
-    if not sep and text not in ("ur", "sim"):
+    if not sep and text not in ("ur", "sim", "fake"):
         raise RigConfigError(f"{what} is KIND:TARGET (e.g. ur:192.168.1.10, ft300:/dev/ttyUSB0), got {text!r}")
     return kind.strip().lower(), target.strip()
 
@@ -137,6 +138,8 @@ def parse_rig(rig: str | None = None, ft: str | None = None) -> RigSpec:
             if not target:
                 raise RigConfigError("--rig ur:HOST needs the controller's address")
             spec = RigSpec(arm={"kind": "ur", "host": target})
+        elif kind == "fake":
+            spec = RigSpec(arm={"kind": "fake"})
         else:
             raise RigConfigError(f"unknown arm {kind!r} in --rig; choose sim:MATERIAL, ur:HOST or a rig .toml file")
     if ft is not None:
@@ -192,6 +195,19 @@ def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:
     from grains.rig._base import Rig
 
     probe = spec.probe
+    if spec.arm.get("kind") == "fake":
+        from grains.rig.fakes import FakeArm
+
+        if spec.sensor is None:
+            raise RigConfigError("a dry-run (fake) arm needs a sensor: --ft SENSOR or [sensor] in the rig file")
+        return Rig(
+            arm=FakeArm(),
+            source=open_source(spec.sensor),
+            surface_z_m=float(probe.get("surface_z_m", 0.0)),
+            clearance_m=float(probe.get("clearance_m", 0.02)),
+            name=f"fake+{spec.sensor['kind']}",
+            meta={"sensor": dict(spec.sensor)},
+        )
     if spec.is_sim:
         from grains.rig._sim import sim_rig
         from grains.testbed import GranularBed

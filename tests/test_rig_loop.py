@@ -214,3 +214,43 @@ def test_resampler_keeps_the_force_pattern(rate):
 def test_resampler_refuses_50_hz():
     with pytest.raises(SourceRateError, match="50 Hz, slower than the calibration's 62.5 Hz"):
         Resampler(50.0, 62.5)
+
+
+def test_calibrate_through_the_loop_on_a_rig():
+    from grains.rig import calibration_source
+
+    class Spiral(ReplaySource):
+        """The empty container's force along any path: periodic in the path's arc length."""
+
+        def __init__(self):
+            super().__init__(np.zeros((0, 2)))
+            self.arm = None
+
+        def read(self, timeout_s):
+            if self.streaming:
+                x, y, _ = self.arm.xyz
+                ang = np.arctan2(y - self.c[1], x - self.c[0])
+                mag = 1.5 + 0.4 * np.sin(ang) + 0.01 * np.sin(17 * self.clock_k)
+                self.clock_k += 1
+                return grains.rig.Wrench(self.clock_k / 62.5, float(mag * np.cos(ang)), float(mag * np.sin(ang)))
+            return super().read(timeout_s)
+
+        def flush(self):
+            super().flush()
+            self.c = self.arm.xyz[:2]
+            self.c = (self.c[0] + 0.02, self.c[1])  # the first circle's centre
+
+    arm = FakeArm(realtime=False)
+    src = Spiral()
+    src.arm = arm
+    rig = Rig(arm=arm, source=src, surface_z_m=0.1)
+    report = grains.calibrate(
+        calibration_source(rig, 0.04, origin_xy=(0.4, -0.1), zero_s=0.1),
+        speed_fractions=(0.6, 0.7),
+        advance_total_m=0.06,
+        material="fake",
+    )
+    assert report.calibration.material == "fake" and report.calibration.sample_rate_hz == 62.5
+    assert all(r.n_scored > 0 for r in report.rows)
+    servo_x = [c[1][0] for c in arm.calls if c[0] == "servo"]
+    assert min(servo_x) >= 0.4 - 1e-9  # shifted into the base frame

@@ -9,6 +9,7 @@ force/torque sensor.
   Robots arms and e-Series wrist sensors through ``ur-rtde``, extra ``ur``),
   :mod:`grains.rig.ft300` (Robotiq FT 300 over its serial stream, extra ``serial``, or the
   URCap's TCP port), :mod:`grains.rig.rdt` (ATI Net F/T and OnRobot HEX over RDT/UDP).
+* :func:`calibration_source` — :func:`grains.calibrate` on the rig (empty container).
 * :class:`Resampler` — a faster source to the calibration's rate, causally.
 * :mod:`grains.rig.fakes` — fake devices speaking the real protocols on 127.0.0.1 or a
   pseudo-terminal, for tests and dry runs.
@@ -34,7 +35,7 @@ from grains.rig._base import (
     Wrench,
 )
 from grains.rig._config import RigSpec, open_rig, parse_rig
-from grains.rig._loop import log_force_xy, make_detector, probe, probe_log
+from grains.rig._loop import calibration_source, log_force_xy, make_detector, probe, probe_log
 from grains.rig._resample import Resampler
 from grains.rig._sim import SimRig, sim_rig
 
@@ -56,6 +57,7 @@ __all__ = [
     "SimRig",
     "SourceRateError",
     "Wrench",
+    "calibration_source",
     "log_force_xy",
     "make_detector",
     "open_rig",

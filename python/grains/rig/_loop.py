@@ -392,3 +392,58 @@ def probe(
         except Exception as e:  # noqa: BLE001
             log.warning("stopping the force source failed: %s", e)
     return finish()
+
+
+class _Plan:
+    """What the loop needs of a calibration when there is none yet (calibrating)."""
+
+    def __init__(self, sample_rate_hz: float, material: str) -> None:
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.material = material
+        self.horizon = 2
+
+
+def calibration_source(
+    rig: Rig,
+    depth_m: float = 0.04,
+    *,
+    sample_rate_hz: float = 62.5,
+    material: str = "unknown",
+    force_limit_n: float = 60.0,
+    zero_s: float = 2.0,
+    **probe_kw: Any,
+) -> Any:
+    """A ``source`` for :func:`grains.calibrate` that drives ``rig`` along each planned spiral
+    (the same loop, fail-safes and zeroing as :func:`probe`, a fixed ``force_limit_n`` stop
+    instead of the GP) and returns its forces: ``grains.calibrate(calibration_source(rig),
+    sample_rate_hz=...)`` calibrates on the real arm, in an empty container. The planned
+    path starts at (0, 0) and advances along +x: ``origin_xy`` (keyword) shifts it into the
+    arm's base frame. ``sample_rate_hz`` must be the calibration's (a faster source is
+    resampled to it)."""
+    from grains._grains import ForceThresholdDetector
+
+    origin = np.asarray(probe_kw.pop("origin_xy", (0.0, 0.0)), dtype=np.float64)
+    plan = _Plan(sample_rate_hz, material)
+
+    def drive(path_xy: np.ndarray) -> np.ndarray:
+        path = np.asarray(path_xy, dtype=np.float64) + origin
+        run = probe(
+            rig,
+            plan,
+            None,
+            None,
+            depth_m,
+            path_xy=path,
+            detector=ForceThresholdDetector(threshold_n=force_limit_n),
+            zero_s=zero_s,
+            **probe_kw,
+        )
+        if run.stop_index is not None:
+            raise InvalidInputError(
+                f"the calibration run stopped at the {force_limit_n:g} N limit (sample {run.stop_index}): "
+                "is the container empty?"
+            )
+        return log_force_xy(run)
+
+    drive.__name__ = f"rig {rig.name}"
+    return drive

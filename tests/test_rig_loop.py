@@ -254,3 +254,22 @@ def test_calibrate_through_the_loop_on_a_rig():
     assert all(r.n_scored > 0 for r in report.rows)
     servo_x = [c[1][0] for c in arm.calls if c[0] == "servo"]
     assert min(servo_x) >= 0.4 - 1e-9  # shifted into the base frame
+
+
+@pytest.mark.parametrize(
+    ("module", "extra", "call"),
+    [
+        ("serial", "serial", lambda: __import__("grains.rig.ft300", fromlist=["x"]).FT300Serial("/dev/null").start()),
+        ("rtde_receive", "ur", lambda: __import__("grains.rig.ur", fromlist=["x"]).URArm("192.0.2.1")),
+        ("rosbags.highlevel", "ros", lambda: __import__("grains.io", fromlist=["x"]).read_bag("x.bag")),
+    ],
+)
+def test_a_missing_extra_names_the_pip_install(monkeypatch, module, extra, call):
+    import sys
+
+    from grains.rig import MissingExtraError
+
+    monkeypatch.setitem(sys.modules, module, None)  # import fails as if not installed
+    with pytest.raises(MissingExtraError, match=rf"pip install 'grains\[{extra}\]'") as e:
+        call()
+    assert isinstance(e.value, grains.GrainsError)

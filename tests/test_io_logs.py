@@ -73,6 +73,27 @@ def _write_bag(path, kind, topics):
                 w.write(chat, recv, ser(S(data=f"noise {k}"), "std_msgs/msg/String"))
 
 
+def _detector_opts(tmp_path, window=440, horizon=220):
+    """``--calibration FILE`` of a calibration for the generated stream (z̄ 3.9, T, M, M*)."""
+    from grains.calibration import Calibration
+
+    path = tmp_path / "generated.toml"
+    Calibration(
+        speed_fraction=0.2,
+        period_samples=T,
+        threshold=3.9,
+        material="generated",
+        circle_radius_m=0.02,
+        advance_m=0.01,
+        max_speed_m_s=0.08968,
+        sample_rate_hz=62.5,
+        window=window,
+        horizon=horizon,
+        pattern_loops=2.0,
+    ).save(path)
+    return ["--calibration", str(path)]
+
+
 def _run_cli(argv, capsys):
     code = cli.main(argv)
     out = capsys.readouterr()
@@ -99,7 +120,7 @@ def test_bag_reads_the_same_arrays_and_replays_like_the_csv(bag, tmp_path, capsy
     np.testing.assert_allclose(recv.t_s, rec.t_s, atol=1e-9)  # the same 3 ms lag throughout
     csv_path = tmp_path / "same.csv"
     write_force_csv(csv_path, t_ns * 1e-9, w[:, :2])
-    opts = ["--threshold", "3.9", "--periodicity", str(T), "--window", "440", "--horizon", "220", "--json"]
+    opts = [*_detector_opts(tmp_path), "--json"]
     c1, out1, _ = _run_cli(["replay", str(bag), *opts], capsys)
     c2, out2, _ = _run_cli(["replay", str(csv_path), *opts], capsys)
     assert c1 == c2 == 0
@@ -114,7 +135,7 @@ def test_two_wrench_topics_without_topic_is_exit_2_with_the_list(tmp_path, capsy
     path = tmp_path / "two.mcap"
     _write_bag(path, "mcap", {"/left/wrench": w, "/right/wrench": w * 2})
     assert wrench_topics(path) == {"/left/wrench": N, "/right/wrench": N}
-    code, out, err = _run_cli(["replay", str(path), "--threshold", "3.9", "--periodicity", "439"], capsys)
+    code, out, err = _run_cli(["replay", str(path), *_detector_opts(tmp_path)], capsys)
     assert code == 2 and "Traceback" not in err
     assert "/left/wrench" in err and "/right/wrench" in err and "--topic" in err
     rec = read_force(path, topic="/right/wrench")
@@ -164,9 +185,9 @@ def test_cli_version_bad_input_and_record_conversion(tmp_path, capsys):
     assert e.value.code == 0 and grains.__version__ in capsys.readouterr().out
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
-    code, _, err = _run_cli(["replay", str(bad), "--threshold", "3", "--periodicity", "100"], capsys)
+    code, _, err = _run_cli(["replay", str(bad), *_detector_opts(tmp_path)], capsys)
     assert code == 2 and "Traceback" not in err and "--columns" in err
-    code, out, _ = _run_cli(["replay", str(bad), "--json", "--threshold", "3", "--periodicity", "100"], capsys)
+    code, out, _ = _run_cli(["replay", str(bad), "--json", *_detector_opts(tmp_path)], capsys)
     assert code == 2 and "error" in json.loads(out)
     code, _, err = _run_cli(["run", "--rig", "nope:1"], capsys)
     assert code == 2 and "unknown arm" in err

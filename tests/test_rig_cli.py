@@ -48,7 +48,9 @@ def test_record_a_fake_ft300_then_replay_it(tmp_path, capsys):
     assert len(rec) >= 58  # 62.5 Hz for 1 s, the filter's start aside
     np.testing.assert_allclose(np.diff(rec.t_s), 0.016)
     assert abs(np.median(rec.force_xy[:, 1]) + 0.5) < 0.01
-    assert cli.main(["replay", str(out_csv), "--threshold", "3.9", "--periodicity", "439"]) == 0
+    cal_path = tmp_path / "cal.toml"
+    Calibration.for_material("sand").save(cal_path)
+    assert cli.main(["replay", str(out_csv), "--calibration", str(cal_path)]) == 0
 
 
 def test_run_fault_exit_2_and_partial_log(tmp_path, capsys):

@@ -136,6 +136,7 @@ def add_record_command(sub: Any) -> None:
 _METAVARS = {
     "threshold": "Z",
     "periodicity": "SAMPLES",
+    "period_samples": "SAMPLES",
     "window": "SAMPLES",
     "horizon": "SAMPLES",
     "force_threshold_n": "N",

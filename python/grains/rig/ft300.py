@@ -183,7 +183,7 @@ class FT300Serial(_Streamed):
                 serial = require_extra("serial", "serial", "the Robotiq FT 300 serial stream")
                 try:
                     self._ser = serial.Serial(
-                        self.port, self.baudrate, bytesize=8, parity="N", stopbits=1, timeout=0.05
+                        self.port, self.baudrate, bytesize=8, parity="N", stopbits=1, timeout=0.005
                     )
                 except (serial.SerialException, OSError) as e:
                     raise DeviceProtocolError(f"cannot open the FT 300 on {self.port!r}: {e}") from None
@@ -198,7 +198,8 @@ class FT300Serial(_Streamed):
         self._clock.reset()
 
     def _fill(self, timeout_s: float) -> None:
-        self._ser.timeout = min(timeout_s, 0.05)
+        # The port's own timeout stays 5 ms (setting it reconfigures the tty): read() loops to
+        # the caller's deadline.
         data = self._ser.read(max(1, int(getattr(self._ser, "in_waiting", 0) or 0)))
         if data:
             self._push_all(self.parser.feed(bytes(data)), time.monotonic())

@@ -12,7 +12,9 @@ from grains.calibration import Calibration
 from grains.io import read_force
 from grains.rig.fakes import FakeFT300
 
-pytest.importorskip("serial", reason="needs the 'serial' extra (pyserial)")
+needs_serial = pytest.mark.skipif(
+    __import__("importlib.util").util.find_spec("serial") is None, reason="needs the 'serial' extra (pyserial)"
+)
 
 
 def _spike(k):
@@ -20,6 +22,7 @@ def _spike(k):
     return (1.0 if k < 150 else 310.0, 0.5, 0.0, 0.0, 0.0, 0.0)
 
 
+@needs_serial
 def test_run_on_a_dry_run_arm_with_a_fake_ft300(tmp_path, capsys):
     cal = Calibration.for_material("sand")
     path = tmp_path / "cal.toml"
@@ -39,6 +42,7 @@ def test_run_on_a_dry_run_arm_with_a_fake_ft300(tmp_path, capsys):
     assert code == 0
 
 
+@needs_serial
 def test_record_a_fake_ft300_then_replay_it(tmp_path, capsys):
     out_csv = tmp_path / "rec.csv"
     with FakeFT300(lambda k: (1.0 + 0.01 * (k % 10), -0.5, 2.0, 0.0, 0.0, 0.0)) as dev:
@@ -53,6 +57,7 @@ def test_record_a_fake_ft300_then_replay_it(tmp_path, capsys):
     assert cli.main(["replay", str(out_csv), "--calibration", str(cal_path)]) == 0
 
 
+@needs_serial
 def test_run_fault_exit_2_and_partial_log(tmp_path, capsys):
     cal = Calibration.for_material("sand")
     path = tmp_path / "cal.toml"
@@ -66,6 +71,7 @@ def test_run_fault_exit_2_and_partial_log(tmp_path, capsys):
     assert (tmp_path / "rig_run.npz").exists()
 
 
+@needs_serial
 def test_rig_file_dry_run_plot_and_ctrl_c(tmp_path, capsys, monkeypatch):
     pytest.importorskip("matplotlib")
     cal = Calibration.for_material("sand")

@@ -23,7 +23,10 @@ def fake_controller(request):
     if not port_free(30004):
         pytest.skip("127.0.0.1:30004 is taken (the RTDE receive interface hard-codes the port)")
     kw = getattr(request, "param", {})
-    srv = FakeRTDE(**kw)
+    try:
+        srv = FakeRTDE(**kw)
+    except OSError as e:
+        pytest.skip(f"cannot serve RTDE on 127.0.0.1:30004: {e}")
     yield srv
     srv.close()
 

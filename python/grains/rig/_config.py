@@ -223,7 +223,7 @@ def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:
     freq = float(a.get("frequency_hz", 500.0))
     upper = bool(a.get("upper_range_registers", False))
     control, receive = _interfaces(host, freq, upper)
-    arm_kw = {
+    arm_kw: dict[str, Any] = {
         k: float(a[k])
         for k in ("speed_m_s", "acceleration_m_s2", "lookahead_time_s", "gain", "stop_deceleration_m_s2", "watchdog_hz")
         if k in a

@@ -39,7 +39,8 @@ def probe_log(*, force_xy: np.ndarray, **fields: Any) -> Any:
     ``force_xy`` (the one place that knows the log's name for it)."""
     from grains.testbed._log import ProbeLog
 
-    return ProbeLog(**{_FORCE_FIELD: force_xy}, **fields)
+    kw: dict[str, Any] = {_FORCE_FIELD: force_xy, **fields}
+    return ProbeLog(**kw)
 
 
 def log_force_xy(probe_log_: Any) -> np.ndarray:
@@ -91,7 +92,7 @@ def _check(ok: Any, what: str) -> None:
         raise ArmCommandError(f"the arm refused or failed to {what}")
 
 
-def _percentiles(x: Sequence[float]) -> dict[str, float] | None:
+def _percentiles(x: Any) -> dict[str, float] | None:
     if len(x) == 0:
         return None
     a = np.abs(np.asarray(x, dtype=np.float64))
@@ -105,8 +106,8 @@ def _percentiles(x: Sequence[float]) -> dict[str, float] | None:
 def probe(
     rig: Rig,
     calibration: Any,
-    start_xy: Sequence[float],
-    end_xy: Sequence[float],
+    start_xy: Sequence[float] | None,
+    end_xy: Sequence[float] | None,
     depth_m: float = 0.04,
     *,
     detector: Any = None,
@@ -146,6 +147,8 @@ def probe(
     if not (isinstance(depth_m, int | float) and math.isfinite(depth_m) and depth_m > 0):
         raise InvalidInputError(f"depth_m must be > 0 m, got {depth_m!r}")
     if path_xy is None:
+        if start_xy is None or end_xy is None:
+            raise InvalidInputError("give start_xy and end_xy (m), or path_xy")
         path = np.asarray(calibration.trajectory().sample_positions(tuple(start_xy), tuple(end_xy)), dtype=np.float64)
     else:
         path = np.asarray(path_xy, dtype=np.float64)
@@ -182,7 +185,7 @@ def probe(
     tick_starts: list[float] = []
     work: list[float] = []
     missed_run = max_missed = missed_total = 0
-    offset = (0.0, 0.0)
+    offset: tuple[float, ...] = (0.0, 0.0)
     stats: dict[str, Any] = {}
 
     def next_sample() -> tuple[float, tuple[float, ...], Any]:
@@ -302,7 +305,7 @@ def probe(
                 while not zero.is_ready:
                     _, v, _ = next_sample()
                     zero.push(v[0], v[1])
-                offset = tuple(float(o) for o in zero.offset)
+                offset = tuple(float(o) for o in (zero.offset or (0.0, 0.0)))
                 log.info("zeroed at rest over %d samples: offset %.4f, %.4f N", n_still, *offset)
             _check(arm.move_to((float(path[0, 0]), float(path[0, 1]), z_down)), "descend to the depth")
             restart_stream()

@@ -684,12 +684,14 @@ def measure(seconds: float = 3.0) -> dict[str, Any]:
         ("loop_rdt_1000hz_to_62_5hz", lambda: FakeRDT(rate_hz=1000.0)),
     ):
         with make() as dev:
-            src: Any = (
+            loop_src: Any = (
                 FT300Serial(dev.device)
                 if isinstance(dev, FakeFT300)
                 else RDTSource(LOOPBACK, dev.port, sample_rate_hz=1000.0)
             )
-            log = probe(Rig(arm=FakeArm(), source=src), cal, None, None, 0.04, path_xy=path, zero_s=0.5, progress=False)
+            log = probe(
+                Rig(arm=FakeArm(), source=loop_src), cal, None, None, 0.04, path_xy=path, zero_s=0.5, progress=False
+            )
         loop = log.meta["loop"]
         out[name] = {
             "ticks": len(log),

@@ -146,7 +146,7 @@ class _Streamed:
 
     def _push_all(self, values: list[tuple[float, ...]], t_rx: float) -> None:
         for v in values:
-            self._q.append(Wrench(self._clock.stamp(t_rx), *v))
+            self._q.append(Wrench(self._clock.stamp(t_rx), v[0], v[1], v[2], v[3], v[4], v[5]))
 
     def _fill(self, timeout_s: float) -> None:  # pragma: no cover (abstract)
         raise NotImplementedError

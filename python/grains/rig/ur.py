@@ -187,7 +187,9 @@ class URForceSource:
                     continue  # a new package came in between: read again
                 self._last_ts = ts
                 self.samples += 1
-                return Wrench(time.monotonic(), *(float(v) for v in f))
+                return Wrench(
+                    time.monotonic(), float(f[0]), float(f[1]), float(f[2]), float(f[3]), float(f[4]), float(f[5])
+                )
             if time.monotonic() >= deadline:
                 return None
             time.sleep(poll)

@@ -153,3 +153,14 @@ def test_calibrate_json(tmp_path, capsys):
     doc = json.loads(res.out)
     assert doc["material"] == "gravel" and doc["speed_fraction"] in (0.5, 0.7) and len(doc["rows"]) == 2
     assert "wrote" in res.err  # the human text went to stderr
+
+
+def test_material_choices_metavars_and_log_level(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["run", "--material", "gravel"])
+    assert e.value.code == 2 and "invalid choice" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["replay", "--help"])
+    text = capsys.readouterr().out
+    assert "--threshold Z" in text and "--window SAMPLES" in text and "--topic TOPIC" in text
+    assert cli.main(["-v", "--log-level", "debug", "info"]) == 0

@@ -20,10 +20,11 @@ LAYERS = [
     {"grains.calibration"},
     {"grains.replay"},
     {"grains.testbed"},
+    {"grains.rig", "grains.io"},
     {"grains.plots"},
     {"grains.experiments"},
     {"grains.demo"},
-    {"grains.cli", "grains.__main__"},
+    {"grains.cli", "grains._cli_rig", "grains.__main__"},
 ]
 
 

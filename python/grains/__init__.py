@@ -17,11 +17,13 @@ Main names:
 * :func:`calibrate` / :class:`Calibration` — D = {MV*, T*, z̄} for a material, its file, and
   the calibrations shipped for the test bed's presets.
 * :class:`ProbeLog` — the record of one probe run (test bed or arm) and its file.
+* :func:`probe` — the one probing loop, for the test bed and for a real arm
+  (:mod:`grains.rig`).
 * :class:`GrainsError` — the base of every error raised here.
 
 The layers, each importing only those below it: the extension ``grains._grains`` and
-``grains._errors``; ``gp``, ``preprocess``, ``probelog``; ``calibration``; ``replay``;
-``testbed``; ``plots``; ``experiments``; ``demo``; ``cli``.
+``grains._errors``; ``gp``, ``preprocess``, ``probelog``; ``calibration``; ``replay`` and
+``io``; ``testbed``; ``rig``; ``plots``; ``experiments``; ``demo``; ``cli``.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from grains.calibration import Calibration, CalibrationReport, calibrate
 from grains.gp import GaussianProcess
 from grains.preprocess import ButterworthLowPass, ForcePipeline, Zeroing
 from grains.probelog import ProbeLog
+from grains.rig import probe
 
 __all__ = [
     "ButterworthLowPass",
@@ -70,4 +73,5 @@ __all__ = [
     "Zeroing",
     "__version__",
     "calibrate",
+    "probe",
 ]

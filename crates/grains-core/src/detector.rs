@@ -699,7 +699,7 @@ impl Detector for ForceThresholdDetector {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::gp::tests::Rng;
+    use crate::testing::Rng;
     use std::f64::consts::PI;
 
     /// A periodic force stream (period `p` samples) with noise, and a ramp from `ramp_at`.

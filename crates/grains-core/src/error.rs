@@ -83,10 +83,6 @@ pub enum GrainsError {
         jitter: f64,
     },
 
-    /// A model was used before it was fitted.
-    #[error("the model is not fitted yet; call `fit` first")]
-    NotFitted,
-
     /// The live detector's refit thread could not be started.
     #[error("could not start the refit thread: {reason}")]
     Worker {
@@ -130,6 +126,15 @@ pub(crate) fn check_positive(name: &'static str, x: f64) -> Result<()> {
         Ok(())
     } else {
         Err(GrainsError::InvalidArgument { name, reason: format!("must be finite and > 0, got {x}") })
+    }
+}
+
+/// Checks that a scalar argument is finite and >= 0.
+pub(crate) fn check_non_negative(name: &'static str, x: f64) -> Result<()> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(GrainsError::InvalidArgument { name, reason: format!("must be finite and >= 0, got {x}") })
     }
 }
 

@@ -20,13 +20,18 @@
 //! `normalize_y` (subtract the mean, divide by the standard deviation of y, and scale the
 //! predictions back), and a predictive standard deviation that includes the white-noise level.
 
-use crate::error::{check_finite, check_same_len, GrainsError, Result};
+use crate::basis::{Grid, PeriodProducts};
+use crate::error::{check_finite, check_non_negative, check_same_len, GrainsError, Result};
+use crate::features::{bessel_weights, FeatureFactor};
 use crate::kernel::{BesselWeights, Bounds, Hyper};
+use crate::linalg::{self, cholesky, log_det};
 use crate::optimize::{self, Options};
-use crate::spectral::{basis_row, Grid, PeriodProducts};
 use faer::linalg::solvers::{Llt, Solve};
-use faer::{Mat, Side};
+use faer::Mat;
 use std::f64::consts::PI;
+
+pub use crate::features::MAX_FEATURE_ORDER;
+pub use crate::linalg::MAX_JITTER_ATTEMPTS;
 
 /// Which algorithm solves the GP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -40,11 +45,6 @@ pub enum Engine {
     Features,
 }
 
-/// Largest feature order J the Features engine accepts (l ≳ 0.07).
-pub const MAX_FEATURE_ORDER: usize = 400;
-/// Jitter escalations tried after a failed Cholesky before giving up: 1e-12, 1e-10, 1e-8 and
-/// 1e-6 times the mean diagonal. The jitter used is reported ([`FittedGp::jitter`]).
-pub const MAX_JITTER_ATTEMPTS: usize = 4;
 /// Largest feature matrix (M × (2J+1) values) the Features engine builds: 160 MB each.
 pub const MAX_FEATURE_CELLS: usize = 20_000_000;
 /// Test points the dense engine predicts per block (bounds the M × block cross-covariance).
@@ -90,12 +90,7 @@ impl GpConfig {
     pub fn validate(&self) -> Result<()> {
         self.hyper.validate()?;
         self.bounds.validate()?;
-        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
-            return Err(GrainsError::InvalidArgument {
-                name: "alpha",
-                reason: format!("must be finite and >= 0, got {}", self.alpha),
-            });
-        }
+        check_non_negative("alpha", self.alpha)?;
         if self.options.max_iter == 0 {
             return Err(GrainsError::InvalidArgument { name: "max_iter", reason: "must be >= 1".into() });
         }
@@ -113,13 +108,10 @@ enum Solver {
         alpha: Vec<f64>,
     },
     Features {
-        weights: BesselWeights,
-        /// Cholesky of A = sI + ΨᵀΨ.
-        llt: Llt<f64>,
+        /// A = sI + ΨᵀΨ, factored.
+        factor: FeatureFactor,
         /// Ψᵀ α.
         psi_alpha: Vec<f64>,
-        /// s = σw² + alpha.
-        s: f64,
     },
 }
 
@@ -164,43 +156,6 @@ fn check_data(t: &[f64], y: &[f64]) -> Result<()> {
     check_finite("y", y)
 }
 
-/// Cholesky with bounded jitter escalation: first as given, then adding
-/// 1e-12·mean(diag)·100^k to the diagonal, k = 0..MAX_JITTER_ATTEMPTS; returns the factor and the
-/// jitter added.
-pub(crate) fn cholesky(mut a: Mat<f64>) -> Result<(Llt<f64>, f64)> {
-    let n = a.nrows();
-    if let Some(bad) = (0..n).map(|i| a[(i, i)]).position(|v| !v.is_finite()) {
-        return Err(GrainsError::NonFinite { name: "kernel diagonal", index: bad, value: a[(bad, bad)] });
-    }
-    let scale = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n as f64;
-    let mut added = 0.0;
-    let mut last_pivot = 0;
-    for attempt in 0..=MAX_JITTER_ATTEMPTS {
-        match a.llt(Side::Lower) {
-            Ok(llt) => return Ok((llt, added)),
-            Err(faer::linalg::solvers::LltError::NonPositivePivot { index }) => last_pivot = index,
-        }
-        if attempt == MAX_JITTER_ATTEMPTS {
-            break;
-        }
-        let jitter = 1e-12 * scale * 100f64.powi(attempt as i32);
-        for i in 0..n {
-            a[(i, i)] += jitter - added;
-        }
-        added = jitter;
-    }
-    Err(GrainsError::NotPositiveDefinite { pivot: last_pivot, attempts: MAX_JITTER_ATTEMPTS, jitter: added })
-}
-
-pub(crate) fn log_det(llt: &Llt<f64>) -> f64 {
-    let l = llt.L();
-    2.0 * (0..l.nrows()).map(|i| l[(i, i)].ln()).sum::<f64>()
-}
-
-fn col(v: &[f64]) -> Mat<f64> {
-    Mat::from_fn(v.len(), 1, |i, _| v[i])
-}
-
 /// What one likelihood evaluation produces.
 struct Evaluation {
     lml: f64,
@@ -226,7 +181,7 @@ fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> R
     let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { h.noise_level + alpha } else { 0.0 });
     let (llt, jitter) = cholesky(k)?;
     // line 3: α = Lᵀ \ (L \ y)
-    let mut a = col(y);
+    let mut a = linalg::column(y);
     llt.solve_in_place(a.as_mut());
     let alpha_vec: Vec<f64> = (0..n).map(|i| a[(i, 0)]).collect();
     // line 7: log p(y|X) = −½ yᵀα − Σ log L_ii − n/2 log 2π
@@ -252,11 +207,6 @@ fn eval_dense(t: &[f64], y: &[f64], h: &Hyper, alpha: f64, want_grad: bool) -> R
         grad = grad.map(|g| 0.5 * g);
     }
     Ok(Evaluation { lml, grad, solver: Solver::Dense { llt, alpha: alpha_vec }, jitter })
-}
-
-/// The amplitudes a_c = √(σp² w_n) of the feature columns (Ψ = Φ·diag(a)).
-fn amplitudes(h: &Hyper, w: &BesselWeights) -> Vec<f64> {
-    (0..2 * w.order() + 1).map(|c| (h.variance * w.w[c.div_ceil(2)]).sqrt()).collect()
 }
 
 /// What the likelihood evaluations of one data set share: whether the inputs lie on a regular
@@ -303,15 +253,12 @@ fn eval_features(
     let (m, y) = (ws.t.len(), ws.y);
     let order = weights.order();
     let d = 2 * order + 1;
-    let amp = amplitudes(h, &weights);
-    let s = h.noise_level + alpha;
     let (p, t_centred) = ws.products(h.periodicity, order);
     // A = sI + ΨᵀΨ = sI + diag(a) ΦᵀΦ diag(a)
-    let a = Mat::from_fn(d, d, |i, j| amp[i] * p.gram[(i, j)] * amp[j] + if i == j { s } else { 0.0 });
-    let (llt, jitter) = cholesky(a)?;
+    let (factor, jitter) = FeatureFactor::new(h, alpha, weights, p.gram.as_ref())?;
+    let (amp, s, llt) = (factor.amplitudes(), factor.s(), factor.llt());
     // β = A⁻¹Ψᵀy, and Ψᵀα = β (Woodbury: ΨᵀK⁻¹ = A⁻¹Ψᵀ).
-    let mut beta = Mat::from_fn(d, 1, |c, _| amp[c] * p.phi_y[c]);
-    llt.solve_in_place(beta.as_mut());
+    let beta = factor.solve_beta(&p.phi_y);
     let psi_alpha: Vec<f64> = (0..d).map(|c| beta[(c, 0)]).collect();
     // The residual r = y − Ψβ = s·α, formed explicitly (no cancellation in yᵀα or αᵀα).
     let u = Mat::from_fn(d, 1, |c, _| amp[c] * psi_alpha[c]);
@@ -320,16 +267,15 @@ fn eval_features(
     let r: Vec<f64> = (0..m).map(|i| y[i] - fit[(i, 0)]).collect();
     let rr: f64 = r.iter().map(|v| v * v).sum();
     let bb: f64 = psi_alpha.iter().map(|v| v * v).sum();
-    // yᵀα = (r + Ψβ)ᵀr / s = ‖r‖²/s + ‖β‖²;  log|K| = (M − D) log s + log|A| (determinant lemma)
+    // yᵀα = (r + Ψβ)ᵀr / s = ‖r‖²/s + ‖β‖²
     let quad = rr / s + bb;
-    let logdet = (m as f64 - d as f64) * s.ln() + log_det(&llt);
-    let lml = -0.5 * quad - 0.5 * logdet - 0.5 * m as f64 * (2.0 * PI).ln();
+    let lml = factor.log_marginal_likelihood(quad, m);
     let mut grad = [0.0; 4];
     if want_grad {
         let mut ainv = Mat::<f64>::identity(d, d);
         llt.solve_in_place(ainv.as_mut());
         // ΨᵀK⁻¹Ψ = I − sA⁻¹, so tr(K⁻¹ Ψ diag(g) Ψᵀ) = Σ g_c (1 − s A⁻¹_cc).
-        let g_of_col = |c: usize| weights.dlog_w_dlog_l[c.div_ceil(2)];
+        let g_of_col = |c: usize| factor.weights().dlog_w_dlog_l[c.div_ceil(2)];
         let (mut tr_var, mut q_len, mut tr_len) = (0.0, 0.0, 0.0);
         for c in 0..d {
             let diag = 1.0 - s * ainv[(c, c)];
@@ -361,30 +307,26 @@ fn eval_features(
         let tr_ainv: f64 = (0..d).map(|c| ainv[(c, c)]).sum();
         grad[3] = 0.5 * h.noise_level * (rr / (s * s) - ((m as f64 - d as f64) / s + tr_ainv));
     }
-    Ok(Evaluation { lml, grad, solver: Solver::Features { weights, llt, psi_alpha, s }, jitter })
+    Ok(Evaluation { lml, grad, solver: Solver::Features { factor, psi_alpha }, jitter })
 }
 
 /// The engine actually used for `m` training points at this length scale.
 fn resolve(engine: Engine, m: usize, h: &Hyper) -> Result<Option<BesselWeights>> {
     match engine {
         Engine::Dense => Ok(None),
-        Engine::Features => match BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER) {
-            Some(w) if m.saturating_mul(2 * w.order() + 1) > MAX_FEATURE_CELLS => Err(GrainsError::InvalidArgument {
-                name: "t",
-                reason: format!(
-                    "{m} training points × {} features exceed {MAX_FEATURE_CELLS} values; use a shorter window",
-                    2 * w.order() + 1
-                ),
-            }),
-            Some(w) => Ok(Some(w)),
-            None => Err(GrainsError::InvalidArgument {
-                name: "length_scale",
-                reason: format!(
-                    "{} needs more than {MAX_FEATURE_ORDER} Fourier-Bessel terms; use engine='dense' or 'auto'",
-                    h.length_scale
-                ),
-            }),
-        },
+        Engine::Features => {
+            let w = bessel_weights(h.length_scale, "use engine='dense' or 'auto'")?;
+            if m.saturating_mul(2 * w.order() + 1) > MAX_FEATURE_CELLS {
+                return Err(GrainsError::InvalidArgument {
+                    name: "t",
+                    reason: format!(
+                        "{m} training points × {} features exceed {MAX_FEATURE_CELLS} values; use a shorter window",
+                        2 * w.order() + 1
+                    ),
+                });
+            }
+            Ok(Some(w))
+        }
         Engine::Auto => Ok(BesselWeights::new(h.length_scale, MAX_FEATURE_ORDER).filter(|w| {
             let d = 2 * w.order() + 1;
             2 * d <= m && m.saturating_mul(d) <= MAX_FEATURE_CELLS
@@ -521,11 +463,7 @@ impl FittedGp {
                     if let Some(out) = std.as_deref_mut() {
                         // v = L \ k*, var = k** − vᵀv (clipped at 0, as scikit-learn).
                         let mut v = kt;
-                        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-                            llt.L(),
-                            v.as_mut(),
-                            faer::Par::Seq,
-                        );
+                        linalg::solve_lower_in_place(llt, v.as_mut());
                         for (j, o) in out[start..start + ts.len()].iter_mut().enumerate() {
                             let vv: f64 = (0..n).map(|i| v[(i, j)] * v[(i, j)]).sum();
                             *o = (prior_var - vv).max(0.0);
@@ -533,32 +471,19 @@ impl FittedGp {
                     }
                 }
             }
-            Solver::Features { weights, llt, psi_alpha, s } => {
-                let omega = 2.0 * PI / h.periodicity;
-                let amp = amplitudes(h, weights);
-                let tail = h.variance * (1.0 - weights.w.iter().sum::<f64>()).max(0.0);
-                let (d, order) = (psi_alpha.len(), weights.order());
+            Solver::Features { factor, psi_alpha } => {
+                let d = psi_alpha.len();
                 // Blocks of test points: ψ* as the columns of a D × block matrix, one
                 // triangular solve per block.
                 let mut rows = Mat::<f64>::zeros(d, PREDICT_BLOCK.min(t_star.len()));
                 for start in (0..t_star.len()).step_by(PREDICT_BLOCK) {
                     let ts = &t_star[start..(start + PREDICT_BLOCK).min(t_star.len())];
-                    for (j, &tj) in ts.iter().enumerate() {
-                        basis_row(tj, omega, order, |c, v| rows[(c, j)] = amp[c] * v);
+                    factor.feature_rows(ts, rows.subcols_mut(0, ts.len()));
+                    for j in 0..ts.len() {
                         mean[start + j] = (0..d).map(|c| rows[(c, j)] * psi_alpha[c]).sum();
                     }
                     if let Some(out) = std.as_deref_mut() {
-                        // var = k** − ψ*ᵀ(I − sA⁻¹)ψ* = σw² + tail + s‖L⁻¹ψ*‖²
-                        let mut block = rows.subcols_mut(0, ts.len());
-                        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-                            llt.L(),
-                            block.as_mut(),
-                            faer::Par::Seq,
-                        );
-                        for j in 0..ts.len() {
-                            let vv: f64 = (0..d).map(|c| rows[(c, j)] * rows[(c, j)]).sum();
-                            out[start + j] = h.noise_level + tail + s * vv;
-                        }
+                        factor.variance_of_rows(rows.subcols_mut(0, ts.len()), &mut out[start..start + ts.len()]);
                     }
                 }
             }
@@ -587,24 +512,7 @@ impl FittedGp {
 pub(crate) mod tests {
     use super::*;
 
-    /// A seeded generator for test data (SplitMix64).
-    pub(crate) struct Rng(u64);
-    impl Rng {
-        pub(crate) fn new(seed: u64) -> Self {
-            Self(seed)
-        }
-        pub(crate) fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-        pub(crate) fn normal(&mut self) -> f64 {
-            let (u, v) = (self.uniform().max(1e-300), self.uniform());
-            (-2.0 * u.ln()).sqrt() * (2.0 * PI * v).cos()
-        }
-    }
+    pub(crate) use crate::testing::Rng;
 
     fn data(m: usize, period: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
         let mut rng = Rng::new(seed);
@@ -783,7 +691,7 @@ mod property_tests {
             let t: Vec<f64> = (0..n).map(|_| rng.uniform() * 500.0).collect();
             let h = Hyper::new(variance, length_scale, periodicity, noise).unwrap();
             let k = Mat::from_fn(n, n, |i, j| h.ess(t[i] - t[j]) + if i == j { noise } else { 0.0 });
-            let (llt, _) = cholesky(k.clone()).unwrap();
+            let (llt, _) = crate::linalg::cholesky(k.clone()).unwrap();
             let l = llt.L();
             let rebuilt = l * l.transpose();
             let tol = f64::EPSILON * 8.0 * n as f64 * (variance + noise);

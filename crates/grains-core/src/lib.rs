@@ -14,14 +14,19 @@
 //!
 //! No Python here: this crate builds and tests with plain `cargo`.
 
+pub mod basis;
 pub mod detector;
 pub mod error;
+pub mod features;
 pub mod filter;
 pub mod gp;
 pub mod kernel;
+pub mod linalg;
 pub mod live;
 pub mod optimize;
 pub mod spectral;
 pub mod spiral;
+#[cfg(test)]
+pub(crate) mod testing;
 
 pub use error::{GrainsError, Result};

@@ -1,5 +1,6 @@
 //! Core errors → Python exceptions. The exception classes live in `grains._errors` (pure
 //! Python, so that `InvalidInputError` can derive from both `GrainsError` and `ValueError`).
+//! `NotFittedError` is raised by the Python layer itself (no core error maps to it).
 
 use grains_core::GrainsError;
 use pyo3::prelude::*;
@@ -12,7 +13,6 @@ pub struct Classes {
     pub invalid_input: Py<PyType>,
     pub timestamp: Py<PyType>,
     pub numerical: Py<PyType>,
-    pub not_fitted: Py<PyType>,
 }
 
 static CLASSES: PyOnceLock<Classes> = PyOnceLock::new();
@@ -26,7 +26,6 @@ pub fn classes(py: Python<'_>) -> PyResult<&Classes> {
             invalid_input: get("InvalidInputError")?,
             timestamp: get("TimestampError")?,
             numerical: get("NumericalError")?,
-            not_fitted: get("NotFittedError")?,
         })
     })
 }
@@ -54,7 +53,6 @@ pub fn to_pyerr(e: GrainsError) -> PyErr {
         GrainsError::NotPositiveDefinite { .. } | GrainsError::NonFiniteObjective { .. } => {
             raise(py, |c| &c.numerical, msg)
         }
-        GrainsError::NotFitted => raise(py, |c| &c.not_fitted, msg),
         GrainsError::RefitTooLate { .. } => raise(py, |c| &c.numerical, msg),
         GrainsError::Worker { .. } => raise(py, |c| &c.base, msg),
     })

@@ -25,9 +25,23 @@
 
 use crate::error::{check_positive, GrainsError, Result};
 use crate::filter::ForcePipeline;
-use crate::gp::{FittedGp, GpConfig};
+use crate::gp::GpConfig;
 use crate::kernel::Hyper;
-use crate::spectral::SlidingWindow;
+use crate::refit::{Horizon, Refitter};
+
+pub use crate::refit::FitInfo;
+
+/// eq:force_pattern: the magnitude |f| = √(fx² + fy²) of the horizontal force, N — the signal
+/// the GP models.
+pub fn force_pattern(fx: f64, fy: f64) -> f64 {
+    fx.hypot(fy) // eq:force_pattern
+}
+
+/// eq:z_scores: z = (f − μ*)/σ*, how many predicted standard deviations the force is above its
+/// predicted mean (NaN if σ* is 0 and f = μ*).
+pub fn z_score(force: f64, mean: f64, std: f64) -> f64 {
+    (force - mean) / std // eq:z_scores
+}
 
 /// What the detector says about one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -130,7 +144,7 @@ impl StreamCheck {
                 }
             }
         }
-        Ok(fx.hypot(fy)) // eq:force_pattern
+        Ok(force_pattern(fx, fy))
     }
 
     pub(crate) fn accept(&mut self, t_s: f64) {
@@ -186,7 +200,7 @@ impl Front {
             Some(p) => p.push_xy(fx, fy)?,
         };
         match processed {
-            Some((px, py)) => Ok(Some(px.hypot(py))), // eq:force_pattern
+            Some((px, py)) => Ok(Some(force_pattern(px, py))),
             None => {
                 self.check.accept(t_s);
                 Ok(None)
@@ -215,7 +229,7 @@ impl Front {
         let (mut z, mut mean, mut std) = (f64::NAN, f64::NAN, f64::NAN);
         if let Some((m, s)) = prediction {
             (mean, std) = (m, s);
-            z = (force - mean) / std; // eq:z_scores
+            z = z_score(force, mean, std);
         }
         if self.alarm.is_none() {
             if z >= self.threshold {
@@ -339,42 +353,14 @@ impl DetectorConfig {
     }
 }
 
-/// Predictions of the current model for samples `first..first + mean.len()`.
-#[derive(Debug, Clone)]
-struct Horizon {
-    first: usize,
-    mean: Vec<f64>,
-    std: Vec<f64>,
-}
-
-impl Horizon {
-    /// (μ*, σ*) of sample `k`, if this horizon covers it.
-    fn at(&self, k: usize) -> Option<(f64, f64)> {
-        let i = k.checked_sub(self.first).filter(|&i| i < self.mean.len())?;
-        Some((self.mean[i], self.std[i]))
-    }
-}
-
-/// What the last refit found.
-#[derive(Debug, Clone, Copy)]
-pub struct FitInfo {
-    /// The sample index whose arrival triggered the refit (the last training sample + 1).
-    pub at_sample: usize,
-    /// Hyperparameters of the model.
-    pub hyper: Hyper,
-    /// Its log marginal likelihood.
-    pub log_marginal_likelihood: f64,
-    /// LML evaluations the optimiser used.
-    pub evaluations: usize,
-}
-
 /// The GRAINS streaming detector.
 #[derive(Debug, Clone)]
 pub struct ProximityDetector {
     cfg: DetectorConfig,
     front: Front,
-    ring: Vec<f64>,
-    hyper: Hyper,
+    /// The modelled samples: the latest M are `samples[end − M..end]`, contiguous.
+    samples: Recent,
+    refitter: Refitter,
     horizon: Option<Horizon>,
     spare: Horizon,
     modeled: usize,
@@ -382,14 +368,40 @@ pub struct ProximityDetector {
     refit_pending: bool,
     last_fit: Option<FitInfo>,
     refits: usize,
-    train_t: Vec<f64>,
-    test_t: Vec<f64>,
-    train_y: Vec<f64>,
-    /// With fixed hyperparameters and the spectral engine: the window's feature products,
-    /// updated in O(D) per sample instead of rebuilt at every refit.
-    sliding: Option<SlidingWindow>,
-    /// The posterior std over the horizon of `sliding` (it does not depend on the data).
-    sliding_std: Vec<f64>,
+}
+
+/// The latest M samples, contiguous, in a buffer of 2M: when it is full the newest M − 1 move to
+/// the front (O(1) per sample on average, and no copy at a refit).
+#[derive(Debug, Clone)]
+struct Recent {
+    buf: Vec<f64>,
+    end: usize,
+    m: usize,
+}
+
+impl Recent {
+    fn new(m: usize) -> Self {
+        Self { buf: vec![0.0; 2 * m], end: 0, m }
+    }
+
+    fn push(&mut self, y: f64) {
+        if self.end == self.buf.len() {
+            let keep = self.m - 1;
+            self.buf.copy_within(self.end - keep..self.end, 0);
+            self.end = keep;
+        }
+        self.buf[self.end] = y;
+        self.end += 1;
+    }
+
+    /// The latest M samples, oldest first (at least M must have been pushed).
+    fn window(&self) -> &[f64] {
+        &self.buf[self.end - self.m..self.end]
+    }
+
+    fn clear(&mut self) {
+        self.end = 0;
+    }
 }
 
 impl ProximityDetector {
@@ -398,20 +410,15 @@ impl ProximityDetector {
         cfg.validate()?;
         Ok(Self {
             front: Front::new(&cfg)?,
-            ring: vec![0.0; cfg.window],
-            hyper: cfg.gp.hyper,
+            samples: Recent::new(cfg.window),
+            refitter: Refitter::new(cfg.window, cfg.horizon, cfg.stride, cfg.optimize, cfg.gp),
             horizon: None,
-            spare: Horizon { first: 0, mean: vec![0.0; cfg.horizon], std: vec![0.0; cfg.horizon] },
+            spare: Horizon::new(cfg.horizon),
             modeled: 0,
             last_refit_error: None,
             refit_pending: false,
             last_fit: None,
             refits: 0,
-            train_t: (1..=cfg.window).map(|i| i as f64).collect(),
-            test_t: (1..=cfg.horizon).map(|i| (cfg.window + i) as f64).collect(),
-            train_y: vec![0.0; cfg.window],
-            sliding: None,
-            sliding_std: vec![0.0; cfg.horizon],
             cfg,
         })
     }
@@ -455,11 +462,18 @@ impl ProximityDetector {
         self.last_refit_error.as_ref()
     }
 
+    /// Whether the refits move a sliding window (fixed hyperparameters on the spectral engine)
+    /// and it is built.
+    #[cfg(test)]
+    pub(crate) fn uses_sliding_window(&self) -> bool {
+        self.refitter.sliding()
+    }
+
     /// Forgets every sample, model and alarm (the settings stay).
     pub fn reset(&mut self) {
         self.front.reset();
-        self.sliding = None;
-        self.hyper = self.cfg.gp.hyper;
+        self.samples.clear();
+        self.refitter.reset();
         self.horizon = None;
         self.modeled = 0;
         self.last_refit_error = None;
@@ -489,15 +503,10 @@ impl ProximityDetector {
         let prediction = self.horizon.as_ref().and_then(|h| h.at(k));
         // Past the first window every sample must be covered: otherwise a fault, so stop.
         let mut d = self.front.decide(t_s, index, force, prediction, k >= self.cfg.window, refit_failed);
-        self.ring[k % self.cfg.window] = force;
-        if let Some(w) = &mut self.sliding {
-            if w.push(force).is_err() {
-                self.sliding = None; // rebuilt from the ring at the next refit
-            }
-        }
+        self.samples.push(force);
         self.modeled += 1;
         let n = self.modeled;
-        if n >= self.cfg.window && (n - self.cfg.window) % self.cfg.stride == 0 && self.try_refit(n).is_err() {
+        if self.refitter.schedule().is_due(n) && self.try_refit(n).is_err() {
             d.refit_failed = true;
         }
         Ok(d)
@@ -517,67 +526,19 @@ impl ProximityDetector {
         r
     }
 
-    /// Fits on samples n−M..n−1 as inputs 1..M and predicts samples n..n+M*−1.
+    /// Fits on samples n−M..n−1 as inputs 1..M and predicts samples n..n+M*−1 (into the
+    /// spare horizon, so that a failure leaves the current model in use), then makes the
+    /// predictions current.
     fn refit(&mut self, n: usize) -> Result<()> {
-        if self.uses_sliding_window() {
-            return self.refit_sliding(n);
-        }
-        let m = self.cfg.window;
-        for k in 0..m {
-            self.train_y[k] = self.ring[(n - m + k) % m];
-        }
-        let warm = self.cfg.optimize.then_some(self.hyper);
-        let gp = FittedGp::fit(&self.cfg.gp, &self.train_t, &self.train_y, self.cfg.optimize, warm)?;
-        // Predict into the spare buffer so that a failure leaves the current model in use.
-        let spare = &mut self.spare;
-        gp.predict_into(&self.test_t, &mut spare.mean, Some(&mut spare.std))?;
-        self.publish(n, gp.hyper(), gp.log_marginal_likelihood(), gp.evaluations());
-        Ok(())
-    }
-
-    /// Fixed hyperparameters (no `normalize_y`) on the spectral engine: the refits can use a
-    /// [`SlidingWindow`].
-    fn uses_sliding_window(&self) -> bool {
-        let c = &self.cfg;
-        !c.optimize && !c.gp.normalize_y && crate::gp::uses_features(c.gp.engine, c.window, &c.gp.hyper)
-    }
-
-    /// The refit of [`ProximityDetector::refit`] from the sliding window: O(M*·D) for the mean;
-    /// the std over the horizon is computed once. Exact recomputes every M samples bound the
-    /// rounding drift of the updates.
-    fn refit_sliding(&mut self, n: usize) -> Result<()> {
-        let m = self.cfg.window;
-        if self.sliding.is_none() {
-            for k in 0..m {
-                self.train_y[k] = self.ring[(n - m + k) % m];
-            }
-            let w = SlidingWindow::new(self.cfg.gp.hyper, self.cfg.gp.alpha, &self.train_y, m)?;
-            w.predict_std_into(&self.test_t, &mut self.sliding_std)?;
-            self.sliding = Some(w);
-        }
-        let w = self.sliding.as_mut().expect("just built");
-        let lml = w.log_marginal_likelihood();
-        if !lml.is_finite() {
-            return Err(GrainsError::NonFiniteObjective { theta: self.cfg.gp.hyper.theta() });
-        }
-        w.predict_mean_into(&self.test_t, &mut self.spare.mean)?;
-        self.spare.std.copy_from_slice(&self.sliding_std);
-        self.publish(n, self.cfg.gp.hyper, lml, 0);
-        Ok(())
-    }
-
-    /// Makes the predictions in `spare` (for samples n..n+M*−1) current.
-    fn publish(&mut self, n: usize, hyper: Hyper, log_marginal_likelihood: f64, evaluations: usize) {
-        let spare = &mut self.spare;
-        spare.first = n;
+        let info = self.refitter.refit(n, self.samples.window(), &mut self.spare)?;
         match &mut self.horizon {
-            Some(h) => std::mem::swap(h, spare),
-            None => self.horizon = Some(spare.clone()),
+            Some(h) => std::mem::swap(h, &mut self.spare),
+            None => self.horizon = Some(self.spare.clone()),
         }
-        self.hyper = hyper;
         self.refit_pending = false;
         self.refits += 1;
-        self.last_fit = Some(FitInfo { at_sample: n, hyper, log_marginal_likelihood, evaluations });
+        self.last_fit = Some(info);
+        Ok(())
     }
 }
 
@@ -767,11 +728,11 @@ pub(crate) mod tests {
         let (t, fx, fy) = stream(1300, 80.0, 1100, 0.01, 21);
         let mut sliding = ProximityDetector::new(c).unwrap();
         let a = sliding.run(&t, &fx, &fy).unwrap();
-        assert!(sliding.sliding.is_some());
+        assert!(sliding.refitter.sliding());
         c.gp.engine = crate::gp::Engine::Dense;
         let mut full = ProximityDetector::new(c).unwrap();
         let b = full.run(&t, &fx, &fy).unwrap();
-        assert!(full.sliding.is_none());
+        assert!(!full.refitter.sliding());
         assert_eq!(sliding.refits(), full.refits());
         for i in 400..t.len() {
             assert!((a.mean[i] - b.mean[i]).abs() <= 1e-8 * 3.0, "mean {i}: {} vs {}", a.mean[i], b.mean[i]);

@@ -24,6 +24,7 @@ pub mod kernel;
 pub mod linalg;
 pub mod live;
 pub mod optimize;
+pub mod refit;
 pub mod spectral;
 pub mod spiral;
 #[cfg(test)]

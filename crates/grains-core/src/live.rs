@@ -10,8 +10,10 @@
 //!   call, and the woken worker may take the pushing thread's core right inside `push`). A refit
 //!   requested while the worker is busy replaces the pending one (the worker always fits the
 //!   newest window).
-//! * The worker copies the window out of the ring, fits (warm-started from its previous fit),
-//!   predicts the horizon into its own buffer, and swaps that buffer into a mutex-guarded slot
+//! * The worker copies the window out of the ring and refits it with the synchronous
+//!   detector's refitter ([`crate::refit`]: warm-started tuned refits, or the sliding window at
+//!   fixed hyperparameters), predicts the horizon into its own buffer, and swaps that buffer into
+//!   a mutex-guarded slot
 //!   (a double buffer). `push` takes the slot with `try_lock` — it never waits for the worker —
 //!   and swaps the new predictions in.
 //! * A sample no prediction covers is a fault: `push` stops with [`AlarmReason::ModelFault`]
@@ -26,10 +28,10 @@
 //! offline replays use. With [`LiveDetector::wait_idle`] after every push the two agree bit for
 //! bit (tested).
 
-use crate::detector::{AlarmReason, Decision, DetectorConfig, FitInfo, Front, ProximityDetector};
+use crate::detector::{AlarmReason, Decision, DetectorConfig, Front, ProximityDetector};
 use crate::error::{GrainsError, Result};
 use crate::filter::ForcePipeline;
-use crate::gp::FittedGp;
+use crate::refit::{FitInfo, Horizon, Refitter, Schedule};
 use std::sync::atomic::{fence, AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::{self, JoinHandle, Thread};
@@ -37,27 +39,6 @@ use std::time::{Duration, Instant};
 
 /// How often an idle worker looks for a refit request.
 pub const POLL: Duration = Duration::from_millis(1);
-
-/// One published refit: predictions of samples `first..first + mean.len()`, or why it failed.
-#[derive(Debug)]
-struct Outcome {
-    first: usize,
-    mean: Vec<f64>,
-    std: Vec<f64>,
-    info: Option<FitInfo>,
-    error: Option<GrainsError>,
-}
-
-impl Outcome {
-    fn new(horizon: usize) -> Self {
-        Self { first: 0, mean: vec![0.0; horizon], std: vec![0.0; horizon], info: None, error: None }
-    }
-
-    fn at(&self, k: usize) -> Option<(f64, f64)> {
-        let i = k.checked_sub(self.first).filter(|&i| i < self.mean.len())?;
-        Some((self.mean[i], self.std[i]))
-    }
-}
 
 /// What `push` and the worker share.
 #[derive(Debug)]
@@ -72,7 +53,8 @@ struct Shared {
     completed: AtomicUsize,
     /// A published outcome waits in `slot`.
     ready: AtomicBool,
-    slot: Mutex<Outcome>,
+    /// One published refit: its predictions, or why it failed.
+    slot: Mutex<Horizon>,
     stop: AtomicBool,
 }
 
@@ -85,8 +67,9 @@ pub struct LiveDetector {
     /// Held, never joined: see `Drop`.
     worker: Option<JoinHandle<()>>,
     thread: Thread,
-    current: Outcome,
-    spare: Outcome,
+    schedule: Schedule,
+    current: Horizon,
+    spare: Horizon,
     has_model: bool,
     modeled: usize,
     /// A refit whose window ended before this sample failed: request a new one after it.
@@ -117,8 +100,9 @@ impl LiveDetector {
             thread: worker.thread().clone(),
             worker: Some(worker),
             shared,
-            current: Outcome::new(cfg.horizon),
-            spare: Outcome::new(cfg.horizon),
+            schedule: Schedule::new(cfg.window, cfg.stride),
+            current: Horizon::new(cfg.horizon),
+            spare: Horizon::new(cfg.horizon),
             has_model: false,
             modeled: 0,
             retry_after: None,
@@ -274,7 +258,7 @@ impl LiveDetector {
         ring[k % ring.len()].store(force.to_bits(), Ordering::Relaxed);
         self.modeled += 1;
         let n = self.modeled;
-        if n >= w && (n - w) % self.cfg.stride == 0 {
+        if self.schedule.is_due(n) {
             self.request(n);
         }
         Ok(d)
@@ -302,7 +286,7 @@ fn spawn(cfg: &DetectorConfig) -> Result<(Arc<Shared>, JoinHandle<()>)> {
         request: AtomicUsize::new(0),
         completed: AtomicUsize::new(0),
         ready: AtomicBool::new(false),
-        slot: Mutex::new(Outcome::new(cfg.horizon)),
+        slot: Mutex::new(Horizon::new(cfg.horizon)),
         stop: AtomicBool::new(false),
     });
     let (s, c) = (Arc::clone(&shared), *cfg);
@@ -317,11 +301,9 @@ fn spawn(cfg: &DetectorConfig) -> Result<(Arc<Shared>, JoinHandle<()>)> {
 fn work(shared: &Shared, cfg: &DetectorConfig) {
     let m = cfg.window;
     let cap = shared.ring.len();
-    let train_t: Vec<f64> = (1..=m).map(|i| i as f64).collect();
-    let test_t: Vec<f64> = (1..=cfg.horizon).map(|i| (m + i) as f64).collect();
+    let mut refitter = Refitter::new(m, cfg.horizon, cfg.stride, cfg.optimize, cfg.gp);
     let mut train_y = vec![0.0; m];
-    let mut hyper = cfg.gp.hyper;
-    let mut scratch = Outcome::new(cfg.horizon);
+    let mut scratch = Horizon::new(cfg.horizon);
     let mut taken = 0;
     loop {
         if shared.stop.load(Ordering::Acquire) {
@@ -344,22 +326,10 @@ fn work(shared: &Shared, cfg: &DetectorConfig) {
         let fitted = if claimed > n - m + cap {
             Err(GrainsError::RefitTooLate { at_sample: n })
         } else {
-            let warm = cfg.optimize.then_some(hyper);
-            FittedGp::fit(&cfg.gp, &train_t, &train_y, cfg.optimize, warm).and_then(|gp| {
-                gp.predict_into(&test_t, &mut scratch.mean, Some(&mut scratch.std))?;
-                Ok(gp)
-            })
+            refitter.refit(n, &train_y, &mut scratch)
         };
         match fitted {
-            Ok(gp) => {
-                hyper = gp.hyper();
-                scratch.info = Some(FitInfo {
-                    at_sample: n,
-                    hyper: gp.hyper(),
-                    log_marginal_likelihood: gp.log_marginal_likelihood(),
-                    evaluations: gp.evaluations(),
-                });
-            }
+            Ok(info) => scratch.info = Some(info),
             Err(e) => scratch.error = Some(e),
         }
         // A poisoned slot only means a panic elsewhere while it was held; the data is plain.
@@ -402,6 +372,31 @@ mod tests {
         assert!(matches!(live.alarm(), Some((s, AlarmReason::ZScore)) if s >= 1100));
         // Fits after samples 400, 500, ..., 1400; the last one is taken in by the next push.
         assert_eq!(live.refits(), 10);
+    }
+
+    /// With fixed hyperparameters both detectors refit from the sliding window (the spectral
+    /// engine) or the dense engine, and agree bit for bit as with optimisation on.
+    #[test]
+    fn waiting_after_every_push_equals_the_synchronous_detector_with_fixed_hyperparameters() {
+        let (t, fx, fy) = stream(1400, 1100);
+        for engine in [crate::gp::Engine::Auto, crate::gp::Engine::Dense] {
+            let mut c = cfg(false);
+            c.gp.engine = engine;
+            let mut sync = ProximityDetector::new(c).unwrap();
+            let reference = sync.run(&t, &fx, &fy).unwrap();
+            assert_eq!(sync.uses_sliding_window(), engine == crate::gp::Engine::Auto);
+            let mut live = LiveDetector::from_detector(&sync).unwrap();
+            for i in 0..t.len() {
+                let d = live.push(t[i], fx[i], fy[i]).unwrap();
+                assert!(live.wait_idle(Duration::from_secs(30)));
+                assert_eq!(d.z.to_bits(), reference.z[i].to_bits(), "{engine:?} sample {i}");
+                assert_eq!(d.mean.to_bits(), reference.mean[i].to_bits(), "{engine:?} sample {i}");
+                assert_eq!(d.std.to_bits(), reference.std[i].to_bits(), "{engine:?} sample {i}");
+            }
+            assert_eq!(live.alarm(), reference.stop);
+            assert!(matches!(live.alarm(), Some((s, AlarmReason::ZScore)) if s >= 1100), "{engine:?}");
+            assert_eq!(live.refits(), 10);
+        }
     }
 
     #[test]

@@ -1,0 +1,174 @@
+//! The refitter: the refit schedule, the training and test grids, the horizon of predictions and
+//! the refit itself, written once for both detectors. [`crate::detector::ProximityDetector`]
+//! calls it inline from `push`; [`crate::live::LiveDetector`]'s worker thread owns one.
+//!
+//! A refit at sample count n fits samples n−M..n−1 as inputs 1..M and predicts inputs
+//! M+1..M+M*, which score samples n..n+M*−1. Tuned refits are warm-started from the previous
+//! refit's optimum. With fixed hyperparameters (and no `normalize_y`) on the spectral engine the
+//! refit does not rebuild the model: a [`SlidingWindow`] is moved from the previous refit's
+//! window to this one, O(D) per sample, and predicts the mean in O(M*·D); the posterior std does
+//! not depend on the data and is computed once.
+
+use crate::error::{GrainsError, Result};
+use crate::gp::{FittedGp, GpConfig};
+use crate::kernel::Hyper;
+use crate::spectral::SlidingWindow;
+
+/// What a refit found.
+#[derive(Debug, Clone, Copy)]
+pub struct FitInfo {
+    /// The sample index whose arrival triggered the refit (the last training sample + 1).
+    pub at_sample: usize,
+    /// Hyperparameters of the model.
+    pub hyper: Hyper,
+    /// Its log marginal likelihood.
+    pub log_marginal_likelihood: f64,
+    /// LML evaluations the optimiser used.
+    pub evaluations: usize,
+}
+
+/// The predictions of one refit for samples `first..first + mean.len()` (μ*, σ*), with what the
+/// refit found or why it failed (the live worker publishes both through one slot).
+#[derive(Debug, Clone)]
+pub(crate) struct Horizon {
+    pub(crate) first: usize,
+    pub(crate) mean: Vec<f64>,
+    pub(crate) std: Vec<f64>,
+    pub(crate) info: Option<FitInfo>,
+    pub(crate) error: Option<GrainsError>,
+}
+
+impl Horizon {
+    /// An empty horizon of `len` samples.
+    pub(crate) fn new(len: usize) -> Self {
+        Self { first: 0, mean: vec![0.0; len], std: vec![0.0; len], info: None, error: None }
+    }
+
+    /// (μ*, σ*) of sample `k`, if this horizon covers it.
+    pub(crate) fn at(&self, k: usize) -> Option<(f64, f64)> {
+        let i = k.checked_sub(self.first).filter(|&i| i < self.mean.len())?;
+        Some((self.mean[i], self.std[i]))
+    }
+}
+
+/// When refits are due: once the first window of M samples is in, then every `stride` samples.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Schedule {
+    window: usize,
+    stride: usize,
+}
+
+impl Schedule {
+    pub(crate) fn new(window: usize, stride: usize) -> Self {
+        Self { window, stride }
+    }
+
+    /// Whether a refit is due once `n` samples have reached the model.
+    pub(crate) fn is_due(&self, n: usize) -> bool {
+        n >= self.window && (n - self.window) % self.stride == 0
+    }
+}
+
+/// The refit of both detectors: the GP settings, the grids, the warm start and the sliding
+/// window.
+#[derive(Debug, Clone)]
+pub(crate) struct Refitter {
+    schedule: Schedule,
+    optimize: bool,
+    gp: GpConfig,
+    /// Fixed hyperparameters (no `normalize_y`) on the spectral engine.
+    slides: bool,
+    /// Inputs 1..M.
+    train_t: Vec<f64>,
+    /// Inputs M+1..M+M*.
+    test_t: Vec<f64>,
+    /// The last refit's hyperparameters: the warm start of the next tuned refit.
+    hyper: Hyper,
+    /// The sliding window and the sample count n of the window it holds (samples n−M..n−1).
+    sliding: Option<(SlidingWindow, usize)>,
+    /// The posterior std over the horizon of `sliding` (it does not depend on the data).
+    sliding_std: Vec<f64>,
+}
+
+impl Refitter {
+    /// A refitter for window M, horizon M*, refits every `stride` samples, tuned or fixed.
+    pub(crate) fn new(window: usize, horizon: usize, stride: usize, optimize: bool, gp: GpConfig) -> Self {
+        Self {
+            schedule: Schedule::new(window, stride),
+            optimize,
+            slides: !optimize && !gp.normalize_y && crate::gp::uses_features(gp.engine, window, &gp.hyper),
+            train_t: (1..=window).map(|i| i as f64).collect(),
+            test_t: (1..=horizon).map(|i| (window + i) as f64).collect(),
+            hyper: gp.hyper,
+            sliding: None,
+            sliding_std: vec![0.0; horizon],
+            gp,
+        }
+    }
+
+    /// The refit schedule.
+    pub(crate) fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+
+    /// Whether the refits use a sliding window, and it is built.
+    #[cfg(test)]
+    pub(crate) fn sliding(&self) -> bool {
+        self.sliding.is_some()
+    }
+
+    /// Forgets the warm start and the sliding window.
+    pub(crate) fn reset(&mut self) {
+        self.hyper = self.gp.hyper;
+        self.sliding = None;
+    }
+
+    /// Fits `window` (samples n−M..n−1, oldest first) and predicts samples n..n+M*−1 into `out`
+    /// (`out.first` is set to n; on failure its predictions are unspecified).
+    pub(crate) fn refit(&mut self, n: usize, window: &[f64], out: &mut Horizon) -> Result<FitInfo> {
+        out.first = n;
+        if self.slides {
+            return self.refit_sliding(n, window, out);
+        }
+        let warm = self.optimize.then_some(self.hyper);
+        let gp = FittedGp::fit(&self.gp, &self.train_t, window, self.optimize, warm)?;
+        gp.predict_into(&self.test_t, &mut out.mean, Some(&mut out.std))?;
+        self.hyper = gp.hyper();
+        Ok(FitInfo {
+            at_sample: n,
+            hyper: gp.hyper(),
+            log_marginal_likelihood: gp.log_marginal_likelihood(),
+            evaluations: gp.evaluations(),
+        })
+    }
+
+    /// The refit from the sliding window: moved on by the samples since its last refit (the
+    /// newest of `window`), or rebuilt from `window` when it is missing, behind by more than a
+    /// window, or a sample does not go in. Exact recomputes every M moves bound the rounding
+    /// drift of the updates.
+    fn refit_sliding(&mut self, n: usize, window: &[f64], out: &mut Horizon) -> Result<FitInfo> {
+        let m = window.len();
+        let moved = match &mut self.sliding {
+            Some((w, at)) if *at <= n && n - *at <= m => {
+                let fresh = &window[m - (n - *at)..];
+                *at = n;
+                fresh.iter().all(|&y| w.push(y).is_ok())
+            }
+            _ => false,
+        };
+        if !moved {
+            self.sliding = None;
+            let w = SlidingWindow::new(self.gp.hyper, self.gp.alpha, window, m)?;
+            w.predict_std_into(&self.test_t, &mut self.sliding_std)?;
+            self.sliding = Some((w, n));
+        }
+        let (w, _) = self.sliding.as_mut().expect("just built");
+        let lml = w.log_marginal_likelihood();
+        if !lml.is_finite() {
+            return Err(GrainsError::NonFiniteObjective { theta: self.gp.hyper.theta() });
+        }
+        w.predict_mean_into(&self.test_t, &mut out.mean)?;
+        out.std.copy_from_slice(&self.sliding_std);
+        Ok(FitInfo { at_sample: n, hyper: self.gp.hyper, log_marginal_likelihood: lml, evaluations: 0 })
+    }
+}

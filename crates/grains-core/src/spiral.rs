@@ -169,14 +169,18 @@ impl SpiralTrajectory {
         (cr * cr + a * a + 2.0 * a * cr * theta.sin()).max(0.0).sqrt()
     }
 
-    /// eq:path_xi at angle θ (θ may exceed 2π: loops continue).
+    /// eq:path_xi on `line` at angle θ.
     fn point(&self, line: &Line, theta: f64) -> [f64; 2] {
-        let along = self.circle_radius_m + theta / (2.0 * PI) * self.advance_m;
-        let big = line.angle + PI + theta; // eq:global_angle
-        [
-            line.start[0] + along * line.unit[0] + self.circle_radius_m * big.cos(),
-            line.start[1] + along * line.unit[1] + self.circle_radius_m * big.sin(),
-        ]
+        path_xi(line.start, line.unit, line.angle, self.circle_radius_m, self.advance_m, theta)
+    }
+
+    /// The point of eq:path_xi at loop angle θ ≥ 0 (θ may exceed 2π: loops continue) on the
+    /// spiral from `start_xy` towards `end_xy`; the path's waypoints and samples are points of it.
+    pub fn point_at_angle(&self, start_xy: [f64; 2], end_xy: [f64; 2], theta: f64) -> Result<[f64; 2]> {
+        if !theta.is_finite() {
+            return Err(GrainsError::InvalidArgument { name: "theta", reason: format!("must be finite, got {theta}") });
+        }
+        Ok(self.point(&line_between(start_xy, end_xy)?, theta))
     }
 
     /// Arc length from θ = 0 to θ.
@@ -241,6 +245,33 @@ impl SpiralTrajectory {
         }
         Ok(out)
     }
+}
+
+/// eq:path_xi: the spiral's point at loop angle θ,
+///
+/// ```text
+/// x(θ) = x_s + (CR + θ/(2π)·AV)·û + CR·[cos(θ_u + π + θ), sin(θ_u + π + θ)]
+/// ```
+///
+/// with x_s = `start_xy`, û = `unit` the direction from the start to the end point, θ_u =
+/// `theta_u` its angle, CR = `circle_radius_m` and AV = `advance_m` (θ_u + π + θ is the
+/// global angle of eq:global_angle). x(0) = x_s, and after k whole loops the probe is at
+/// x_s + k·AV·û.
+pub fn path_xi(
+    start_xy: [f64; 2],
+    unit: [f64; 2],
+    theta_u: f64,
+    circle_radius_m: f64,
+    advance_m: f64,
+    theta: f64,
+) -> [f64; 2] {
+    // eq:path_xi
+    let along = circle_radius_m + theta / (2.0 * PI) * advance_m;
+    let big = theta_u + PI + theta; // eq:global_angle
+    [
+        start_xy[0] + along * unit[0] + circle_radius_m * big.cos(),
+        start_xy[1] + along * unit[1] + circle_radius_m * big.sin(),
+    ]
 }
 
 fn check_points_per_loop(points_per_loop: usize) -> Result<()> {
@@ -324,6 +355,15 @@ mod tests {
         assert!((wp[0][0] - xs[0]).abs() < 1e-15 && (wp[0][1] - xs[1]).abs() < 1e-15);
         // |xe - xs| = 0.2247 m is 22.47 advances: 22 whole loops plus a partial one.
         assert_eq!(wp.len(), (norm / av * h as f64).floor() as usize + 2);
+        // The public eq:path_xi gives the same points.
+        let unit = [xu / xu.hypot(yu), yu / xu.hypot(yu)];
+        let step = 2.0 * PI / h as f64;
+        for (i, p) in wp.iter().enumerate().take(wp.len() - 1) {
+            let th = i as f64 * step;
+            assert_eq!(*p, s.point_at_angle(xs, xe, th).unwrap());
+            assert_eq!(*p, path_xi(xs, unit, theta_u, cr, av, th));
+        }
+        assert!(s.point_at_angle(xs, xe, f64::NAN).is_err());
     }
 
     #[test]

@@ -1,15 +1,15 @@
 //! Exact Gaussian-process regression with the ESS + White kernel (eq:gpr_posterior).
 //!
 //! Two engines compute the same quantities:
-//! * [`Engine::Dense`] — the textbook algorithm (Rasmussen & Williams, Alg. 2.1) on faer's
-//!   Cholesky of the M×M matrix K + σ²I: O(M³) per fit. The reference.
+//! * [`Engine::Dense`] — the textbook algorithm (Rasmussen & Williams, Alg. 2.1) on the
+//!   Cholesky ([`crate::linalg`]) of the M×M matrix K + σ²I: O(M³) per fit. The reference.
 //! * [`Engine::Features`] — the spectral engine: the ESS matrix is exactly Ψ Ψᵀ with 2J+1
 //!   Fourier–Bessel features (see [`crate::kernel`]), so K = ΨΨᵀ + sI is solved by the Woodbury
 //!   identity and the determinant lemma on the (2J+1)×(2J+1) matrix A = sI + ΨᵀΨ. J follows from
 //!   the length scale so that the dropped tail of the series is below 1e-16 of σp² (33 at
 //!   l = 0.3, 14 at l = 1, 8 at l = 3). Ψ = Φ·diag(a) with Φ the unweighted cos/sin basis, which
 //!   depends on the inputs and the period only: the products ΦᵀΦ, Φᵀdiag(t − t̄)Φ and Φᵀy are
-//!   built once per period and reused while σp², l and σw² change ([`crate::spectral`]); on a
+//!   built once per period and reused while σp², l and σw² change ([`crate::basis`]); on a
 //!   regular grid (the detector's inputs 1..M) the two Gram matrices have closed forms, O(J²),
 //!   elsewhere they cost O(M·J²). Each evaluation then costs O(J³) plus two O(M·J) products
 //!   (the residual y − Ψβ is formed explicitly, so yᵀα and αᵀα do not cancel).

@@ -19,8 +19,9 @@
 //! * [`filter`] — composable preprocessing stages: zeroing and a causal Butterworth low-pass
 //!   (design, runtime filter, stages).
 //!
-//! The modules only import downwards: error → kernel → linalg, basis → features → gp, spectral
-//! → refit → detector → live (filter and spiral stand beside them).
+//! Each module imports only modules listed before it here, in this order: error; kernel, linalg;
+//! basis; features; optimize; gp; spectral; refit; detector; live (spiral and the filter modules
+//! import only error).
 //!
 //! No Python here: this crate builds and tests with plain `cargo`.
 

@@ -834,6 +834,21 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn the_recent_samples_stay_contiguous_across_the_wrap() {
+        let mut r = Recent::new(3);
+        for i in 0..20 {
+            r.push(i as f64);
+            if i >= 2 {
+                let want = [(i - 2) as f64, (i - 1) as f64, i as f64];
+                assert_eq!(r.window(), &want, "after {i}");
+            }
+        }
+        r.clear();
+        (0..3).for_each(|i| r.push(10.0 + i as f64));
+        assert_eq!(r.window(), &[10.0, 11.0, 12.0]);
+    }
+
+    #[test]
     fn baseline_stops_at_the_threshold() {
         let mut b = ForceThresholdDetector::new(15.0, None).unwrap();
         let t = [0.0, 0.016, 0.032, 0.048];

@@ -172,3 +172,84 @@ impl Refitter {
         Ok(FitInfo { at_sample: n, hyper: self.gp.hyper, log_marginal_likelihood: lml, evaluations: 0 })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gp::Engine;
+
+    fn stream(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let phase = 2.0 * std::f64::consts::PI * i as f64 / 61.7;
+                3.0 + phase.sin() + 0.05 * ((i as f64 * 12.9898).sin() * 43_758.545_3).fract()
+            })
+            .collect()
+    }
+
+    fn refitter(engine: Engine) -> Refitter {
+        let gp = GpConfig { engine, ..GpConfig::new(Hyper::new(1.0, 1.5, 61.7, 0.05).unwrap()).unwrap() };
+        Refitter::new(200, 50, 10, false, gp)
+    }
+
+    #[test]
+    fn the_schedule_starts_after_the_first_window_and_repeats_every_stride() {
+        let s = Schedule::new(200, 10);
+        let due: Vec<usize> = (0..260).filter(|&n| s.is_due(n)).collect();
+        assert_eq!(due, vec![200, 210, 220, 230, 240, 250]);
+    }
+
+    /// The sliding window follows any sequence of refits: moved on by up to a window it equals a
+    /// rebuild to rounding, and further on (a live worker that skipped requests) it is rebuilt.
+    #[test]
+    fn the_sliding_window_catches_up_or_is_rebuilt() {
+        let y = stream(2000);
+        let m = 200;
+        let mut r = refitter(Engine::Auto);
+        assert!(r.slides);
+        let mut out = Horizon::new(50);
+        for n in [200, 210, 215, 300, 399, 1000, 1001] {
+            let info = r.refit(n, &y[n - m..n], &mut out).unwrap();
+            assert_eq!((out.first, info.at_sample, info.evaluations), (n, n, 0));
+            let mut fresh = refitter(Engine::Auto);
+            let mut reference = Horizon::new(50);
+            let want = fresh.refit(n, &y[n - m..n], &mut reference).unwrap();
+            let rel = (info.log_marginal_likelihood - want.log_marginal_likelihood).abs()
+                / want.log_marginal_likelihood.abs();
+            assert!(rel <= 1e-10, "n {n}: {info:?} vs {want:?}");
+            for j in 0..50 {
+                assert!((out.mean[j] - reference.mean[j]).abs() <= 1e-9, "n {n} mean {j}");
+                assert_eq!(out.std[j].to_bits(), reference.std[j].to_bits(), "n {n} std {j}");
+            }
+            if n == 1000 {
+                // More than a window on: rebuilt, so exactly the fresh refit.
+                assert_eq!(info.log_marginal_likelihood.to_bits(), want.log_marginal_likelihood.to_bits());
+            }
+        }
+        assert!(r.sliding());
+        r.reset();
+        assert!(!r.sliding());
+    }
+
+    #[test]
+    fn a_failed_refit_keeps_the_sliding_window_in_step() {
+        let mut y = stream(700);
+        y[250] = 1e160; // the likelihood of any window holding it overflows
+        let m = 200;
+        let mut r = refitter(Engine::Auto);
+        let mut out = Horizon::new(50);
+        r.refit(200, &y[..200], &mut out).unwrap();
+        for n in [260, 300, 450] {
+            let e = r.refit(n, &y[n - m..n], &mut out);
+            assert!(matches!(e, Err(GrainsError::NonFiniteObjective { .. })), "n {n}: {e:?}");
+        }
+        // Once sample 250 has left the window the refits succeed again, as a fresh one does.
+        for n in [451, 460] {
+            let info = r.refit(n, &y[n - m..n], &mut out).unwrap();
+            let want = refitter(Engine::Auto).refit(n, &y[n - m..n], &mut Horizon::new(50)).unwrap();
+            let rel = (info.log_marginal_likelihood - want.log_marginal_likelihood).abs()
+                / want.log_marginal_likelihood.abs();
+            assert!(rel <= 1e-10, "n {n}: {info:?} vs {want:?}");
+        }
+    }
+}

@@ -255,11 +255,11 @@ impl Front {
 pub struct DetectorConfig {
     /// z̄ of eq:grains_eq.
     pub threshold: f64,
-    /// M, the training window.
+    /// M, the training window, in samples.
     pub window: usize,
-    /// M*, the prediction horizon.
+    /// M*, the prediction horizon, in samples.
     pub horizon: usize,
-    /// Samples between refits (≤ horizon).
+    /// The refit stride: samples between refits (≤ horizon).
     pub stride: usize,
     /// Re-optimise the hyperparameters at every refit (warm-started), or keep them fixed.
     pub optimize: bool,

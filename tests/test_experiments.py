@@ -267,7 +267,7 @@ def test_stored_results_of_the_study_read_back_and_summarize_as_stored():
     for r, d in zip(results, doc["trials"], strict=True):
         back = r.to_json()
         back.pop("sample_rate_hz")  # recorded since; the stored trials are all at 62.5 Hz
-        assert back == d
+        assert back == {"fixed_alarm": None, **d}  # the first trials were stored before it was
     groups = summarize(results, force_thresholds=doc["force_thresholds_n"])
     assert json.loads(json.dumps(groups)) == doc["groups"]
     assert json.loads(json.dumps(threshold_sweep(results))) == doc["threshold_sweep"]

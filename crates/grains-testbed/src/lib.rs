@@ -17,10 +17,8 @@ pub mod material;
 pub mod object;
 pub mod rng;
 
-pub use bed::{
-    BedSpec, Grain, ProbeRun, RunOptions, SampleReading, SettledBed, SimSettings, PROBE_DIAMETER_M, PROBE_LENGTH_M,
-    SAMPLE_RATE_HZ,
-};
+pub use bed::probe::{ProbeRun, RunOptions, SampleReading};
+pub use bed::{BedSpec, Grain, SettledBed, SimSettings, PROBE_DIAMETER_M, PROBE_LENGTH_M, SAMPLE_RATE_HZ};
 pub use material::{GrainShape, Material};
 pub use object::{ObjectShape, ObjectSpec, PlacedObject};
 

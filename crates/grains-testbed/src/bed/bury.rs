@@ -1,0 +1,167 @@
+//! Burying objects in a settled bed: dig the grains out, resettle those near the objects.
+
+use rapier3d::prelude::*;
+
+use super::settle::{settle_loop, surface_height, SETTLE_PREDICTION_DISTANCE};
+use super::world::{grain_of, World};
+use super::{Grain, SettledBed};
+use crate::object::{ObjectSpec, PlacedObject};
+use crate::TestbedError;
+
+/// Most steps a burial's resettling may take (4 s at the settling step of 4 ms).
+const BURY_MAX_STEPS: usize = 1000;
+/// Grains within this many grain diameters (horizontally) of a buried object resettle.
+const BURY_REACH_DIAMETERS: f64 = 4.0;
+
+impl SettledBed {
+    /// This bed with `objects` buried in it, as if dug in and covered again: the grains that
+    /// overlap an object are removed, and the grains within 4 grain diameters of it (across,
+    /// at any height) settle again with the object in place, the rest held fixed. A burial
+    /// costs a fraction of a second to a few seconds, against tens of seconds for settling a
+    /// new bed around the objects; the packing away from the objects is this bed's, grain for
+    /// grain. The objects join any already in the bed and are placed as in a new bed (against
+    /// the nominal fill height).
+    pub fn bury(&self, objects: &[ObjectSpec]) -> Result<SettledBed, TestbedError> {
+        self.bury_with(objects, |_, _| true)
+    }
+
+    /// [`SettledBed::bury`], calling `keep_going(step, max_steps)` every 25 steps.
+    pub fn bury_with(
+        &self,
+        objects: &[ObjectSpec],
+        mut keep_going: impl FnMut(usize, usize) -> bool,
+    ) -> Result<SettledBed, TestbedError> {
+        let mut spec = self.spec.clone();
+        spec.objects.extend(objects.iter().cloned());
+        spec.validate()?;
+        let m = &spec.material;
+        let all_placed: Vec<PlacedObject> =
+            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        let placed = &all_placed[self.spec.objects.len()..];
+        // A grain overlaps an object when its bounding sphere reaches into the object's
+        // footprint anywhere in the grain's height range.
+        let overlap_or_reach = |g: &Grain, extra: f64| {
+            let r = m.grain_length(g.diameter as f64) / 2.0;
+            let z = g.position[2] as f64;
+            placed.iter().any(|o| {
+                let c = o.spec.shape.center_xy();
+                let p = [g.position[0] as f64, g.position[1] as f64];
+                let (lo, hi) = if extra > 0.0 { (f64::NEG_INFINITY, f64::INFINITY) } else { (z - r, z + r) };
+                o.horizontal_distance(p, c, lo, hi).is_some_and(|d| d < r + extra)
+            })
+        };
+        let kept: Vec<Grain> = self.grains.iter().filter(|g| !overlap_or_reach(g, 0.0)).copied().collect();
+        let reach = BURY_REACH_DIAMETERS * m.grain_diameter_m;
+        let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
+        world.add_box(&spec, spec.size_m[2]);
+        // The objects hold still while the grains settle around them (a heavy object would
+        // sink into the gap under it, and the bed records objects at their placed poses).
+        let held: Vec<PlacedObject> = all_placed
+            .iter()
+            .map(|o| {
+                let mut o = o.clone();
+                o.spec.density_kg_m3 = None;
+                o
+            })
+            .collect();
+        world.add_objects(&held);
+        let mut moving = Vec::new();
+        let handles: Vec<(RigidBodyHandle, bool)> = kept
+            .iter()
+            .map(|g| {
+                let dynamic = overlap_or_reach(g, reach);
+                let h = world.add_grain(m, g, dynamic);
+                if dynamic {
+                    moving.push(h);
+                }
+                (h, dynamic)
+            })
+            .collect();
+        let (steps, vmax) = if moving.is_empty() {
+            (0, 0.0)
+        } else {
+            settle_loop(&mut world, &moving, &spec, 50, BURY_MAX_STEPS, &mut keep_going)?
+        };
+        let grains: Vec<Grain> = handles
+            .iter()
+            .zip(&kept)
+            .map(|((h, dynamic), g)| if *dynamic { grain_of(&world.w.bodies[*h], g.diameter) } else { *g })
+            .collect();
+        let surface = surface_height(&grains, spec.size_m, m.grain_diameter_m);
+        Ok(SettledBed {
+            grains,
+            surface_height_m: surface,
+            objects: all_placed,
+            settle_steps: self.settle_steps + steps,
+            final_max_speed_m_s: vmax.max(self.final_max_speed_m_s),
+            spec,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::probe::{ProbeRun, RunOptions};
+    use super::super::settle::PACKING_FRACTION;
+    use super::super::{tiny, BedSpec, PROBE_DIAMETER_M};
+    use super::*;
+    use crate::object::ObjectShape;
+
+    #[test]
+    fn burying_removes_the_grains_in_the_way_and_keeps_the_rest() {
+        let bed = SettledBed::settle(&BedSpec { size_m: [0.10, 0.05, 0.05], ..tiny(3) }).unwrap();
+        let cyl = ObjectSpec {
+            shape: ObjectShape::Cylinder {
+                center_xy_m: [0.05, 0.025],
+                radius_m: 0.008,
+                top_depth_m: 0.005,
+                height_m: None,
+            },
+            density_kg_m3: None,
+        };
+        let buried = bed.bury(std::slice::from_ref(&cyl)).unwrap();
+        assert_eq!(buried.spec.objects, vec![cyl.clone()]);
+        assert_eq!(buried.objects.len(), 1);
+        let o = &buried.objects[0];
+        let m = &bed.spec.material;
+        // As many grains went as the solid fraction of the object's volume, give or take the
+        // grains cut by its surface.
+        let removed = (bed.grains.len() - buried.grains.len()) as f64;
+        let expect =
+            PACKING_FRACTION * o.spec.shape.volume(bed.spec.fill_height_m) / m.grain_volume(m.grain_diameter_m);
+        assert!(removed > 0.7 * expect && removed < 2.5 * expect, "removed {removed}, expected about {expect}");
+        // No grain is left inside the object.
+        let c = o.spec.shape.center_xy();
+        for g in &buried.grains {
+            let z = g.position[2] as f64;
+            if let Some(d) = o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, z, z) {
+                assert!(d > 0.3 * g.diameter as f64 / 2.0, "a grain's centre is {d} m from the cylinder's side");
+            }
+        }
+        // Far from it, the packing is the old one grain for grain; near it, grains moved.
+        let reach = (BURY_REACH_DIAMETERS + 1.0) * m.grain_diameter_m;
+        let far = |g: &Grain| {
+            o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, f64::NEG_INFINITY, f64::INFINITY)
+                .is_some_and(|d| d > reach)
+        };
+        let n_far = buried.grains.iter().filter(|g| far(g)).count();
+        assert!(n_far > 100, "{n_far}");
+        assert!(buried.grains.iter().filter(|g| far(g)).all(|g| bed.grains.contains(g)));
+        let moved = buried.grains.iter().filter(|g| !far(g) && !bed.grains.contains(g)).count();
+        assert!(moved > 0);
+        assert!(buried.final_max_speed_m_s < bed.spec.sim.settle_speed_m_s.max(bed.final_max_speed_m_s) + 1e-12);
+        assert!((buried.surface_height_m - bed.surface_height_m).abs() < m.grain_diameter_m);
+        // The probe sees it: the gap closes as it approaches.
+        let opts = RunOptions { depth_m: 0.015, start_xy_m: [0.012, 0.025], ..RunOptions::default() };
+        let mut run = ProbeRun::new(&buried, opts).unwrap();
+        let g0 = run.gap();
+        run.advance([0.015, 0.025]).unwrap();
+        assert!((g0 - (0.05 - 0.008 - 0.012 - PROBE_DIAMETER_M / 2.0)).abs() < 1e-6, "{g0}");
+        assert!(run.gap() < g0);
+        // An object outside the bed is an error, and the bed is unchanged.
+        let mut out = cyl.clone();
+        out.shape =
+            ObjectShape::Cylinder { center_xy_m: [0.095, 0.025], radius_m: 0.008, top_depth_m: 0.005, height_m: None };
+        assert!(matches!(bed.bury(&[out]), Err(TestbedError::InvalidObject { .. })));
+    }
+}

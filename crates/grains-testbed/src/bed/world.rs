@@ -1,0 +1,128 @@
+//! The Rapier world of a bed: engine settings, the box, the buried objects and the grains.
+
+use rapier3d::prelude::*;
+
+use super::{BedSpec, Grain};
+use crate::material::{GrainShape, Material};
+use crate::object::{ObjectShape, PlacedObject};
+
+/// Rapier's state, bundled.
+pub(super) struct World {
+    pub(super) w: PhysicsWorld,
+}
+
+pub(super) fn v3(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32, y as f32, z as f32)
+}
+
+impl World {
+    /// A world stepping `dt_s` with `substeps` solver substeps, predicting contacts
+    /// `prediction` grain diameters ahead.
+    pub(super) fn new(spec: &BedSpec, dt_s: f64, substeps: usize, prediction: f64) -> World {
+        let mut w = PhysicsWorld::new();
+        w.gravity = Vector::new(0.0, 0.0, -9.81);
+        let p = &mut w.integration_parameters;
+        p.dt = dt_s as Real;
+        p.num_solver_iterations = substeps;
+        p.normalized_prediction_distance = prediction as Real;
+        p.length_unit = spec.material.grain_diameter_m as Real;
+        p.contact_softness.natural_frequency = spec.sim.contact_hz as Real;
+        p.static_contact_softness.natural_frequency = spec.sim.static_contact_hz as Real;
+        // One Coulomb cone per contact point: the per-point tangent impulses are then written
+        // back, which the virtual F/T sensor reads (the simplified model keeps only one per
+        // manifold and does not report it).
+        p.friction_model = FrictionModel::Coulomb;
+        World { w }
+    }
+
+    /// The floor and four walls, fixed.
+    pub(super) fn add_box(&mut self, spec: &BedSpec, wall_height: f64) {
+        let [lx, ly, _] = spec.size_m;
+        let lz = wall_height;
+        let t = 0.01; // wall half-thickness
+        let fr: Real = 0.5;
+        let parts = [
+            ([lx / 2.0, ly / 2.0, -t], [lx / 2.0 + 2.0 * t, ly / 2.0 + 2.0 * t, t]),
+            ([-t, ly / 2.0, lz / 2.0], [t, ly / 2.0 + 2.0 * t, lz / 2.0]),
+            ([lx + t, ly / 2.0, lz / 2.0], [t, ly / 2.0 + 2.0 * t, lz / 2.0]),
+            ([lx / 2.0, -t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
+            ([lx / 2.0, ly + t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
+        ];
+        let body = self.w.insert_body(RigidBodyBuilder::fixed());
+        for (c, h) in parts {
+            let col = ColliderBuilder::cuboid(h[0] as Real, h[1] as Real, h[2] as Real)
+                .translation(v3(c[0], c[1], c[2]))
+                .friction(fr);
+            self.w.insert_collider(col, Some(body));
+        }
+    }
+
+    /// The buried objects; returns their bodies (in order).
+    pub(super) fn add_objects(&mut self, objects: &[PlacedObject]) -> Vec<RigidBodyHandle> {
+        let mut out = Vec::new();
+        for o in objects {
+            let c = o.spec.shape.center_xy();
+            let zc = 0.5 * (o.z_bottom_m + o.z_top_m);
+            let half_h = 0.5 * (o.z_top_m - o.z_bottom_m);
+            let rb = match o.spec.density_kg_m3 {
+                None => RigidBodyBuilder::fixed(),
+                Some(_) => RigidBodyBuilder::dynamic().can_sleep(false),
+            };
+            let (rb, col) = match &o.spec.shape {
+                ObjectShape::Cylinder { radius_m, .. } => (
+                    rb.translation(v3(c[0], c[1], zc)),
+                    ColliderBuilder::cylinder(half_h as Real, *radius_m as Real)
+                        .rotation(Vector::X * std::f32::consts::FRAC_PI_2),
+                ),
+                ObjectShape::Box { size_m, yaw_rad, .. } => (
+                    rb.translation(v3(c[0], c[1], zc)).rotation(Vector::Z * (*yaw_rad as Real)),
+                    ColliderBuilder::cuboid(
+                        (size_m[0] / 2.0) as Real,
+                        (size_m[1] / 2.0) as Real,
+                        (size_m[2] / 2.0) as Real,
+                    ),
+                ),
+                ObjectShape::Sphere { radius_m, .. } => {
+                    (rb.translation(v3(c[0], c[1], zc)), ColliderBuilder::ball(*radius_m as Real))
+                }
+            };
+            let col = col.friction(0.5).density(o.spec.density_kg_m3.unwrap_or(1000.0) as Real);
+            let (h, _) = self.w.insert(rb, col);
+            out.push(h);
+        }
+        out
+    }
+
+    fn grain_collider(material: &Material, d: f32) -> ColliderBuilder {
+        let r = d / 2.0;
+        let col = match material.shape {
+            GrainShape::Sphere => ColliderBuilder::ball(r),
+            GrainShape::Clump { aspect } => {
+                let s = ((aspect as f32) - 1.0) * d / 2.0;
+                ColliderBuilder::compound(vec![
+                    (Pose::from_translation(Vector::new(-s, 0.0, 0.0)), SharedShape::ball(r)),
+                    (Pose::from_translation(Vector::new(s, 0.0, 0.0)), SharedShape::ball(r)),
+                ])
+            }
+        };
+        col.density(material.density_kg_m3 as Real)
+            .friction(material.friction as Real)
+            .restitution(material.restitution as Real)
+    }
+
+    pub(super) fn add_grain(&mut self, material: &Material, g: &Grain, dynamic: bool) -> RigidBodyHandle {
+        let rot = Rotation::from_xyzw(g.rotation[0], g.rotation[1], g.rotation[2], g.rotation[3]);
+        let pose = Pose::from_parts(Vector::from(g.position), rot);
+        let rb = if dynamic { RigidBodyBuilder::dynamic() } else { RigidBodyBuilder::fixed() }
+            .pose(pose)
+            .angular_damping(material.angular_damping as Real);
+        let (h, _) = self.w.insert(rb, Self::grain_collider(material, g.diameter));
+        h
+    }
+}
+
+pub(super) fn grain_of(rb: &RigidBody, d: f32) -> Grain {
+    let p = rb.translation();
+    let q = rb.rotation();
+    Grain { position: [p.x, p.y, p.z], rotation: [q.x, q.y, q.z, q.w], diameter: d }
+}

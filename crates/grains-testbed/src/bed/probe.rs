@@ -92,9 +92,6 @@ pub struct ProbeRun {
     active_radius: f64,
     active_behind: f64,
     heading: Option<[f64; 2]>,
-    /// Grains inside the region at the last update (the rest of the dynamic ones are still
-    /// moving outside it).
-    pub n_inside: usize,
     rng: SplitMix64,
     steps: u64,
     samples: u64,
@@ -200,7 +197,6 @@ impl ProbeRun {
             active_radius,
             active_behind,
             heading: None,
-            n_inside: 0,
             steps: 0,
             samples: 0,
             n_dynamic: 0,
@@ -268,7 +264,6 @@ impl ProbeRun {
             }
         };
         let mut n_dyn = 0;
-        self.n_inside = 0;
         for (i, h) in self.grains.iter().enumerate() {
             let rb = &self.world.w.bodies[*h];
             let p = rb.translation();
@@ -284,7 +279,6 @@ impl ProbeRun {
                     self.switches += 1;
                 }
                 n_dyn += 1;
-                self.n_inside += 1;
             } else if self.is_dynamic[i] {
                 let far =
                     (rc > rad + margin && r > core + margin) || depth > depth_at((r - margin).max(0.0)) + d + margin;
@@ -449,7 +443,6 @@ impl ProbeRun {
         [self.xy[0], self.xy[1], self.tip_z]
     }
 
-    /// Physics steps so far (insertion included).
     /// Grains switched between dynamic and frozen so far.
     pub fn switches(&self) -> u64 {
         self.switches

@@ -101,7 +101,12 @@ const GOLDEN: [(&str, u64); 4] = [
 #[test]
 fn settling_burial_and_a_probe_run_are_bit_for_bit_the_recorded_ones() {
     let cylinder = ObjectSpec {
-        shape: ObjectShape::Cylinder { center_xy_m: [0.058, 0.012], radius_m: 0.006, top_depth_m: 0.005, height_m: None },
+        shape: ObjectShape::Cylinder {
+            center_xy_m: [0.058, 0.012],
+            radius_m: 0.006,
+            top_depth_m: 0.005,
+            height_m: None,
+        },
         density_kg_m3: None,
     };
     let spec = BedSpec {

@@ -35,8 +35,7 @@ impl SettledBed {
         spec.objects.extend(objects.iter().cloned());
         spec.validate()?;
         let m = &spec.material;
-        let all_placed: Vec<PlacedObject> =
-            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        let all_placed = spec.placed_objects();
         let placed = &all_placed[self.spec.objects.len()..];
         // A grain overlaps an object when its bounding sphere reaches into the object's
         // footprint anywhere in the grain's height range.

@@ -150,6 +150,12 @@ impl BedSpec {
         Ok(())
     }
 
+    /// The objects placed against the nominal surface `fill_height_m`, in order (where they
+    /// stand while the grains settle around them).
+    pub(crate) fn placed_objects(&self) -> Vec<PlacedObject> {
+        self.objects.iter().map(|o| PlacedObject::new(o.clone(), self.fill_height_m)).collect()
+    }
+
     /// Physics steps per F/T sample while probing (1 at dt = 16 ms).
     pub fn steps_per_sample(&self) -> usize {
         ((1.0 / SAMPLE_RATE_HZ) / self.sim.dt_s).round().max(1.0) as usize

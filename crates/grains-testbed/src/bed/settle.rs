@@ -4,7 +4,6 @@ use rapier3d::prelude::*;
 
 use super::world::{grain_of, World};
 use super::{BedSpec, Grain, SettledBed};
-use crate::object::PlacedObject;
 use crate::rng::SplitMix64;
 use crate::TestbedError;
 
@@ -62,12 +61,11 @@ impl SettledBed {
             });
         }
         let surface = surface_height(&grains, spec.size_m, spec.material.grain_diameter_m);
-        let objects = spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         Ok(SettledBed {
             spec: spec.clone(),
             grains,
             surface_height_m: surface,
-            objects,
+            objects: spec.placed_objects(),
             settle_steps,
             final_max_speed_m_s,
         })
@@ -96,8 +94,7 @@ impl SettledBed {
         let pitch = m.grain_length(dmax) * 1.02;
 
         // How many grains make the fill: solid fraction x (box volume - objects).
-        let provisional: Vec<PlacedObject> =
-            spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
+        let provisional = spec.placed_objects();
         let objects_volume: f64 = provisional
             .iter()
             .map(|o| {
@@ -178,12 +175,11 @@ impl SettledBed {
         let settled: Vec<Grain> =
             handles.iter().zip(&grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g.diameter)).collect();
         let surface = surface_height(&settled, spec.size_m, d0);
-        let objects = spec.objects.iter().map(|o| PlacedObject::new(o.clone(), spec.fill_height_m)).collect();
         Ok(SettledBed {
             spec: spec.clone(),
             grains: settled,
             surface_height_m: surface,
-            objects,
+            objects: provisional,
             settle_steps: steps,
             final_max_speed_m_s: vmax,
         })

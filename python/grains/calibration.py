@@ -24,9 +24,12 @@ refit schedule.
 A :class:`Calibration` is saved as TOML with its context (material, trajectory, Vmax, fs,
 window, horizon, the kernel's fitted hyperparameters, the sweep, the software version), a
 schema version and a SHA-256 checksum; :meth:`Calibration.load` refuses a file that is
-corrupt, of another schema, edited, or made for another trajectory, sample rate or material.
-Calibrations of the four test-bed presets ship with the package
-(:meth:`Calibration.for_material`).
+corrupt, of another schema, edited, or made for another trajectory, sample rate or material,
+and any value outside its plausible range (:data:`PLAUSIBLE`). The checksum is an unkeyed hash:
+it detects accidental damage (a truncated copy, a stray edit), not tampering — anyone who edits
+a file can recompute it. Treat a calibration file like code: load only files you trust, from
+folders you name. Calibrations of the four test-bed presets ship with the package
+(:meth:`Calibration.for_material`); a material name is an identifier, never a path.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import io
 import json
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -62,6 +66,8 @@ __all__ = [
     "DEFAULT_SPEED_FRACTIONS",
     "SCHEMA",
     "SCHEMA_VERSION",
+    "MATERIAL_NAME",
+    "PLAUSIBLE",
 ]
 
 #: The paper's sweep MV_1..MV_6.
@@ -73,6 +79,30 @@ _KERNEL_NAMES = ("variance", "length_scale", "periodicity", "noise_level")
 _SHIPPED = Path(__file__).with_name("calibrations")
 # Relative tolerance when comparing a file's trajectory and sample rate with the caller's.
 _MATCH_RTOL = 1e-9
+#: A material name: an identifier (letters, digits, ``_``; a letter first). Never a path: it is
+#: only ever joined to a folder as ``NAME.toml``.
+MATERIAL_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+_MATERIAL_NAME_MAX = 64
+
+# The core's largest window M (grains_core::detector::MAX_WINDOW).
+_MAX_WINDOW = 100_000
+#: Plausible ranges of a loaded calibration's values; anything outside is a CalibrationError.
+#:
+#: * z̄ in [1, 50]: z̄ is the largest z-score of thousands of empty-container samples, so it is
+#:   at least the bulk of a unit Gaussian (the shipped ones are 3.6 to 4.1; the max of 10⁴
+#:   Gaussian samples is about 4). Below 1 a third of normal samples would alarm (P(|z| > 1) =
+#:   0.32); above 50 a normal sample never gets there (P < 10⁻⁵⁰⁰), so such a threshold can
+#:   only come from an edit or a broken fit, and it makes the detector blind.
+#: * the window M at least one force period (the least a periodic kernel can be fitted on: the
+#:   whole pattern once; M is rounded to a sample, so half a sample short of it is allowed) and
+#:   at most the core's MAX_WINDOW; the horizon M* in [1, M]. The paper's detector uses two
+#:   periods (``pattern_loops = 2``); one is allowed because the small test-bed calibrations of
+#:   the tests use one-loop patterns. Raise ``window_periods`` to 2 to insist on the paper's.
+#: * the period T equal to the trajectory's T (eq:T_equation for its CR, AV, Vmax, MV*, fs)
+#:   within the trajectory tolerance.
+#: * the speed fraction MV* in (0, 1]; the kernel values, the trajectory's lengths and speeds and
+#:   the sample rate positive and finite.
+PLAUSIBLE = {"threshold": (1.0, 50.0), "window_periods": 1.0, "max_window": _MAX_WINDOW}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -231,7 +261,10 @@ def _get(d: Mapping[str, Any], table: str, key: str, kind: type | tuple[type, ..
     except (KeyError, TypeError):
         raise CalibrationError(f"{where}: missing {table + '.' if table else ''}{key}") from None
     if kind is float and isinstance(v, int) and not isinstance(v, bool):
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:
+            raise CalibrationError(f"{where}: {table + '.' if table else ''}{key} is out of range") from None
     if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
         raise CalibrationError(f"{where}: {table + '.' if table else ''}{key} has the wrong type ({v!r})")
     return v
@@ -332,11 +365,24 @@ class Calibration:
         problems = []
         if trajectory is not None:
             for name in ("circle_radius_m", "advance_m", "max_speed_m_s", "sample_rate_hz", "speed_fraction"):
-                mine, theirs = float(getattr(self, name)), float(getattr(trajectory, name))
+                try:
+                    theirs = float(getattr(trajectory, name))
+                except (AttributeError, TypeError, ValueError):
+                    raise InvalidInputError(
+                        f"trajectory must be a grains.SpiralTrajectory, got {type(trajectory).__name__}"
+                    ) from None
+                mine = float(getattr(self, name))
                 if not _close(mine, theirs):
                     problems.append(f"{name} {theirs} (calibrated for {mine})")
-        if sample_rate_hz is not None and not _close(self.sample_rate_hz, float(sample_rate_hz)):
-            problems.append(f"sample rate {sample_rate_hz} Hz (calibrated for {self.sample_rate_hz} Hz)")
+        if sample_rate_hz is not None:
+            try:
+                rate = float(sample_rate_hz)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"sample_rate_hz must be a number, got {sample_rate_hz!r}") from None
+            if not _close(self.sample_rate_hz, rate):
+                problems.append(f"sample rate {sample_rate_hz} Hz (calibrated for {self.sample_rate_hz} Hz)")
+        if material is not None and not isinstance(material, str):
+            raise InvalidInputError(f"material must be a string, got {type(material).__name__}")
         if material is not None and material != self.material:
             problems.append(f"material {material!r} (calibrated for {self.material!r})")
         if problems:
@@ -382,6 +428,7 @@ class Calibration:
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Writes the calibration as TOML (atomically: a temporary file, then a rename)."""
         p = Path(path)
+        self._validate(str(p))  # never write a file load would refuse
         text = self.to_toml()
         tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
         tmp.write_text(text, encoding="utf-8")
@@ -393,10 +440,14 @@ class Calibration:
         """Parses and checks a calibration file's text (see :meth:`load`)."""
         import tomllib
 
+        if not isinstance(text, str):
+            raise InvalidInputError(f"{where}: the text must be a str, got {type(text).__name__}")
         try:
             d = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise CalibrationError(f"{where}: not a valid TOML file ({exc})") from None
+        except RecursionError:
+            raise CalibrationError(f"{where}: not a calibration (nested too deeply)") from None
         schema = d.get("schema")
         if schema != SCHEMA:
             raise CalibrationError(f"{where}: not a GRAINS calibration (schema {schema!r}, expected {SCHEMA!r})")
@@ -412,9 +463,19 @@ class Calibration:
             actual = _checksum(content)
         except ValueError:
             raise CalibrationError(f"{where}: the file holds non-finite numbers") from None
+        except (TypeError, RecursionError):
+            # TOML dates and times have no place in a calibration (json cannot hash them).
+            raise CalibrationError(
+                f"{where}: the file holds a value that is not a number, string, boolean or table"
+            ) from None
         if stored != actual:
             raise CalibrationError(f"{where}: checksum mismatch: the file was edited or damaged after it was written")
         f, i, s = float, int, str
+        for table in ("calibration", "trajectory", "detector", "kernel", "context"):
+            if table in d and not isinstance(d[table], dict):
+                raise CalibrationError(f"{where}: [{table}] must be a table, got {d[table]!r}")
+        if not isinstance(content["sweep"], list) or not all(isinstance(r, dict) for r in content["sweep"]):
+            raise CalibrationError(f"{where}: [[sweep]] must be an array of tables")
         kernel = {}
         for k in _KERNEL_NAMES:
             if k in d.get("kernel", {}):
@@ -434,8 +495,8 @@ class Calibration:
                 )
                 for r in content["sweep"]
             )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CalibrationError(f"{where}: a sweep row is incomplete ({exc})") from None
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise CalibrationError(f"{where}: a sweep row is incomplete or of the wrong type ({exc})") from None
         cal = cls(
             speed_fraction=_get(d, "calibration", "speed_fraction", f, where),
             period_samples=_get(d, "calibration", "period_samples", f, where),
@@ -458,6 +519,7 @@ class Calibration:
         return cal
 
     def _validate(self, where: str) -> None:
+        """Raises :class:`CalibrationError` listing every value outside :data:`PLAUSIBLE`."""
         bad = []
         if not (0.0 < self.speed_fraction <= 1.0):
             bad.append(f"speed_fraction {self.speed_fraction} is not in (0, 1]")
@@ -465,12 +527,36 @@ class Calibration:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 bad.append(f"{name} {v} is not > 0")
-        if not math.isfinite(self.threshold):
-            bad.append(f"threshold {self.threshold} is not finite")
-        if not (self.window >= 2 and 1 <= self.horizon <= self.window):
-            bad.append(f"window {self.window} / horizon {self.horizon} are not 2 <= M, 1 <= M* <= M")
+        lo, hi = PLAUSIBLE["threshold"]
+        if not (math.isfinite(self.threshold) and lo <= self.threshold <= hi):
+            bad.append(f"threshold z̄ {self.threshold} is not in [{lo:g}, {hi:g}]")
+        if not (math.isfinite(self.pattern_loops) and self.pattern_loops > 0):
+            bad.append(f"pattern_loops {self.pattern_loops} is not > 0")
+        min_window = PLAUSIBLE["window_periods"] * self.period_samples - 0.5  # M is rounded to a sample
+        if not (math.isfinite(min_window) and min_window <= self.window <= _MAX_WINDOW):
+            bad.append(
+                f"window {self.window} is not between {PLAUSIBLE['window_periods']:g} period(s) "
+                f"({PLAUSIBLE['window_periods'] * self.period_samples:.1f} samples) and {_MAX_WINDOW}"
+            )
+        if not (1 <= self.horizon <= self.window):
+            bad.append(f"horizon {self.horizon} is not in [1, window {self.window}]")
+        for k, v in self.kernel.items():
+            if not (math.isfinite(v) and v > 0):
+                bad.append(f"kernel {k} {v} is not > 0 and finite")
+        if not MATERIAL_NAME.fullmatch(self.material) or len(self.material) > _MATERIAL_NAME_MAX:
+            bad.append(f"material {self.material[:80]!r} is not a name (letters, digits, _)")
+        if not bad:
+            try:
+                period = float(self.trajectory().period_samples)
+            except GrainsError as exc:
+                bad.append(f"the trajectory is not valid ({exc})")
+            else:
+                if not _close(period, self.period_samples):
+                    bad.append(
+                        f"period_samples {self.period_samples} is not the trajectory's T = {period} (eq:T_equation)"
+                    )
         if bad:
-            raise CalibrationError(f"{where}: " + "; ".join(bad))
+            raise CalibrationError(f"{where}: implausible calibration: " + "; ".join(bad))
 
     @classmethod
     def load(
@@ -488,7 +574,10 @@ class Calibration:
         checksum, lacks a value, or, where ``trajectory`` / ``sample_rate_hz`` / ``material``
         are given, was made for other ones. Nothing falls back to defaults.
         """
-        p = Path(path)
+        try:
+            p = Path(path)
+        except TypeError:
+            raise InvalidInputError(f"path must be a str or os.PathLike, got {type(path).__name__}") from None
         try:
             text = p.read_text(encoding="utf-8")
         except UnicodeDecodeError:
@@ -499,14 +588,36 @@ class Calibration:
         cal.check_compatible(trajectory, sample_rate_hz=sample_rate_hz, material=material)
         return cal
 
+    @staticmethod
+    def check_material_name(name: Any) -> str:
+        """Returns ``name`` if it is a material name (:data:`MATERIAL_NAME`: letters, digits and
+        ``_``, a letter first, at most 64 characters), else raises :class:`CalibrationError`.
+        A name read from a log is untrusted: this is what keeps it from naming a path."""
+        if not isinstance(name, str):
+            raise CalibrationError(f"a material name must be a string, got {type(name).__name__}")
+        if len(name) > _MATERIAL_NAME_MAX or not MATERIAL_NAME.fullmatch(name):
+            raise CalibrationError(
+                f"{name[:80]!r} is not a material name (letters, digits and _, starting with a letter)"
+            )
+        return name
+
     @classmethod
-    def for_material(cls, name: str) -> Calibration:
-        """The calibration shipped with GRAINS for a test-bed preset (``grains.testbed.MATERIALS``),
-        made by ``grains calibrate --material NAME`` on the default bed."""
-        path = _SHIPPED / f"{name}.toml"
-        if not path.exists():
-            have = sorted(p.stem for p in _SHIPPED.glob("*.toml"))
-            raise CalibrationError(f"no shipped calibration for material {name!r}; shipped: {', '.join(have)}")
+    def for_material(cls, name: str, *, folder: str | os.PathLike[str] | None = None) -> Calibration:
+        """The calibration of material ``name``: ``NAME.toml`` in the folder of calibrations
+        shipped with GRAINS for the test-bed presets (``grains.testbed.MATERIALS``, made by
+        ``grains calibrate --material NAME`` on the default bed), or in ``folder`` when given.
+
+        ``name`` must be an identifier (:meth:`check_material_name`), never a path, so a name
+        taken from a log can choose a material but not a file; only the shipped folder is read
+        unless the caller names another one. Raises :class:`CalibrationError`."""
+        cls.check_material_name(name)
+        base = _SHIPPED if folder is None else Path(folder)
+        path = base / f"{name}.toml"
+        if not path.is_file():
+            if folder is None:
+                have = ", ".join(cls.shipped_materials())
+                raise CalibrationError(f"no shipped calibration for material {name!r}; shipped: {have}")
+            raise CalibrationError(f"no calibration for material {name!r} in {base}")
         return cls.load(path, material=name)
 
     @classmethod
@@ -644,6 +755,8 @@ def calibrate(
         ``.rows`` (the table), ``.calibration`` (D with its context), ``.table()``, ``.to_csv()``.
     """
     mvs = _check_fractions(speed_fractions)
+    if material is not None:
+        Calibration.check_material_name(material)
     for name, v in (
         ("circle_radius_m", circle_radius_m),
         ("advance_m", advance_m),

@@ -4,8 +4,10 @@ Commands: ``calibrate``, ``run``, ``replay``, ``plot``, ``demo``, ``info`` (``gr
 --help`` explains each option, with units). Exit codes scripts can rely on:
 
 * 0 — done;
-* 2 — a user error (a bad option, a bad or mismatched file, bad data), printed without a
-  traceback;
+* 1 — a bug in GRAINS (an error that is not a :class:`grains.GrainsError`): one line, with a
+  request to report it (``GRAINS_DEBUG=1`` shows the traceback);
+* 2 — a user error (a bad option, a bad, hostile or mismatched file, bad data, a missing
+  optional dependency), printed as one line without a traceback;
 * 3 — a numerical failure GRAINS could not recover from;
 * 130 — interrupted (Ctrl-C).
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +24,7 @@ from pathlib import Path
 import grains
 
 EXIT_OK = 0
+EXIT_BUG = 1
 EXIT_USER_ERROR = 2
 EXIT_NUMERICAL = 3
 EXIT_INTERRUPTED = 130
@@ -133,9 +137,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from grains.replay import read_force_log, replay
+    from grains.replay import iter_force_log, match_sample_rate, replay_stream
 
-    t, force, material = read_force_log(args.log)
+    # Streamed: the log is read and pushed chunk by chunk, in bounded memory.
+    material, chunks = iter_force_log(args.log)
+    rate = args.sample_rate_hz
     if args.threshold is not None:
         if args.period_samples is None:
             raise grains.InvalidInputError("--threshold needs --period-samples")
@@ -152,20 +158,39 @@ def _cmd_replay(args: argparse.Namespace) -> int:
                 raise grains.InvalidInputError(
                     "the log names no material: give --calibration FILE, or --threshold and --period-samples"
                 )
-            cal = grains.Calibration.for_material(material)
+            # The log's material names a calibration; it never picks a file (a name, checked).
+            cal = grains.Calibration.for_material(material, folder=args.calibration_dir)
         detector = cal.detector()
-    result = replay(t, force, detector)
+        rate = cal.sample_rate_hz if rate is None else rate
+    if rate is not None:
+        chunks = match_sample_rate(chunks, rate, resample=args.resample, where=str(args.log))
+    elif args.resample:
+        raise grains.InvalidInputError("--resample needs a calibration or --sample-rate-hz")
+    summary = replay_stream(chunks, detector, out=args.out)
     if args.out:
-        result.to_csv(args.out)
         print(f"wrote {args.out}")
-    print(result.summary())
+    print(summary.summary())
     return EXIT_OK
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise grains.InvalidInputError(
+            "grains plot needs matplotlib: pip install 'grains[plot]' (or pip install matplotlib)"
+        ) from None
     from grains.plots import plot_log
 
-    out = plot_log(args.log, args.out, calibration=args.calibration)
+    calibration = args.calibration
+    if calibration is None:
+        # The log names its material; checked here so that a log without one is a user error.
+        log = grains.ProbeLog.load(args.log)
+        name = log.material_name()
+        if name is None:
+            raise grains.InvalidInputError(f"{args.log}: the log names no material; give --calibration FILE")
+        calibration = grains.Calibration.for_material(name, folder=args.calibration_dir)
+    out = plot_log(args.log, args.out, calibration=calibration)
     print(f"wrote {out}")
     return EXIT_OK
 
@@ -188,9 +213,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     log_dir = None if args.scheduler else out / "logs"
 
     def cal_of(m: str) -> grains.Calibration:
-        if args.calibration_dir:
-            return grains.Calibration.load(Path(args.calibration_dir) / f"{m}.toml", material=m)
-        return grains.Calibration.for_material(m)
+        return grains.Calibration.for_material(m, folder=args.calibration_dir or None)
 
     needed = set(profile.materials) | ({args.tune_on} if args.tune_on else set())
     cals = {m: cal_of(m) for m in sorted(needed)}
@@ -286,7 +309,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="grains",
         description="GRAINS: feel a buried object through granules before touching it.",
-        epilog="exit codes: 0 done, 2 user error, 3 numerical failure, 130 interrupted",
+        epilog="exit codes: 0 done, 1 a bug (please report it), 2 user error, 3 numerical failure, 130 interrupted",
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -364,6 +387,22 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument(
         "--horizon", type=int, metavar="SAMPLES", help="horizon M*, samples (with --threshold; default M/2)"
     )
+    rp.add_argument(
+        "--calibration-dir",
+        help="folder of MATERIAL.toml calibrations to pick the log's material from (default: the shipped ones)",
+    )
+    rp.add_argument(
+        "--sample-rate-hz",
+        type=float,
+        metavar="HZ",
+        help="the rate the log must have (default: the calibration's; the log's is the median of its intervals)",
+    )
+    rp.add_argument(
+        "--resample",
+        action="store_true",
+        help="resample a log recorded faster than the calibration's rate (anti-alias low-pass, then "
+        "interpolation) instead of refusing it (a rate more than 2%% off is refused without it)",
+    )
     rp.add_argument("--out", help="write the decisions as CSV")
     rp.set_defaults(func=_cmd_replay)
 
@@ -372,6 +411,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("log", help="a ProbeLog .npz")
     pl.add_argument("--calibration", help="calibration TOML to replay the detector with (default: shipped)")
+    pl.add_argument("--calibration-dir", help="folder of MATERIAL.toml calibrations (default: the shipped ones)")
     pl.add_argument("--out", help="PNG to write (default: the log's path with .png)")
     pl.set_defaults(func=_cmd_plot)
 
@@ -433,22 +473,38 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line(exc: BaseException, limit: int = 500) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return int(args.func(args))
     except grains.NumericalError as exc:
-        print(f"grains: numerical failure: {exc}", file=sys.stderr)
+        print(f"grains: numerical failure: {_one_line(exc)}", file=sys.stderr)
         return EXIT_NUMERICAL
     except grains.GrainsError as exc:
-        print(f"grains: error: {exc}", file=sys.stderr)
+        print(f"grains: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR
     except OSError as exc:
-        print(f"grains: error: {exc}", file=sys.stderr)
+        print(f"grains: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("grains: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BaseException as exc:  # noqa: B036 -- pyo3's PanicException derives from BaseException
+        if isinstance(exc, SystemExit | GeneratorExit):
+            raise
+        if os.environ.get("GRAINS_DEBUG"):
+            raise
+        print(
+            f"grains: internal error ({type(exc).__name__}: {_one_line(exc, 300)}); this is a bug in GRAINS, "
+            "please report it with the command line (GRAINS_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_BUG
 
 
 if __name__ == "__main__":  # pragma: no cover

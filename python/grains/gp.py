@@ -148,7 +148,10 @@ class GaussianProcess:
                 theta = self.theta_
             else:
                 return self.log_marginal_likelihood_value_
-        th = np.asarray(theta, dtype=np.float64)
+        try:
+            th = np.asarray(theta, dtype=np.float64)
+        except ValueError:  # a string or ragged list: bad input (a wrong type stays TypeError)
+            raise InvalidInputError(f"theta must be 4 numbers, got {theta!r:.80}") from None
         if th.shape != (4,):
             raise InvalidInputError(
                 "theta must hold 4 log-hyperparameters [variance, length_scale, periodicity, noise_level], "

@@ -11,12 +11,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from grains._errors import GrainsError, InvalidInputError
+from grains._errors import InvalidInputError
 
 __all__ = ["ProbeLog", "sensing_range_m", "is_collision", "SCHEMA", "SCHEMA_VERSION", "DEFAULT_PROBE_RADIUS_M"]
 
@@ -29,6 +31,139 @@ _READABLE_VERSIONS = (1, 2)
 #: The paper's probe: a 1 cm rod.
 DEFAULT_PROBE_RADIUS_M = 0.005
 _ARRAYS = ("t_s", "xy_m", "force_xy_n", "force_z_n", "gap_m", "state", "z", "dynamic_grains")
+
+#: The most samples :meth:`ProbeLog.load` reads: 10 M samples are 44 h at 62.5 Hz, far longer
+#: than any probe run. Every member of the archive is bounded from it before it is decompressed.
+MAX_SAMPLES = 10_000_000
+#: The header (JSON: settings and the bed's objects), characters.
+MAX_HEADER_CHARS = 1_000_000
+#: The longest decision state stored ("warming_up" is 10).
+_MAX_STATE_CHARS = 32
+# Columns per sample, and the dtype kinds accepted, per array ("f" float, "iu" integer, "U" text).
+_SHAPES = {"t_s": 1, "xy_m": 2, "force_xy_n": 2, "force_z_n": 1, "gap_m": 1, "state": 1, "z": 1, "dynamic_grains": 1}
+_KINDS = {"state": "U", "dynamic_grains": "iu"}
+_NPY_HEADER_MAX = 65_536
+_CHUNK = 1 << 20
+
+
+def _bad(where: str, what: str) -> InvalidInputError:
+    return InvalidInputError(f"{where!r} is not a readable ProbeLog: {what}")
+
+
+def _member_limit(name: str) -> int:
+    """The largest uncompressed size of one member, bytes (npy header included)."""
+    if name == "header":
+        return 4 * MAX_HEADER_CHARS + _NPY_HEADER_MAX
+    cols = _SHAPES.get(name, 2)
+    itemsize = 4 * _MAX_STATE_CHARS if name == "state" else 8
+    return MAX_SAMPLES * cols * itemsize + _NPY_HEADER_MAX
+
+
+def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, where: str) -> np.ndarray:
+    """One ``.npy`` member, without pickle, in bounded memory: its npy header is read and checked
+    (a plain dtype, a shape within the limits, a size that matches the archive's directory)
+    before the data is read, in chunks, into an array of exactly that size."""
+    limit = _member_limit(name)
+    if info.file_size > limit:
+        raise _bad(where, f"member {info.filename} would decompress to {info.file_size} bytes (at most {limit})")
+    with zf.open(info) as fp:
+        try:
+            major, minor = np.lib.format.read_magic(fp)
+            if (major, minor) == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(fp, max_header_size=_NPY_HEADER_MAX)
+            elif major in (2, 3):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(fp, max_header_size=_NPY_HEADER_MAX)
+            else:
+                raise ValueError(f"npy format version {major}.{minor}")
+        except (ValueError, TypeError, SyntaxError, EOFError) as exc:
+            raise _bad(where, f"member {info.filename} is not a NumPy array ({exc})") from None
+        if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None or dtype.kind not in "fiuUb":
+            raise _bad(where, f"member {info.filename} has dtype {dtype}, not a plain number or text array")
+        count = math.prod(shape)
+        nbytes = count * dtype.itemsize
+        if nbytes > limit or fp.tell() + nbytes != info.file_size:
+            raise _bad(
+                where,
+                f"member {info.filename}: shape {shape} of {dtype} ({nbytes} bytes) does not fit its "
+                f"{info.file_size}-byte entry (at most {limit})",
+            )
+        buf = bytearray(nbytes)
+        view = memoryview(buf)
+        got = 0
+        while got < nbytes:
+            n = fp.readinto(view[got : got + _CHUNK])
+            if not n:
+                raise _bad(where, f"member {info.filename} is truncated")
+            got += n
+        if fp.read(1):  # also makes zipfile check the CRC
+            raise _bad(where, f"member {info.filename} is longer than its entry")
+    arr = np.frombuffer(buf, dtype=dtype, count=count)
+    return arr.reshape(shape, order="F" if fortran else "C")
+
+
+def _read_npz(path: str | os.PathLike[str], where: str) -> dict[str, np.ndarray]:
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError) as exc:
+        raise _bad(where, f"not an .npz archive ({exc})") from None
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read a ProbeLog from {where!r}: {exc.strerror or exc}") from None
+    with zf:
+        infos = {}
+        for info in zf.infolist():
+            name = info.filename.removesuffix(".npy")
+            if name not in _ARRAYS and name not in ("header", "force_n"):
+                continue  # not ours: never read
+            if name in infos:
+                raise _bad(where, f"member {info.filename} appears twice")
+            infos[name] = info
+        total = sum(i.file_size for i in infos.values())
+        cap = sum(_member_limit(n) for n in infos)
+        if total > cap:
+            raise _bad(where, f"its arrays would decompress to {total} bytes")
+        if "header" not in infos:
+            raise InvalidInputError(f"{where!r} is not a ProbeLog file (no header)")
+        out = {}
+        try:
+            out["header"] = _read_member(zf, infos.pop("header"), "header", where)
+            # Read the header first: a file of another schema or version is refused unread.
+            out["header_json"] = _header(out["header"], where)
+            for name, info in infos.items():
+                out[name] = _read_member(zf, info, name, where)
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError, RuntimeError) as exc:
+            raise _bad(where, f"damaged archive ({exc})") from None
+    return out
+
+
+def _header(arr: np.ndarray, where: str) -> dict[str, Any]:
+    if arr.shape != () or arr.dtype.kind != "U":
+        raise _bad(where, f"the header is {arr.dtype} of shape {arr.shape}, not a text scalar")
+    try:
+        header = json.loads(str(arr[()]))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise _bad(where, f"the header is not JSON ({exc})") from None
+    if not isinstance(header, dict):
+        raise _bad(where, "the header is not a JSON object")
+    if header.get("schema") != SCHEMA:
+        raise InvalidInputError(f"{where!r} has schema {header.get('schema')!r}, not {SCHEMA!r}")
+    version = header.get("version")
+    if version not in _READABLE_VERSIONS or isinstance(version, bool):
+        raise InvalidInputError(
+            f"{where!r} is ProbeLog version {version}; this GRAINS reads versions "
+            f"{', '.join(map(str, _READABLE_VERSIONS))}"
+        )
+    return header
+
+
+def _index(header: dict[str, Any], key: str, n: int, where: str) -> int | None:
+    if key not in header:
+        raise _bad(where, f"the header has no {key}")
+    v = header[key]
+    if v is None:
+        return None
+    if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v < n:
+        raise _bad(where, f"{key} {v!r} is not a sample index (0 to {n - 1}) or null")
+    return v
 
 
 def sensing_range_m(gap_m: float, probe_radius_m: float) -> float | None:
@@ -164,36 +299,59 @@ class ProbeLog:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> ProbeLog:
-        """Reads a log written by :meth:`save` (version 2, or version 1); a file of another
-        schema or version is an :class:`~grains.InvalidInputError`."""
-        where = os.fspath(path)
+        """Reads a log written by :meth:`save` (version 2, or version 1).
+
+        The file is untrusted: it is read without pickle, each member's size is checked against
+        :data:`MAX_SAMPLES` from the archive's directory and its npy header before anything is
+        decompressed, and every malformed file (not a zip, truncated, damaged, bad header JSON,
+        another schema or version, missing arrays, wrong dtypes or shapes, indices out of range)
+        is an :class:`~grains.InvalidInputError`.
+        """
         try:
-            z = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise InvalidInputError(f"cannot read a ProbeLog from {where!r}: {e}") from e
-        with z:
-            if "header" not in z.files:
-                raise InvalidInputError(f"{where!r} is not a ProbeLog file (no header)")
-            header = json.loads(str(z["header"][()]))
-            if header.get("schema") != SCHEMA:
-                raise InvalidInputError(f"{where!r} has schema {header.get('schema')!r}, not {SCHEMA!r}")
-            version = header.get("version")
-            if version not in _READABLE_VERSIONS:
-                raise InvalidInputError(
-                    f"{where!r} is ProbeLog version {version}; this GRAINS reads versions "
-                    f"{', '.join(map(str, _READABLE_VERSIONS))}"
-                )
-            stored = {"force_xy_n": "force_n"} if version == 1 else {}
-            arrays = {k: z[stored.get(k, k)] for k in _ARRAYS}
-        n = len(arrays["t_s"])
-        if any(len(a) != n for a in arrays.values()):
-            raise GrainsError(f"{where!r} is corrupt: its arrays differ in length")
-        meta = header["meta"]
+            where = os.fspath(path)
+        except TypeError:
+            raise InvalidInputError(f"path must be a str or os.PathLike, got {type(path).__name__}") from None
+        raw = _read_npz(path, where)
+        header = raw.pop("header_json")
+        stored = {"force_xy_n": "force_n"} if header["version"] == 1 else {}
+        missing = [stored.get(k, k) for k in _ARRAYS if stored.get(k, k) not in raw]
+        if missing:
+            raise _bad(where, f"missing array(s) {', '.join(missing)}")
+        arrays = {}
+        n = len(raw["t_s"]) if raw["t_s"].ndim >= 1 else -1
+        if not 0 <= n <= MAX_SAMPLES:
+            raise _bad(where, f"t_s has shape {raw['t_s'].shape}")
+        for k in _ARRAYS:
+            a = raw[stored.get(k, k)]
+            cols = _SHAPES[k]
+            want = (n,) if cols == 1 else (n, cols)
+            if a.shape != want:
+                raise _bad(where, f"{k} has shape {a.shape}, expected {want}")
+            kinds = _KINDS.get(k, "f")
+            if a.dtype.kind not in kinds:
+                raise _bad(where, f"{k} has dtype {a.dtype}")
+            if kinds == "f":
+                a = a.astype(np.float64, copy=False)
+            elif kinds == "iu":
+                a = a.astype(np.int64, copy=False)
+            arrays[k] = a if a.flags.writeable else a.copy()
+        meta = header.get("meta", {})
+        if not isinstance(meta, dict):
+            raise _bad(where, "the header's meta is not a JSON object")
         radius = header.get("probe_radius_m", meta.get("probe_radius_m", DEFAULT_PROBE_RADIUS_M))
+        if not isinstance(radius, int | float) or isinstance(radius, bool) or not math.isfinite(radius) or radius < 0:
+            raise _bad(where, f"probe_radius_m {radius!r} is not a length")
         return cls(
             **arrays,
-            contact_index=header["contact_index"],
-            stop_index=header["stop_index"],
+            contact_index=_index(header, "contact_index", n, where),
+            stop_index=_index(header, "stop_index", n, where),
             probe_radius_m=float(radius),
             meta=meta,
         )
+
+    def material_name(self) -> str | None:
+        """The material named in :attr:`meta` (``meta["material"]["name"]``), or None. Untrusted:
+        it is a name, to be checked before use (:meth:`grains.Calibration.for_material` does)."""
+        m = self.meta.get("material")
+        name = m.get("name") if isinstance(m, dict) else None
+        return name if isinstance(name, str) else None

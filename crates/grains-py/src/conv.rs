@@ -2,6 +2,7 @@
 
 use crate::errors::invalid_input;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
 
 /// Any 1-D array-like of numbers as a contiguous float64 vector (copied; the core owns its
@@ -59,4 +60,31 @@ pub fn points_2d<'py>(py: Python<'py>, pts: &[[f64; 2]]) -> PyResult<Bound<'py, 
 /// `InvalidInputError` (a `ValueError`) rather than pyo3's `OverflowError`.
 pub fn count(v: i64, name: &str) -> PyResult<usize> {
     usize::try_from(v).map_err(|_| invalid_input(format!("`{name}` must be a non-negative count, got {v}")))
+}
+
+/// An integer argument: a Python int of any size. pyo3's `i64` raises `OverflowError` for an int
+/// beyond ±2⁶³; this keeps `TypeError` for a non-int and makes an out-of-range int an
+/// `InvalidInputError`, so that every value a user can pass is in the documented hierarchy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Int(pub i64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Int {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match obj.extract::<i64>() {
+            Ok(v) => Ok(Int(v)),
+            Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => {
+                Err(invalid_input("an integer argument is out of range (beyond ±2^63)"))
+            }
+            Err(e) => Err(e),
+        }
+    }
+}
+
+impl Int {
+    /// As a count ([`count`]).
+    pub fn count(self, name: &str) -> PyResult<usize> {
+        count(self.0, name)
+    }
 }

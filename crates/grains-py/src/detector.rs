@@ -1,6 +1,6 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
-use crate::conv::{array_1d, count, vec_1d};
+use crate::conv::{array_1d, vec_1d, Int};
 use crate::errors::{invalid_input, IntoPy};
 use crate::filters::PyForcePipeline;
 use crate::gp::gp_config;
@@ -16,6 +16,8 @@ use grains_core::kernel::Hyper;
 const DEFAULT_VARIANCE: f64 = 1.0;
 const DEFAULT_LENGTH_SCALE: f64 = 1.0;
 const DEFAULT_NOISE_LEVEL: f64 = 0.1;
+/// The longest wait `LiveDetector.wait_idle` honours, s (a year; longer timeouts wait this long).
+const MAX_WAIT_S: f64 = 365.0 * 24.0 * 3600.0;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -187,7 +189,7 @@ const _: () = assert!(detector::DEFAULT_WINDOW == 2000 && detector::DEFAULT_HORI
 impl PyProximityDetector {
     #[new]
     #[pyo3(signature = (
-        *, threshold, period_samples, window = 2000, horizon = 1000, stride = None, optimize = true, gp = None,
+        *, threshold, period_samples, window = Int(2000), horizon = Int(1000), stride = None, optimize = true, gp = None,
         max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
         preprocess = None,
     ))]
@@ -195,9 +197,9 @@ impl PyProximityDetector {
     fn new(
         threshold: f64,
         period_samples: f64,
-        window: i64,
-        horizon: i64,
-        stride: Option<i64>,
+        window: Int,
+        horizon: Int,
+        stride: Option<Int>,
         optimize: bool,
         gp: Option<Bound<'_, PyAny>>,
         max_gap_s: Option<f64>,
@@ -212,9 +214,9 @@ impl PyProximityDetector {
                 detector_defaults(h)?.gp
             }
         };
-        let (window, horizon) = (count(window, "window")?, count(horizon, "horizon")?);
+        let (window, horizon) = (window.count("window")?, horizon.count("horizon")?);
         let stride = match stride {
-            Some(s) => count(s, "stride")?,
+            Some(s) => s.count("stride")?,
             None => horizon,
         };
         let cfg = DetectorConfig { threshold, window, horizon, stride, optimize, gp, max_gap_s, force_limit_n };
@@ -371,14 +373,17 @@ impl PyLiveDetector {
 
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
     /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
-    /// and paced replays, not for the robot loop.
+    /// and paced replays, not for the robot loop. A timeout above a year is taken as a year.
     #[pyo3(signature = (timeout_s = 10.0))]
     fn wait_idle(&self, py: Python<'_>, timeout_s: f64) -> PyResult<bool> {
         if !(timeout_s.is_finite() && timeout_s >= 0.0) {
             return Err(invalid_input(format!("`timeout_s` must be finite and >= 0, got {timeout_s}")));
         }
+        // Longer waits are taken as MAX_WAIT_S: a deadline beyond what `Instant` can hold
+        // (1e19 s) would panic inside the core.
+        let timeout = Duration::from_secs_f64(timeout_s.min(MAX_WAIT_S));
         let inner = &self.inner;
-        Ok(py.detach(|| inner.wait_idle(Duration::from_secs_f64(timeout_s))))
+        Ok(py.detach(|| inner.wait_idle(timeout)))
     }
 
     /// Forgets every sample, model and alarm; the settings stay (starts a fresh worker).

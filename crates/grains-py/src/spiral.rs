@@ -1,6 +1,6 @@
 //! `SpiralTrajectory`.
 
-use crate::conv::{count, point, points_2d};
+use crate::conv::{point, points_2d, Int};
 use crate::errors::IntoPy;
 use grains_core::spiral::{self, SpiralTrajectory};
 use numpy::PyArray2;
@@ -77,8 +77,8 @@ impl PySpiral {
     }
 
     /// eq:path_length_one_spiral: the chord sum of one loop cut into ``points_per_loop`` segments.
-    fn discrete_loop_length_m(&self, points_per_loop: i64) -> PyResult<f64> {
-        self.inner.discrete_loop_length_m(count(points_per_loop, "points_per_loop")?).py()
+    fn discrete_loop_length_m(&self, points_per_loop: Int) -> PyResult<f64> {
+        self.inner.discrete_loop_length_m(points_per_loop.count("points_per_loop")?).py()
     }
 
     /// Waypoints of eq:path_xi with ``points_per_loop`` segments per loop, an (N, 2) array.
@@ -91,14 +91,14 @@ impl PySpiral {
         py: Python<'py>,
         start_xy: &Bound<'py, PyAny>,
         end_xy: &Bound<'py, PyAny>,
-        points_per_loop: i64,
+        points_per_loop: Int,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let wp = self
             .inner
             .waypoints(
                 point(start_xy, "start_xy")?,
                 point(end_xy, "end_xy")?,
-                count(points_per_loop, "points_per_loop")?,
+                points_per_loop.count("points_per_loop")?,
             )
             .py()?;
         points_2d(py, &wp)

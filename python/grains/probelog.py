@@ -79,6 +79,8 @@ def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, where: s
             raise _bad(where, f"member {info.filename} is not a NumPy array ({exc})") from None
         if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None or dtype.kind not in "fiuUb":
             raise _bad(where, f"member {info.filename} has dtype {dtype}, not a plain number or text array")
+        if dtype.itemsize == 0 or any(d < 0 for d in shape):
+            raise _bad(where, f"member {info.filename} has dtype {dtype} and shape {shape}")
         count = math.prod(shape)
         nbytes = count * dtype.itemsize
         if nbytes > limit or fp.tell() + nbytes != info.file_size:

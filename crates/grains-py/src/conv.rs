@@ -88,3 +88,22 @@ impl Int {
         count(self.0, name)
     }
 }
+
+/// A float argument: pyo3's `f64` raises `OverflowError` for an int too large for a float
+/// (10**400); this keeps `TypeError` for a non-number and makes that an `InvalidInputError`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Float(pub f64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Float {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match obj.extract::<f64>() {
+            Ok(v) => Ok(Float(v)),
+            Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => {
+                Err(invalid_input("a number argument is out of the range of a float"))
+            }
+            Err(e) => Err(e),
+        }
+    }
+}

@@ -1,6 +1,6 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
-use crate::conv::{array_1d, vec_1d, Int};
+use crate::conv::{array_1d, vec_1d, Float, Int};
 use crate::errors::{invalid_input, IntoPy};
 use crate::filters::PyForcePipeline;
 use crate::gp::gp_config;
@@ -190,22 +190,24 @@ impl PyProximityDetector {
     #[new]
     #[pyo3(signature = (
         *, threshold, period_samples, window = Int(2000), horizon = Int(1000), stride = None, optimize = true, gp = None,
-        max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
+        max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S)), force_limit_n = Some(Float(detector::DEFAULT_FORCE_LIMIT_N)),
         preprocess = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        threshold: f64,
-        period_samples: f64,
+        threshold: Float,
+        period_samples: Float,
         window: Int,
         horizon: Int,
         stride: Option<Int>,
         optimize: bool,
         gp: Option<Bound<'_, PyAny>>,
-        max_gap_s: Option<f64>,
-        force_limit_n: Option<f64>,
+        max_gap_s: Option<Float>,
+        force_limit_n: Option<Float>,
         preprocess: Option<PyRef<'_, PyForcePipeline>>,
     ) -> PyResult<Self> {
+        let (threshold, period_samples) = (threshold.0, period_samples.0);
+        let (max_gap_s, force_limit_n) = (max_gap_s.map(|v| v.0), force_limit_n.map(|v| v.0));
         let detector_defaults = |h: Hyper| DetectorConfig::new(threshold, h).py();
         let gp = match gp {
             Some(obj) => gp_config(&obj, Some(period_samples), |h| Ok(detector_defaults(h)?.gp))?,
@@ -228,9 +230,9 @@ impl PyProximityDetector {
     }
 
     /// Scores one sample; returns a :class:`Decision`. Bad samples raise and change nothing.
-    fn push(&mut self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+    fn push(&mut self, py: Python<'_>, t_s: Float, fx: Float, fy: Float) -> PyResult<PyDecision> {
         let inner = &mut self.inner;
-        let d = py.detach(|| inner.push(t_s, fx, fy)).py()?;
+        let d = py.detach(|| inner.push(t_s.0, fx.0, fy.0)).py()?;
         Ok(PyDecision { inner: d })
     }
 
@@ -367,15 +369,16 @@ impl PyLiveDetector {
 
     /// Scores one sample; returns a :class:`Decision`. Never waits for a refit. Bad samples
     /// raise and change nothing.
-    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    fn push(&mut self, t_s: Float, fx: Float, fy: Float) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.push(t_s.0, fx.0, fy.0).py()? })
     }
 
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
     /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
     /// and paced replays, not for the robot loop. A timeout above a year is taken as a year.
-    #[pyo3(signature = (timeout_s = 10.0))]
-    fn wait_idle(&self, py: Python<'_>, timeout_s: f64) -> PyResult<bool> {
+    #[pyo3(signature = (timeout_s = Float(10.0)))]
+    fn wait_idle(&self, py: Python<'_>, timeout_s: Float) -> PyResult<bool> {
+        let timeout_s = timeout_s.0;
         if !(timeout_s.is_finite() && timeout_s >= 0.0) {
             return Err(invalid_input(format!("`timeout_s` must be finite and >= 0, got {timeout_s}")));
         }
@@ -467,13 +470,13 @@ pub struct PyForceThresholdDetector {
 #[pymethods]
 impl PyForceThresholdDetector {
     #[new]
-    #[pyo3(signature = (*, threshold_n = 15.0, max_gap_s = Some(detector::DEFAULT_MAX_GAP_S)))]
-    fn new(threshold_n: f64, max_gap_s: Option<f64>) -> PyResult<Self> {
-        Ok(Self { inner: ForceThresholdDetector::new(threshold_n, max_gap_s).py()? })
+    #[pyo3(signature = (*, threshold_n = Float(15.0), max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S))))]
+    fn new(threshold_n: Float, max_gap_s: Option<Float>) -> PyResult<Self> {
+        Ok(Self { inner: ForceThresholdDetector::new(threshold_n.0, max_gap_s.map(|v| v.0)).py()? })
     }
     /// Scores one sample.
-    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    fn push(&mut self, t_s: Float, fx: Float, fy: Float) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.push(t_s.0, fx.0, fy.0).py()? })
     }
     /// Replays whole arrays from a reset detector.
     fn run(

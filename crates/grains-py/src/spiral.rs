@@ -1,6 +1,6 @@
 //! `SpiralTrajectory`.
 
-use crate::conv::{point, points_2d, Int};
+use crate::conv::{point, points_2d, Float, Int};
 use crate::errors::IntoPy;
 use grains_core::spiral::{self, SpiralTrajectory};
 use numpy::PyArray2;
@@ -21,18 +21,17 @@ pub struct PySpiral {
 #[pymethods]
 impl PySpiral {
     #[new]
-    #[pyo3(signature = (*, circle_radius_m, advance_m, speed_fraction, max_speed_m_s = spiral::DEFAULT_MAX_SPEED_M_S, sample_rate_hz = spiral::DEFAULT_SAMPLE_RATE_HZ))]
+    #[pyo3(signature = (*, circle_radius_m, advance_m, speed_fraction, max_speed_m_s = Float(spiral::DEFAULT_MAX_SPEED_M_S), sample_rate_hz = Float(spiral::DEFAULT_SAMPLE_RATE_HZ)))]
     fn new(
-        circle_radius_m: f64,
-        advance_m: f64,
-        speed_fraction: f64,
-        max_speed_m_s: f64,
-        sample_rate_hz: f64,
+        circle_radius_m: Float,
+        advance_m: Float,
+        speed_fraction: Float,
+        max_speed_m_s: Float,
+        sample_rate_hz: Float,
     ) -> PyResult<Self> {
-        Ok(Self {
-            inner: SpiralTrajectory::new(circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz)
-                .py()?,
-        })
+        let [cr, av, mv, vmax, fs] =
+            [circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz].map(|v| v.0);
+        Ok(Self { inner: SpiralTrajectory::new(cr, av, mv, vmax, fs).py()? })
     }
 
     /// Circle radius CR, m.

@@ -219,6 +219,34 @@ def test_a_kernel_that_is_not_a_table_is_a_calibration_error(tmp_path):
         Calibration.load(p)
 
 
+def test_an_optional_hmac_signature_catches_what_the_checksum_cannot(tmp_path):
+    key, other = b"k" * 32, b"o" * 32
+    p = SAND.save(tmp_path / "signed.toml", key=key)
+    assert 'signature = "hmac-sha256:' in p.read_text()
+    assert Calibration.load(p, key=key) == SAND
+    assert Calibration.load(p) == SAND  # without a key the signature is not needed
+    with pytest.raises(CalibrationError, match="does not verify"):
+        Calibration.load(p, key=other)
+    # the attacker's edit: z̄ changed, checksum recomputed, the old signature kept
+    forged = _forged_calibration(tmp_path / "forged.toml", calibration__threshold=40.0)
+    signature = next(ln for ln in p.read_text().splitlines() if ln.startswith("signature"))
+    text = forged.read_text().replace("\n\n[calibration]", f"\n{signature}\n\n[calibration]", 1)
+    forged.write_text(text)
+    assert Calibration.load(forged).threshold == 40.0  # plausible, and the checksum holds
+    with pytest.raises(CalibrationError, match="does not verify"):
+        Calibration.load(forged, key=key)
+    unsigned = SAND.save(tmp_path / "unsigned.toml")
+    with pytest.raises(CalibrationError, match="not signed"):
+        Calibration.load(unsigned, key=key)
+    mine = tmp_path / "cals"
+    mine.mkdir()
+    SAND.save(mine / "sand.toml", key=key)
+    assert Calibration.for_material("sand", folder=mine, key=key) == SAND
+    for bad in ("a string key", b"short", 12345):
+        with pytest.raises(InvalidInputError, match="key"):
+            Calibration.load(p, key=bad)
+
+
 @pytest.mark.parametrize("trajectory", ["abc", 5, object(), [1, 2]])
 def test_load_with_a_trajectory_of_the_wrong_type(tmp_path, trajectory):
     p = SAND.save(tmp_path / "sand.toml")

@@ -28,7 +28,8 @@ corrupt, of another schema, edited, or made for another trajectory, sample rate 
 and any value outside its plausible range (:data:`PLAUSIBLE`). The checksum is an unkeyed hash:
 it detects accidental damage (a truncated copy, a stray edit), not tampering — anyone who edits
 a file can recompute it. Treat a calibration file like code: load only files you trust, from
-folders you name. Calibrations of the four test-bed presets ship with the package
+folders you name, or sign them: ``save(path, key=KEY)`` adds an HMAC-SHA256 signature that
+``load(path, key=KEY)`` requires and verifies. Calibrations of the four test-bed presets ship with the package
 (:meth:`Calibration.for_material`); a material name is an identifier, never a path.
 """
 
@@ -37,6 +38,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import hashlib
+import hmac
 import io
 import json
 import math
@@ -237,13 +239,25 @@ def _toml_value(v: Any) -> str:
     raise TypeError(f"no TOML form for {type(v).__name__}")
 
 
-def _to_toml(content: Mapping[str, Any], checksum: str) -> str:
+def _signature(content: Mapping[str, Any], key: bytes) -> str:
+    return "hmac-sha256:" + hmac.new(key, _canonical(content), hashlib.sha256).hexdigest()
+
+
+def _check_key(key: Any) -> bytes:
+    if not isinstance(key, bytes | bytearray) or len(key) < 16:
+        raise InvalidInputError("a calibration key must be bytes, at least 16 of them (e.g. secrets.token_bytes(32))")
+    return bytes(key)
+
+
+def _to_toml(content: Mapping[str, Any], checksum: str, signature: str | None = None) -> str:
     out = io.StringIO()
     out.write("# GRAINS calibration D = {MV*, T*, z̄} for one granular material and spiral trajectory.\n")
     out.write("# Written by grains.calibrate; do not edit: the checksum covers every value.\n")
     for key in ("schema", "schema_version"):
         out.write(f"{key} = {_toml_value(content[key])}\n")
     out.write(f"checksum = {_toml_value(checksum)}\n")
+    if signature is not None:
+        out.write(f"signature = {_toml_value(signature)}\n")
     for table in ("calibration", "trajectory", "detector", "kernel", "context"):
         out.write(f"\n[{table}]\n")
         for k, v in content[table].items():
@@ -420,26 +434,33 @@ class Calibration:
             "sweep": [r.as_dict() for r in self.sweep],
         }
 
-    def to_toml(self) -> str:
-        """The file's text (what :meth:`save` writes)."""
+    def to_toml(self, *, key: bytes | None = None) -> str:
+        """The file's text (what :meth:`save` writes); with ``key``, signed (see :meth:`save`)."""
         content = self._content()
-        return _to_toml(content, _checksum(content))
+        signature = None if key is None else _signature(content, _check_key(key))
+        return _to_toml(content, _checksum(content), signature)
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Writes the calibration as TOML (atomically: a temporary file, then a rename)."""
+    def save(self, path: str | os.PathLike[str], *, key: bytes | None = None) -> Path:
+        """Writes the calibration as TOML (atomically: a temporary file, then a rename).
+
+        With ``key`` (bytes, at least 16; keep it out of the folder of calibrations), the file
+        also holds an HMAC-SHA256 ``signature`` of its content: unlike the checksum, it cannot be
+        recomputed without the key, so ``load(path, key=key)`` refuses a tampered file."""
         p = Path(path)
         self._validate(str(p))  # never write a file load would refuse
-        text = self.to_toml()
+        text = self.to_toml(key=key)
         tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
         tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, p)
         return p
 
     @classmethod
-    def from_toml(cls, text: str, *, where: str = "calibration") -> Calibration:
+    def from_toml(cls, text: str, *, where: str = "calibration", key: bytes | None = None) -> Calibration:
         """Parses and checks a calibration file's text (see :meth:`load`)."""
         import tomllib
 
+        if key is not None:
+            key = _check_key(key)
         if not isinstance(text, str):
             raise InvalidInputError(f"{where}: the text must be a str, got {type(text).__name__}")
         try:
@@ -457,7 +478,7 @@ class Calibration:
                 f"{where}: calibration schema version {version!r}; this GRAINS reads version {SCHEMA_VERSION}"
             )
         stored = _get(d, "", "checksum", str, where)
-        content = {k: v for k, v in d.items() if k != "checksum"}
+        content = {k: v for k, v in d.items() if k not in ("checksum", "signature")}
         content.setdefault("sweep", [])
         try:
             actual = _checksum(content)
@@ -470,6 +491,12 @@ class Calibration:
             ) from None
         if stored != actual:
             raise CalibrationError(f"{where}: checksum mismatch: the file was edited or damaged after it was written")
+        if key is not None:
+            signature = d.get("signature")
+            if not isinstance(signature, str):
+                raise CalibrationError(f"{where}: the file is not signed, and a key was given")
+            if not hmac.compare_digest(signature, _signature(content, key)):
+                raise CalibrationError(f"{where}: the signature does not verify: tampered with, or another key")
         f, i, s = float, int, str
         for table in ("calibration", "trajectory", "detector", "kernel", "context"):
             if table in d and not isinstance(d[table], dict):
@@ -566,13 +593,17 @@ class Calibration:
         trajectory: Any = None,
         sample_rate_hz: float | None = None,
         material: str | None = None,
+        key: bytes | None = None,
     ) -> Calibration:
         """Reads a calibration file written by :meth:`save`.
 
         Raises :class:`CalibrationError` (a :class:`grains.GrainsError` and a ``ValueError``)
         if the file is not valid TOML, is of another schema or schema version, fails its
-        checksum, lacks a value, or, where ``trajectory`` / ``sample_rate_hz`` / ``material``
-        are given, was made for other ones. Nothing falls back to defaults.
+        checksum, lacks a value, holds an implausible one (:data:`PLAUSIBLE`), or, where
+        ``trajectory`` / ``sample_rate_hz`` / ``material`` are given, was made for other ones.
+        Nothing falls back to defaults. The checksum catches accidental damage only; with
+        ``key``, the file must also carry a valid HMAC signature made with it (:meth:`save`),
+        which catches tampering.
         """
         try:
             p = Path(path)
@@ -584,7 +615,7 @@ class Calibration:
             raise CalibrationError(f"{p}: not a text file") from None
         except OSError as exc:
             raise CalibrationError(f"{p}: cannot read the calibration file ({exc.strerror or exc})") from None
-        cal = cls.from_toml(text, where=str(p))
+        cal = cls.from_toml(text, where=str(p), key=key)
         cal.check_compatible(trajectory, sample_rate_hz=sample_rate_hz, material=material)
         return cal
 
@@ -602,14 +633,17 @@ class Calibration:
         return name
 
     @classmethod
-    def for_material(cls, name: str, *, folder: str | os.PathLike[str] | None = None) -> Calibration:
+    def for_material(
+        cls, name: str, *, folder: str | os.PathLike[str] | None = None, key: bytes | None = None
+    ) -> Calibration:
         """The calibration of material ``name``: ``NAME.toml`` in the folder of calibrations
         shipped with GRAINS for the test-bed presets (``grains.testbed.MATERIALS``, made by
         ``grains calibrate --material NAME`` on the default bed), or in ``folder`` when given.
 
         ``name`` must be an identifier (:meth:`check_material_name`), never a path, so a name
         taken from a log can choose a material but not a file; only the shipped folder is read
-        unless the caller names another one. Raises :class:`CalibrationError`."""
+        unless the caller names another one; with ``key``, the file must be signed with it
+        (:meth:`save`). Raises :class:`CalibrationError`."""
         cls.check_material_name(name)
         base = _SHIPPED if folder is None else Path(folder)
         path = base / f"{name}.toml"
@@ -618,7 +652,7 @@ class Calibration:
                 have = ", ".join(cls.shipped_materials())
                 raise CalibrationError(f"no shipped calibration for material {name!r}; shipped: {have}")
             raise CalibrationError(f"no calibration for material {name!r} in {base}")
-        return cls.load(path, material=name)
+        return cls.load(path, material=name, key=key)
 
     @classmethod
     def shipped_materials(cls) -> list[str]:

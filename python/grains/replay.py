@@ -84,6 +84,7 @@ class _Lines:
     def __init__(self, fh: Any, p: Path) -> None:
         self.fh, self.p, self.lineno = fh, p, 0
         self.material: str | None = None
+        self.in_record = 0  # data lines handed to csv for the record being read
 
     def raw(self) -> str:
         try:
@@ -112,6 +113,9 @@ class _Lines:
                 if text.lower().startswith("material:"):
                     self.material = text.split(":", 1)[1].strip() or None
                 continue
+            self.in_record += 1
+            if self.in_record > 1:  # csv asks for more: a quoted field goes on past the line
+                raise InvalidInputError(f"{self.p}: line {self.lineno}: a quoted field spans lines")
             return line
 
 
@@ -121,12 +125,14 @@ def _csv_chunks(p: Path, chunk_rows: int) -> tuple[str | None, Iterator[Chunk]]:
     except OSError as exc:
         raise InvalidInputError(f"{p}: cannot read ({exc.strerror or exc})") from None
     lines = _Lines(fh, p)
-    # csv's own field limit is process-wide state, so it is left alone: every line is bounded
-    # above (MAX_LINE_CHARS) before csv sees it, and a record may not span lines, so no field
-    # can grow past one line; csv.Error (a NUL byte, a bad quote) is a typed error.
+    # csv's own field limit (csv.field_size_limit) is process-wide state, so it is deliberately
+    # left alone: every line is bounded (MAX_LINE_CHARS) before csv sees it, and a record may
+    # not span lines (refused as csv asks for the second one), so no field can grow past one
+    # line whatever the limit; csv.Error (a NUL byte, a bad quote) is a typed error.
     reader = csv.reader(lines)
 
     def row() -> list[str] | None:
+        lines.in_record = 0
         try:
             r = next(reader)
         except StopIteration:

@@ -192,7 +192,8 @@ impl PyProximityDetector {
         *, threshold, period_samples, window = Int(2000), horizon = Int(1000), stride = None, optimize = true, gp = None,
         max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S)), force_limit_n = Some(Float(detector::DEFAULT_FORCE_LIMIT_N)),
         preprocess = None,
-    ))]
+    ), text_signature = "(*, threshold, period_samples, window=2000, horizon=1000, stride=None, optimize=True, \
+        gp=None, max_gap_s=..., force_limit_n=..., preprocess=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         threshold: Float,
@@ -376,7 +377,7 @@ impl PyLiveDetector {
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
     /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
     /// and paced replays, not for the robot loop. A timeout above a year is taken as a year.
-    #[pyo3(signature = (timeout_s = Float(10.0)))]
+    #[pyo3(signature = (timeout_s = Float(10.0)), text_signature = "($self, timeout_s=10.0)")]
     fn wait_idle(&self, py: Python<'_>, timeout_s: Float) -> PyResult<bool> {
         let timeout_s = timeout_s.0;
         if !(timeout_s.is_finite() && timeout_s >= 0.0) {
@@ -470,7 +471,10 @@ pub struct PyForceThresholdDetector {
 #[pymethods]
 impl PyForceThresholdDetector {
     #[new]
-    #[pyo3(signature = (*, threshold_n = Float(15.0), max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S))))]
+    #[pyo3(
+        signature = (*, threshold_n = Float(15.0), max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S))),
+        text_signature = "(*, threshold_n=15.0, max_gap_s=...)"
+    )]
     fn new(threshold_n: Float, max_gap_s: Option<Float>) -> PyResult<Self> {
         Ok(Self { inner: ForceThresholdDetector::new(threshold_n.0, max_gap_s.map(|v| v.0)).py()? })
     }

@@ -6,7 +6,8 @@ The property: nothing escapes but a :class:`grains.GrainsError` (a user error) o
 ``BaseException``, so every example catches ``BaseException`` and fails on anything else), and
 each example returns within :data:`EXAMPLE_BUDGET_S`. The outcome of every example (``ok`` or
 the type of the error that ended it) is counted per test; the counts are printed at the end of
-the module (``pytest -s``) and written as JSON where ``GRAINS_FUZZ_COUNTS`` points.
+the module (``pytest -s``) and written as JSON where ``GRAINS_FUZZ_COUNTS`` points;
+``GRAINS_FUZZ_MESSAGES=1`` also prints the commonest error messages per test.
 
 Counts within i64 that loop (``discrete_loop_length_m``, ``waypoints``, ``sample_positions``)
 are kept small here: their time budget is the core's (issue 12, item 4), not this property's.

@@ -150,7 +150,7 @@ class GaussianProcess:
                 return self.log_marginal_likelihood_value_
         try:
             th = np.asarray(theta, dtype=np.float64)
-        except ValueError:  # a string or ragged list: bad input (a wrong type stays TypeError)
+        except (ValueError, OverflowError):  # a string, a ragged list, 10**400 (a wrong type stays TypeError)
             raise InvalidInputError(f"theta must be 4 numbers, got {theta!r:.80}") from None
         if th.shape != (4,):
             raise InvalidInputError(

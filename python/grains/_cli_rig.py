@@ -248,21 +248,28 @@ def calibration_doc(report: Any, out: Path, csv_path: Path) -> dict[str, Any]:
     }
 
 
-def replay_doc(result: Any) -> dict[str, Any]:
-    stop = result.stop_index
-    scored = np.isfinite(result.z)
+def replay_doc(summary: Any) -> dict[str, Any]:
+    """The ``--json`` document of a replay (a :class:`grains.replay.ReplaySummary`)."""
     return {
-        "samples": len(result.t_s),
-        "scored": int(scored.sum()),
-        "max_z": float(np.nanmax(result.z)) if scored.any() else None,
-        "threshold": result.threshold,
-        "stop_index": stop,
-        "stop_t_s": float(result.t_s[stop]) if stop is not None else None,
-        "stop_reason": result.stop_reason,
+        "samples": summary.n_samples,
+        "scored": summary.n_scored,
+        "max_z": summary.max_z if summary.n_scored else None,
+        "threshold": summary.threshold,
+        "stop_index": summary.stop_index,
+        "stop_t_s": summary.stop_t_s,
+        "stop_reason": summary.stop_reason,
     }
 
 
 # -- replay -----------------------------------------------------------------------------------
+
+
+def reads_whole(args: argparse.Namespace) -> bool:
+    """Whether ``replay``'s LOG needs :mod:`grains.io` (a bag, ``-``, or ``--columns``), which
+    reads it whole; CSVs and ProbeLogs are streamed by :func:`grains.replay.iter_force_log`."""
+    from grains.io import is_bag
+
+    return str(args.log) == "-" or bool(args.columns) or args.topic is not None or is_bag(args.log)
 
 
 def read_log(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, str | None]:

@@ -1,6 +1,6 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
-use crate::conv::{array_1d, count, vec_1d};
+use crate::conv::{array_1d, vec_1d, Float, Int};
 use crate::errors::{invalid_input, IntoPy};
 use crate::filters::PyForcePipeline;
 use crate::gp::gp_config;
@@ -16,6 +16,8 @@ use grains_core::kernel::Hyper;
 const DEFAULT_VARIANCE: f64 = 1.0;
 const DEFAULT_LENGTH_SCALE: f64 = 1.0;
 const DEFAULT_NOISE_LEVEL: f64 = 0.1;
+/// The longest wait `LiveDetector.wait_idle` honours, s (a year; longer timeouts wait this long).
+const MAX_WAIT_S: f64 = 365.0 * 24.0 * 3600.0;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -187,23 +189,26 @@ const _: () = assert!(detector::DEFAULT_WINDOW == 2000 && detector::DEFAULT_HORI
 impl PyProximityDetector {
     #[new]
     #[pyo3(signature = (
-        *, threshold, period_samples, window = 2000, horizon = 1000, stride = None, optimize = true, gp = None,
-        max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
+        *, threshold, period_samples, window = Int(2000), horizon = Int(1000), stride = None, optimize = true, gp = None,
+        max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S)), force_limit_n = Some(Float(detector::DEFAULT_FORCE_LIMIT_N)),
         preprocess = None,
-    ))]
+    ), text_signature = "(*, threshold, period_samples, window=2000, horizon=1000, stride=None, optimize=True, \
+        gp=None, max_gap_s=..., force_limit_n=..., preprocess=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        threshold: f64,
-        period_samples: f64,
-        window: i64,
-        horizon: i64,
-        stride: Option<i64>,
+        threshold: Float,
+        period_samples: Float,
+        window: Int,
+        horizon: Int,
+        stride: Option<Int>,
         optimize: bool,
         gp: Option<Bound<'_, PyAny>>,
-        max_gap_s: Option<f64>,
-        force_limit_n: Option<f64>,
+        max_gap_s: Option<Float>,
+        force_limit_n: Option<Float>,
         preprocess: Option<PyRef<'_, PyForcePipeline>>,
     ) -> PyResult<Self> {
+        let (threshold, period_samples) = (threshold.0, period_samples.0);
+        let (max_gap_s, force_limit_n) = (max_gap_s.map(|v| v.0), force_limit_n.map(|v| v.0));
         let detector_defaults = |h: Hyper| DetectorConfig::new(threshold, h).py();
         let gp = match gp {
             Some(obj) => gp_config(&obj, Some(period_samples), |h| Ok(detector_defaults(h)?.gp))?,
@@ -212,9 +217,9 @@ impl PyProximityDetector {
                 detector_defaults(h)?.gp
             }
         };
-        let (window, horizon) = (count(window, "window")?, count(horizon, "horizon")?);
+        let (window, horizon) = (window.count("window")?, horizon.count("horizon")?);
         let stride = match stride {
-            Some(s) => count(s, "stride")?,
+            Some(s) => s.count("stride")?,
             None => horizon,
         };
         let cfg = DetectorConfig { threshold, window, horizon, stride, optimize, gp, max_gap_s, force_limit_n };
@@ -226,9 +231,9 @@ impl PyProximityDetector {
     }
 
     /// Scores one sample; returns a :class:`Decision`. Bad samples raise and change nothing.
-    fn push(&mut self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+    fn push(&mut self, py: Python<'_>, t_s: Float, fx: Float, fy: Float) -> PyResult<PyDecision> {
         let inner = &mut self.inner;
-        let d = py.detach(|| inner.push(t_s, fx, fy)).py()?;
+        let d = py.detach(|| inner.push(t_s.0, fx.0, fy.0)).py()?;
         Ok(PyDecision { inner: d })
     }
 
@@ -365,20 +370,24 @@ impl PyLiveDetector {
 
     /// Scores one sample; returns a :class:`Decision`. Never waits for a refit. Bad samples
     /// raise and change nothing.
-    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    fn push(&mut self, t_s: Float, fx: Float, fy: Float) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.push(t_s.0, fx.0, fy.0).py()? })
     }
 
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
     /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
-    /// and paced replays, not for the robot loop.
-    #[pyo3(signature = (timeout_s = 10.0))]
-    fn wait_idle(&self, py: Python<'_>, timeout_s: f64) -> PyResult<bool> {
+    /// and paced replays, not for the robot loop. A timeout above a year is taken as a year.
+    #[pyo3(signature = (timeout_s = Float(10.0)), text_signature = "($self, timeout_s=10.0)")]
+    fn wait_idle(&self, py: Python<'_>, timeout_s: Float) -> PyResult<bool> {
+        let timeout_s = timeout_s.0;
         if !(timeout_s.is_finite() && timeout_s >= 0.0) {
             return Err(invalid_input(format!("`timeout_s` must be finite and >= 0, got {timeout_s}")));
         }
+        // Longer waits are taken as MAX_WAIT_S: a deadline beyond what `Instant` can hold
+        // (1e19 s) would panic inside the core.
+        let timeout = Duration::from_secs_f64(timeout_s.min(MAX_WAIT_S));
         let inner = &self.inner;
-        Ok(py.detach(|| inner.wait_idle(Duration::from_secs_f64(timeout_s))))
+        Ok(py.detach(|| inner.wait_idle(timeout)))
     }
 
     /// Forgets every sample, model and alarm; the settings stay (starts a fresh worker).
@@ -462,13 +471,16 @@ pub struct PyForceThresholdDetector {
 #[pymethods]
 impl PyForceThresholdDetector {
     #[new]
-    #[pyo3(signature = (*, threshold_n = 15.0, max_gap_s = Some(detector::DEFAULT_MAX_GAP_S)))]
-    fn new(threshold_n: f64, max_gap_s: Option<f64>) -> PyResult<Self> {
-        Ok(Self { inner: ForceThresholdDetector::new(threshold_n, max_gap_s).py()? })
+    #[pyo3(
+        signature = (*, threshold_n = Float(15.0), max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S))),
+        text_signature = "(*, threshold_n=15.0, max_gap_s=...)"
+    )]
+    fn new(threshold_n: Float, max_gap_s: Option<Float>) -> PyResult<Self> {
+        Ok(Self { inner: ForceThresholdDetector::new(threshold_n.0, max_gap_s.map(|v| v.0)).py()? })
     }
     /// Scores one sample.
-    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    fn push(&mut self, t_s: Float, fx: Float, fy: Float) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.push(t_s.0, fx.0, fy.0).py()? })
     }
     /// Replays whole arrays from a reset detector.
     fn run(

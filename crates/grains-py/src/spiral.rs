@@ -1,6 +1,6 @@
 //! `SpiralTrajectory`.
 
-use crate::conv::{count, point, points_2d};
+use crate::conv::{point, points_2d, Float, Int};
 use crate::errors::IntoPy;
 use grains_core::spiral::{self, SpiralTrajectory};
 use numpy::PyArray2;
@@ -21,18 +21,17 @@ pub struct PySpiral {
 #[pymethods]
 impl PySpiral {
     #[new]
-    #[pyo3(signature = (*, circle_radius_m, advance_m, speed_fraction, max_speed_m_s = spiral::DEFAULT_MAX_SPEED_M_S, sample_rate_hz = spiral::DEFAULT_SAMPLE_RATE_HZ))]
+    #[pyo3(signature = (*, circle_radius_m, advance_m, speed_fraction, max_speed_m_s = Float(spiral::DEFAULT_MAX_SPEED_M_S), sample_rate_hz = Float(spiral::DEFAULT_SAMPLE_RATE_HZ)))]
     fn new(
-        circle_radius_m: f64,
-        advance_m: f64,
-        speed_fraction: f64,
-        max_speed_m_s: f64,
-        sample_rate_hz: f64,
+        circle_radius_m: Float,
+        advance_m: Float,
+        speed_fraction: Float,
+        max_speed_m_s: Float,
+        sample_rate_hz: Float,
     ) -> PyResult<Self> {
-        Ok(Self {
-            inner: SpiralTrajectory::new(circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz)
-                .py()?,
-        })
+        let [cr, av, mv, vmax, fs] =
+            [circle_radius_m, advance_m, speed_fraction, max_speed_m_s, sample_rate_hz].map(|v| v.0);
+        Ok(Self { inner: SpiralTrajectory::new(cr, av, mv, vmax, fs).py()? })
     }
 
     /// Circle radius CR, m.
@@ -77,8 +76,8 @@ impl PySpiral {
     }
 
     /// eq:path_length_one_spiral: the chord sum of one loop cut into ``points_per_loop`` segments.
-    fn discrete_loop_length_m(&self, points_per_loop: i64) -> PyResult<f64> {
-        self.inner.discrete_loop_length_m(count(points_per_loop, "points_per_loop")?).py()
+    fn discrete_loop_length_m(&self, points_per_loop: Int) -> PyResult<f64> {
+        self.inner.discrete_loop_length_m(points_per_loop.count("points_per_loop")?).py()
     }
 
     /// Waypoints of eq:path_xi with ``points_per_loop`` segments per loop, an (N, 2) array.
@@ -91,14 +90,14 @@ impl PySpiral {
         py: Python<'py>,
         start_xy: &Bound<'py, PyAny>,
         end_xy: &Bound<'py, PyAny>,
-        points_per_loop: i64,
+        points_per_loop: Int,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let wp = self
             .inner
             .waypoints(
                 point(start_xy, "start_xy")?,
                 point(end_xy, "end_xy")?,
-                count(points_per_loop, "points_per_loop")?,
+                points_per_loop.count("points_per_loop")?,
             )
             .py()?;
         points_2d(py, &wp)

@@ -30,3 +30,39 @@ def isolated_bed_cache(tmp_path_factory):
     mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
     yield
     mp.undo()
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Every matplotlib Figure saved during a test, by file name: the package's plots write
+    PNGs and return paths, so the test reads what a figure shows from the Figure itself (its
+    axes' lines) rather than from the size of the file. The files are still written."""
+    from pathlib import Path
+
+    figure = pytest.importorskip("matplotlib.figure")
+    saved: dict[str, object] = {}
+    savefig = figure.Figure.savefig
+
+    def capture(fig, fname, *args, **kwargs):
+        saved[Path(fname).name] = fig
+        return savefig(fig, fname, *args, **kwargs)
+
+    monkeypatch.setattr(figure.Figure, "savefig", capture)
+    return saved
+
+
+def vertical_lines(ax, label: str) -> list[float]:
+    """The x positions of the vertical lines (``axvline``) labelled ``label`` on ``ax``."""
+    xs = []
+    for line in ax.get_lines():
+        x = np.asarray(line.get_xdata(), dtype=float)
+        if line.get_label() == label and len(x) == 2 and x[0] == x[1]:
+            xs.append(float(x[0]))
+    return xs
+
+
+def line_labelled(ax, label: str):
+    """The one line labelled ``label`` on ``ax``."""
+    found = [line for line in ax.get_lines() if line.get_label() == label]
+    assert len(found) == 1, f"{len(found)} lines labelled {label!r} on {ax.get_title()!r}"
+    return found[0]

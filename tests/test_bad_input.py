@@ -3,6 +3,9 @@ crash, and a rejected sample changes nothing."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -119,12 +122,41 @@ def test_spiral_sizes_are_checked_before_allocating():
         tiny.waypoints((0, 0), (0.01, 0), 10)
 
 
+# Peak memory of one large dense prediction, measured in a fresh interpreter (the parent's peak
+# is whatever earlier tests reached): M = 30 training points, m = 2·10⁶ test points.
+_PREDICT_PEAK = """
+import resource, sys
+import numpy as np
+import grains
+t = np.arange(1, 31, dtype=float)
+g = grains.GaussianProcess(periodicity=10.0, variance=1.0, length_scale=1.0, noise_level=0.1, engine="dense")
+g.fit(t, np.sin(t), optimize=False)
+ts = np.linspace(0, 100, int(sys.argv[1]))
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+mean, std = g.predict(ts, return_std=True)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print((after - before) * 1024)
+"""
+
+
 def test_large_prediction_sets_are_blocked_not_materialised():
     g = gp(engine="dense").fit(T, Y, optimize=False)
-    mean, std = g.predict(np.linspace(0, 100, 3000), return_std=True)
-    ref_mean, ref_std = g.predict(np.linspace(0, 100, 3000)[:700], return_std=True)
-    np.testing.assert_array_equal(mean[:700], ref_mean)
-    np.testing.assert_array_equal(std[:700], ref_std)
+    ts = np.linspace(0, 100, 3000)
+    mean, std = g.predict(ts, return_std=True)
+    # Blocked: the same numbers as predicting in pieces that cross the blocks' edges.
+    pieces = [g.predict(ts[i : i + 700], return_std=True) for i in range(0, len(ts), 700)]
+    np.testing.assert_array_equal(mean, np.concatenate([p[0] for p in pieces]))
+    np.testing.assert_array_equal(std, np.concatenate([p[1] for p in pieces]))
+    # Not materialised: the M × m cross-covariance of 2·10⁶ test points would be 480 MB; the
+    # prediction's peak memory stays below half of that (the arrays in and out are 16 MB each).
+    pytest.importorskip("resource")  # getrusage: POSIX only
+    m = 2_000_000
+    proc = subprocess.run([sys.executable, "-c", _PREDICT_PEAK, str(m)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    grew = int(proc.stdout.split()[-1])
+    full = len(T) * m * 8
+    print(f"\npredicting {m} points: peak memory +{grew / 1e6:.0f} MB (the cross-covariance: {full / 1e6:.0f} MB)")
+    assert grew < full / 2
 
 
 def test_detector_bad_samples_change_nothing():

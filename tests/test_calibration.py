@@ -226,9 +226,12 @@ def test_shipped_calibrations_load_for_every_preset():
     for name in MATERIALS:
         c = Calibration.for_material(name)
         assert c.material == name
-        assert c.speed_fraction in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+        # the sweep covers MV 0.2 … 0.7, and MV* is its row of least RMSE (marked best)
+        assert [r.speed_fraction for r in c.sweep] == [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
+        best = min(c.sweep, key=lambda r: r.rmse)
+        assert [r.best for r in c.sweep] == [r is best for r in c.sweep]
+        assert c.speed_fraction == best.speed_fraction and c.period_samples == best.period_samples
         assert c.threshold > 2.0
-        assert len(c.sweep) == 6 and sum(r.best for r in c.sweep) == 1
         assert c.source.startswith(f"testbed {name}")
         c.check_compatible(c.trajectory(), sample_rate_hz=62.5, material=name)
 
@@ -239,7 +242,12 @@ def test_unknown_or_unshipped_material_is_a_clear_error():
 
 
 def test_summary_is_json_serialisable(cal):
-    json.dumps(cal._content())
+    # The study's summary.json stores each calibration as this content: it must come back from
+    # JSON unchanged (plain types only: no tuples, no NaN) and still be the whole calibration.
+    content = cal._content()
+    back = json.loads(json.dumps(content, allow_nan=False))
+    assert back == content
+    assert Calibration.from_toml(_to_toml(back, _checksum(back))) == cal
 
 
 # -- on the test bed ---------------------------------------------------------------------------

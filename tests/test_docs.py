@@ -45,16 +45,36 @@ def test_stubs_match_the_extension():
     assert proc.returncode == 0, proc.stdout[-4000:]
 
 
-def test_cli_generated_demo(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "grains", "demo", "--source", "generated", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert "GENERATED" in proc.stdout and "STOP at sample" in proc.stdout
-    assert (tmp_path / "demo_generated.png").stat().st_size > 10_000
+def test_cli_generated_demo(tmp_path, capsys, saved_figures):
+    # In process, so that the figure can be read back (`python -m grains` itself runs in
+    # test_cli_info).
+    import numpy as np
+
+    import grains
+    from conftest import line_labelled, vertical_lines
+    from grains.cli import EXIT_OK, main
+    from grains.demo import generated_stream
+
+    assert main(["demo", "--source", "generated", "--out", str(tmp_path)]) == EXIT_OK
+    out = capsys.readouterr().out
+    # What the demo ran, independently: the paper's detector on the generated stream.
+    s = generated_stream(seed=0)
+    want = grains.ProximityDetector(threshold=3.9, periodicity=s.period_samples).run(s.t_s, s.fx_n, s.fy_n)
+    stop = want.stop_index
+    assert stop is not None and stop > s.ramp_start  # it alarms on the ramp, not before
+    assert "GENERATED" in out and f"STOP at sample {stop} " in out
+    assert (tmp_path / "demo_generated.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The figure shows that run: |f| and the GP mean (top), z and z̄ (bottom), the stop line
+    # at the stop sample's time on both.
+    ax_f, ax_z = saved_figures["demo_generated.png"].axes
+    np.testing.assert_array_equal(line_labelled(ax_f, "|f| measured").get_xdata(), s.t_s)
+    np.testing.assert_array_equal(line_labelled(ax_f, "|f| measured").get_ydata(), want.force_n)
+    np.testing.assert_array_equal(line_labelled(ax_f, "GP mean").get_ydata(), want.mean)
+    np.testing.assert_array_equal(line_labelled(ax_z, "z").get_ydata(), want.z)
+    assert list(line_labelled(ax_z, "threshold z̄ = 3.9").get_ydata()) == [3.9, 3.9]
+    for ax in (ax_f, ax_z):
+        assert vertical_lines(ax, "stop") == [s.t_s[stop]]
+        assert vertical_lines(ax, "contact") == []
 
 
 def test_cli_info():

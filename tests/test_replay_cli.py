@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pytest
 
 import grains
 from grains import Calibration, InvalidInputError
+from grains.calibration import score_stream
 from grains.cli import EXIT_OK, EXIT_USER_ERROR, main
 from grains.replay import read_force_log, replay, write_force_csv
 
@@ -99,17 +102,30 @@ def test_cli_user_errors_exit_2_without_traceback(tmp_path, capsys):
 
 def test_cli_calibrate_from_recorded_logs(tmp_path, capsys):
     args = ["calibrate", "--material", "generated", "--pattern-loops", "2"]
+    streams = {}
     for i, mv in enumerate((0.6, 0.7)):
         period = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=mv).period_samples
         t, f = _stream(int(6 * period), period, 10 + i)
+        streams[mv] = (f, period)
         args += ["--log", f"{mv}={write_force_csv(tmp_path / f'mv{mv}.csv', t, f)}"]
     out = tmp_path / "cal.toml"
     assert main([*args, "--out", str(out), "--quiet"]) == EXIT_OK
     text = capsys.readouterr().out
     assert "D = {MV*" in text and "*" in text
     cal = Calibration.load(out, material="generated")
-    assert cal.speed_fraction in (0.6, 0.7)
-    assert out.with_suffix(".csv").exists()
+    # The table written beside the file: one row per MV, each RMSE the one score_stream gives
+    # for that log on its own, and MV* the argmin of the RMSE: 0.7 (RMSE 1.044 against 1.064
+    # at MV 0.6, for these two seeded logs).
+    with out.with_suffix(".csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r["speed_fraction"]) for r in rows] == [0.6, 0.7]
+    for r in rows:
+        f, period = streams[float(r["speed_fraction"])]
+        alone = score_stream(f, period_samples=period, pattern_loops=2)
+        assert float(r["rmse"]) == pytest.approx(alone.rmse, rel=1e-9)
+    best = min(rows, key=lambda r: float(r["rmse"]))
+    assert [r["best"] for r in rows] == [str(r is best) for r in rows]
+    assert cal.speed_fraction == float(best["speed_fraction"]) == 0.7
     # the written file drives replay
     t, f = _stream(1000, cal.period_samples, 5)
     log = write_force_csv(tmp_path / "new.csv", t, f)

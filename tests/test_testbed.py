@@ -11,6 +11,7 @@ testbed = pytest.importorskip(
     "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
 )
 
+from conftest import line_labelled  # noqa: E402
 from grains import InvalidInputError  # noqa: E402
 from grains.testbed import (  # noqa: E402
     MATERIALS,
@@ -140,12 +141,24 @@ def test_cached_bed_gives_the_same_stream(tmp_path, monkeypatch):
 
 def test_noise_and_offset():
     bed = GranularBed(**SMALL)
-    x = np.linspace(0.02, 0.03, 12)
+    n = 60
+    x = np.linspace(0.02, 0.03, n)
     path = np.c_[x, np.full_like(x, 0.03)]
     clean = bed.run_probe(path, depth_m=0.02, progress=False)
-    noisy = bed.run_probe(path, depth_m=0.02, noise_std_n=0.1, zero_offset_n=(1.0, -2.0), noise_seed=3, progress=False)
+    sigma = 0.1
+    noisy = bed.run_probe(
+        path, depth_m=0.02, noise_std_n=sigma, zero_offset_n=(1.0, -2.0), noise_seed=3, progress=False
+    )
     diff = noisy.force_n - clean.force_n - np.array([1.0, -2.0])
-    assert 0.02 < diff.std() < 0.3
+    # The difference is the sensor noise alone: N(0, σ²) on fx and fy, n = 60 samples each.
+    # Its mean per axis is within 5 standard errors (5σ/√n = 0.065 N) of 0: the offset is exact.
+    assert np.all(np.abs(diff.mean(axis=0)) < 5 * sigma / np.sqrt(n))
+    # Its std (pooled over both axes, each about its own mean: 2n − 2 = 118 degrees of freedom)
+    # lies in the two-sided 1 − 10⁻⁶ chi-square interval, σ·√(χ²₁₁₈(p)/118) for p = 5·10⁻⁷ and
+    # 1 − 5·10⁻⁷: 0.698σ … 1.331σ (measured: 0.1004 N).
+    resid = diff - diff.mean(axis=0)
+    s = np.sqrt((resid**2).sum() / (2 * n - 2))
+    assert 0.698 * sigma < s < 1.331 * sigma
     np.testing.assert_array_equal(noisy.force_z_n, clean.force_z_n)
 
 
@@ -188,15 +201,35 @@ def test_run_log_fields_stop_and_save_load(tmp_path):
 
 def test_plot_top_view_png(tmp_path):
     pytest.importorskip("matplotlib")
+    from matplotlib import patches
+    from matplotlib.colors import to_rgba
+
     cyl = BuriedCylinder(center_xy_m=(0.06, 0.03), radius_m=0.008, top_depth_m=0.005)
     bed = GranularBed(objects=[cyl], **SMALL)
     x = np.linspace(0.015, 0.03, 10)
     log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=_AlarmAt(5), progress=False)
+    assert log.stop_index == 5
     out = tmp_path / "top.png"
-    bed.plot(log, out)
+    drawn = bed.plot(log, out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    testbed.plot_top_view(log, path=tmp_path / "from_log.png")  # from the log alone
-    assert (tmp_path / "from_log.png").stat().st_size > 1000
+    from_log = testbed.plot_top_view(log, path=tmp_path / "from_log.png")  # from the log alone
+    assert (tmp_path / "from_log.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for ax in (drawn, from_log):
+        # what the top view shows: the bed's box, the cylinder's footprint, the probe's path
+        # sample by sample, and a probe-sized red disc at the stop sample
+        box = next(p for p in ax.patches if isinstance(p, patches.Rectangle))
+        assert (box.get_x(), box.get_y(), box.get_width(), box.get_height()) == (0, 0, *SMALL["size_m"][:2])
+        discs = [p for p in ax.patches if isinstance(p, patches.Circle)]
+        assert len(discs) == 2
+        footprint, stop = discs
+        assert footprint.center == cyl.center_xy_m and footprint.radius == cyl.radius_m
+        np.testing.assert_array_equal(stop.center, log.xy_m[5])
+        assert stop.radius == testbed.PROBE_RADIUS_M and stop.get_facecolor() == to_rgba("tab:red")
+        path = line_labelled(ax, "probe path")
+        np.testing.assert_array_equal(np.c_[path.get_xdata(), path.get_ydata()], log.xy_m)
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert f"stop (alarm), ζ = {100 * log.sensing_range_m:.1f} cm" in labels
+        assert not any(lab.startswith("contact") for lab in labels)  # it stopped 2.4 cm short
 
 
 def test_gap_of_shapes_matches_python_geometry():
@@ -221,8 +254,12 @@ def test_drives_the_real_proximity_detector():
     x = np.linspace(0.02, 0.04, 80)
     det = grains.ProximityDetector(threshold=50.0, periodicity=40.0, window=40, horizon=20)
     log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=det, progress=False)
-    assert log.state[0] == "warming_up" and log.state[-1] in ("clear", "proximity")
-    assert np.isnan(log.z[:39]).all() and np.isfinite(log.z[45:]).all()
+    # It warms up on the first window (40 samples, unscored), then scores every sample; with
+    # z̄ = 50 far above the bed's |z| (at most 4.0 here) it never alarms: clear to the end of
+    # the path.
+    assert list(log.state) == ["warming_up"] * 40 + ["clear"] * 40
+    assert np.isnan(log.z[:40]).all() and np.isfinite(log.z[40:]).all()
+    assert np.abs(log.z[40:]).max() < 10 and log.stop_index is None and len(log) == 80
 
 
 def test_bury_digs_an_object_into_a_settled_packing():

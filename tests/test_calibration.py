@@ -45,8 +45,12 @@ def test_score_stream_on_a_clean_periodic_stream():
     # fit pattern k, score k+1: everything after the first pattern is scored (the last
     # pattern of six loops' stream is one sample short)
     assert row.n_scored == n - row.pattern_samples and row.n_samples == n
-    assert 0.5 < row.rmse < 2.0
-    assert 1.5 < row.max_z < 6.0
+    # The GP explains a clean periodic stream down to its noise: the z-scores of the 701 scored
+    # samples are about standard normal. Their RMS is 1 within 0.15 (≈ 5 standard errors,
+    # 1/√(2n) = 0.027; measured 1.073), and their largest is that of ~700 normal draws, 2.5 to
+    # 5 (measured 3.75).
+    assert abs(row.rmse - 1.0) < 0.15
+    assert 2.5 < row.max_z < 5.0
     assert math.isclose(row.hyperparameters["periodicity"], T, rel_tol=0.1)
 
 

@@ -83,7 +83,9 @@ def test_refit_schedule_and_fit_info():
     assert d.refits == 7
     info = d.last_fit
     assert info["at_sample"] == 1000
-    assert 72.0 <= info["periodicity"] <= 88.0
+    # the fitted period is the stream's (80 samples) to 1 %, not just inside the ±10 % bounds
+    # [72, 88] (measured: 80.05)
+    assert info["periodicity"] == pytest.approx(80.0, rel=0.01)
     assert info["evaluations"] > 0
 
 

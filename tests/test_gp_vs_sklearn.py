@@ -126,7 +126,10 @@ def test_optimised_hyperparameters_match_sklearn(m, period, noise, l0, p0, seed)
 def test_period_stays_within_its_default_bounds():
     t, y = periodic_force(400, 30.0, 0.3, 11)
     gp = grains.GaussianProcess(periodicity=40.0, variance=1.0, length_scale=1.0, noise_level=0.1).fit(t, y)
-    assert 36.0 - 1e-9 <= gp.hyperparameters_["periodicity"] <= 44.0 + 1e-9
+    # The data's period (30) is outside the ±10 % bounds [36, 44] of the start (40): the fit
+    # presses against a bound and stops there, the upper one for this stream (measured: 44.0),
+    # rather than staying at the start or leaving the bounds.
+    assert gp.hyperparameters_["periodicity"] == pytest.approx(44.0, abs=1e-9)
 
 
 def test_estimator_conventions():

@@ -46,7 +46,11 @@ def test_failed_refits_are_reported_and_fail_safe():
         assert live.wait_idle(10.0)
     assert any(d.refit_failed for d in decisions)
     assert "not finite" in live.last_refit_error
-    assert live.alarm_index is not None and 15 <= live.alarm_index <= 22
+    # Waiting after every push makes it deterministic: the first refit whose window holds the
+    # non-finite sample 12 fails (reported at sample 14), no model covers sample 15, and the
+    # detector alarms there as a model fault (fail-safe), not later on a z-score.
+    assert decisions[14].refit_failed and not any(d.refit_failed for d in decisions[:14])
+    assert live.alarm_index == 15 and decisions[15].alarm_reason == "model_fault"
     assert np.isfinite(decisions[35].z)
     live.reset()
     assert live.samples_seen == 0 and live.alarm_index is None and not live.has_model

@@ -13,6 +13,7 @@ testbed = pytest.importorskip(
 )
 
 import grains  # noqa: E402
+from conftest import line_labelled, vertical_lines  # noqa: E402
 from grains import InvalidInputError, calibrate  # noqa: E402
 from grains.experiments import (  # noqa: E402
     Profile,
@@ -46,18 +47,34 @@ def _spec(**kw) -> TrialSpec:
     return TrialSpec(material="sand", object_x_m=0.12, start_gap_m=0.025, **SMALL, **kw)
 
 
-def test_trial_with_a_cylinder_stops_or_collides_and_logs_replay_identically(tmp_path, cal):
+def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(tmp_path, cal, saved_figures):
     r = run_trial(_spec(seed=1, trial_id="t1"), cal, out_dir=tmp_path, figure=True, progress=False)
-    assert r["stop_index"] is not None or r["collided"]
-    if r["stop_index"] is not None:
-        assert r["sensing_range_m"] == pytest.approx(r["gap_at_stop_m"] + testbed.PROBE_RADIUS_M)
-    assert (tmp_path / "t1.png").stat().st_size > 10_000
+    # Seeded and deterministic: this packing's run stops before contact. GRAINS alarms at
+    # sample 270, 37 samples before the probe reaches the cylinder (sample 307), with ζ = 3.76
+    # cm; the band is ±2 mm, two samples of the probe's travel at MV 0.7.
+    assert r["stop_index"] is not None and not r["collided"]
+    assert r["stop_index"] < r["contact_index"]
+    assert r["sensing_range_m"] == pytest.approx(0.0376, abs=0.002)
+    assert r["sensing_range_m"] == pytest.approx(r["gap_at_stop_m"] + testbed.PROBE_RADIUS_M)
     # replaying the saved log through a fresh detector gives the live run's decisions
     log = testbed.ProbeLog.load(tmp_path / "t1.npz")
     rr = replay(log.t_s, log.force_n, cal.detector())
     np.testing.assert_array_equal(rr.z, log.z)
     assert list(rr.state) == list(log.state)
     assert rr.stop_index == log.stop_index
+    # The figure shows this run: (a) |f|, (c) z against z̄, the stop and contact lines at
+    # their samples' times on (a)–(c), and (d) the probe's path.
+    assert (tmp_path / "t1.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    ax_a, ax_b, ax_c, ax_d = saved_figures["t1.png"].axes
+    np.testing.assert_array_equal(line_labelled(ax_a, "|f| measured").get_xdata(), log.t_s)
+    np.testing.assert_array_equal(line_labelled(ax_a, "|f| measured").get_ydata(), log.force_magnitude_n)
+    np.testing.assert_array_equal(line_labelled(ax_c, "z").get_ydata(), log.z)
+    assert list(line_labelled(ax_c, f"z̄ = {r['threshold']:.2f}").get_ydata()) == [r["threshold"]] * 2
+    for ax in (ax_a, ax_b, ax_c):
+        assert vertical_lines(ax, "stop") == [log.t_s[r["stop_index"]]]
+        assert vertical_lines(ax, "contact") == [log.t_s[r["contact_index"]]]
+    path = line_labelled(ax_d, "probe path")
+    np.testing.assert_array_equal(np.c_[path.get_xdata(), path.get_ydata()], log.xy_m)
     # The run went on past the alarm; the stop is its first alarm before contact.
     end = len(log) if log.contact_index is None else log.contact_index
     over = np.flatnonzero(np.nan_to_num(log.z[:end], nan=-np.inf) >= r["threshold"])
@@ -90,7 +107,12 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
         stored = json.loads((tmp_path / f"{t.name()}.json").read_text())
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r["spec"]["empty"])
-    assert not empty["collided"] and empty["samples"] == empty["planned_samples"] or empty["false_alarm"]
+    # The empty bed has nothing to touch: the probe runs the whole planned path (442 samples)
+    # and, in this packing, raises no false alarm (its largest z, 2.70, stays under z̄ = 2.77).
+    assert not empty["collided"] and empty["contact_index"] is None
+    assert empty["samples"] == empty["planned_samples"] == 442
+    assert not empty["false_alarm"] and empty["stop_index"] is None
+    assert empty["max_z"] < empty["threshold"]
     # a second run skips both (nothing is submitted: the executor is never made)
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
     assert len(seen) == 2 and again == res
@@ -103,6 +125,7 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     assert [r["trial"] for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 2
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
+    assert g["false_alarms"] == 0 and g["collisions"] == 0  # the object run stops in time
 
 
 def test_study_on_a_dask_local_cluster(tmp_path, cal):
@@ -110,7 +133,11 @@ def test_study_on_a_dask_local_cluster(tmp_path, cal):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
         res = run_study([_spec(seed=3, trial_id="d-object")], {"sand": cal}, tmp_path, scheduler=lc.scheduler_address)
     assert res[0]["trial"] == "d-object" and (tmp_path / "d-object.json").exists()
-    assert res[0]["stop_index"] is not None or res[0]["collided"]
+    # Seeded: this packing's run stops just before contact, at sample 303 of 307, with ζ =
+    # 0.80 cm (band ±2 mm, two samples of travel at MV 0.7).
+    d = res[0]
+    assert d["stop_index"] is not None and not d["collided"] and d["stop_index"] < d["contact_index"]
+    assert d["sensing_range_m"] == pytest.approx(0.0080, abs=0.002)
 
 
 def test_bad_trials():

@@ -42,7 +42,9 @@ def test_drag_is_nearly_speed_independent(short_bed):
     fast = C.mean_drag_n(short_bed, 0.04, 0.04, 0.7 * C.V_MAX_M_S, 0.04, Y)
     rel = abs(slow - fast) / (0.5 * (slow + fast))
     print(f"\nspeed: F(MV 0.2) = {slow:.3f} N, F(MV 0.7) = {fast:.3f} N, differ by {100 * rel:.1f} %")
-    assert rel < 0.25
+    # Nearly independent: on the short bed 1.210 N and 1.308 N, 7.8 % apart (the full bed:
+    # 0.5 %). Required: within 12 %.
+    assert rel < 0.12
 
 
 def test_failure_wedge_reaches_1p5_to_2_depths_ahead(short_bed):
@@ -79,7 +81,9 @@ def test_force_rises_near_a_buried_cylinder(short_bed):
     fc = with_cyl.force_magnitude_n[last3].mean()
     fe = empty.force_magnitude_n[last3].mean()
     print(f"\ncylinder: last 3 cm mean |f| = {fc:.3f} N vs empty bed {fe:.3f} N ({100 * (fc / fe - 1):+.0f} %)")
-    assert fc > fe
+    # The README's figure (full bed, spiral) is +10 %; this short straight run gives +25 %
+    # (1.653 N against 1.323 N). Required: at least +15 %.
+    assert fc >= 1.15 * fe
 
 
 # -- full versions -----------------------------------------------------------------------------
@@ -140,8 +144,10 @@ def test_full_cylinder_under_spiral(full_bed):
     empty = full_bed.run_probe(path[: len(with_cyl)], depth_m=0.04, progress=False)
     last3 = with_cyl.gap_m < 0.03
     fc, fe = with_cyl.force_magnitude_n[last3].mean(), empty.force_magnitude_n[last3].mean()
-    print(f"\nfull cylinder (spiral): last 3 cm |f| {fc:.3f} N vs empty {fe:.3f} N ({100 * (fc / fe - 1):+.0f} %)")
-    assert fc > fe
+    print(f"\nfull cylinder (spiral): last 3 cm |f| {fc:.3f} N vs empty {fe:.3f} N ({100 * (fc / fe - 1):+.1f} %)")
+    # The README's "10 % above the empty bed's": measured +9.9 % (1.234 N against 1.123 N).
+    # Required: at least +8 %.
+    assert fc >= 1.08 * fe
 
 
 @pytest.mark.slow

@@ -14,6 +14,7 @@ testbed = pytest.importorskip(
 )
 
 import grains  # noqa: E402
+from conftest import line_labelled, vertical_lines  # noqa: E402
 from grains.testbed import BuriedCylinder, GranularBed  # noqa: E402
 from grains.testbed import checks as C  # noqa: E402
 
@@ -151,10 +152,19 @@ def test_full_cylinder_under_spiral(full_bed):
 
 
 @pytest.mark.slow
-def test_quick_start_demo(tmp_path):
+def test_quick_start_demo(tmp_path, saved_figures):
     from grains.testbed.demo import testbed_demo
 
     r = testbed_demo(tmp_path, progress=False)
     print(f"\ndemo: z̄ = {r['threshold']:.2f}, ζ = {r['sensing_range_m']}, collided = {r['collided']}")
-    assert (tmp_path / "demo_sand.png").stat().st_size > 1000
-    assert r["stop_index"] is not None or r["collided"]
+    # Seeded and deterministic: the shipped sand calibration stops the probe before contact,
+    # at t = 10.94 s, with ζ = 0.85 cm (band ±2 mm, two samples of travel at MV 0.7).
+    assert r["stop_index"] is not None and not r["collided"] and r["stop_index"] < r["contact_index"]
+    assert r["sensing_range_m"] == pytest.approx(0.0085, abs=0.002)
+    # The figure shows the run: the force and z of its log, the stop line at the stop's time.
+    log = testbed.ProbeLog.load(r["log"])
+    ax_a, ax_b, ax_c, ax_d = saved_figures["demo_sand.png"].axes
+    np.testing.assert_array_equal(line_labelled(ax_a, "|f| measured").get_ydata(), log.force_magnitude_n)
+    np.testing.assert_array_equal(line_labelled(ax_c, "z").get_ydata(), log.z)
+    for ax in (ax_a, ax_b, ax_c):
+        assert vertical_lines(ax, "stop") == [log.t_s[r["stop_index"]]] == [pytest.approx(r["stop_t_s"])]

@@ -149,7 +149,7 @@ def test_bad_trials():
         run_study([_spec(trial_id="x"), _spec(trial_id="x")], {}, "unused")
 
 
-def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys):
+def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys, saved_figures):
     from grains.cli import EXIT_OK, main
 
     out = tmp_path / "exp"
@@ -161,6 +161,19 @@ def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys):
     assert "sand@force15N" in summary["groups"]
     assert summary["calibrations"]["sand"]["calibration"]["threshold"] > 0
     assert (out / "zeta_boxplot.png").exists() and (out / "threshold_sweep.png").exists()
+    # The figures show the summary's numbers: the box plot's points are the sand trials' ζ
+    # (cm), the sweep's median-ζ line the sweep's medians at its factors.
+    (box,) = saved_figures["zeta_boxplot.png"].axes
+    np.testing.assert_allclose(box.collections[0].get_offsets()[:, 1], 100 * np.asarray(g["zeta_m"]))
+    assert [t.get_text() for t in box.get_xticklabels()] == ["sand"]
+    sweep = summary["threshold_sweep"]
+    top = saved_figures["threshold_sweep.png"].axes[0]
+    assert top.get_title() == list(sweep)[0].replace("@", " ")
+    median = line_labelled(top, "median ζ")
+    rows = next(iter(sweep.values()))
+    np.testing.assert_array_equal(median.get_xdata(), [r["factor"] for r in rows])
+    want = [np.nan if r["zeta_median_m"] is None else 100 * r["zeta_median_m"] for r in rows]
+    np.testing.assert_allclose(median.get_ydata(), want)
     assert (out / "trials" / "sand-00-object.json").exists()
     assert "median ζ" in text
     # run again: everything is skipped

@@ -45,8 +45,12 @@ def test_score_stream_on_a_clean_periodic_stream():
     # fit pattern k, score k+1: everything after the first pattern is scored (the last
     # pattern of six loops' stream is one sample short)
     assert row.n_scored == n - row.pattern_samples and row.n_samples == n
-    assert 0.5 < row.rmse < 2.0
-    assert 1.5 < row.max_z < 6.0
+    # The GP explains a clean periodic stream down to its noise: the z-scores of the 701 scored
+    # samples are about standard normal. Their RMS is 1 within 0.15 (≈ 5 standard errors,
+    # 1/√(2n) = 0.027; measured 1.073), and their largest is that of ~700 normal draws, 2.5 to
+    # 5 (measured 3.75).
+    assert abs(row.rmse - 1.0) < 0.15
+    assert 2.5 < row.max_z < 5.0
     assert math.isclose(row.hyperparameters["periodicity"], T, rel_tol=0.1)
 
 
@@ -226,9 +230,12 @@ def test_shipped_calibrations_load_for_every_preset():
     for name in MATERIALS:
         c = Calibration.for_material(name)
         assert c.material == name
-        assert c.speed_fraction in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+        # the sweep covers MV 0.2 … 0.7, and MV* is its row of least RMSE (marked best)
+        assert [r.speed_fraction for r in c.sweep] == [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
+        best = min(c.sweep, key=lambda r: r.rmse)
+        assert [r.best for r in c.sweep] == [r is best for r in c.sweep]
+        assert c.speed_fraction == best.speed_fraction and c.period_samples == best.period_samples
         assert c.threshold > 2.0
-        assert len(c.sweep) == 6 and sum(r.best for r in c.sweep) == 1
         assert c.source.startswith(f"testbed {name}")
         c.check_compatible(c.trajectory(), sample_rate_hz=62.5, material=name)
 
@@ -239,7 +246,12 @@ def test_unknown_or_unshipped_material_is_a_clear_error():
 
 
 def test_summary_is_json_serialisable(cal):
-    json.dumps(cal._content())
+    # The study's summary.json stores each calibration as this content: it must come back from
+    # JSON unchanged (plain types only: no tuples, no NaN) and still be the whole calibration.
+    content = cal._content()
+    back = json.loads(json.dumps(content, allow_nan=False))
+    assert back == content
+    assert Calibration.from_toml(_to_toml(back, _checksum(back))) == cal
 
 
 def test_operating_point_is_the_smallest_rmse_and_z_bar_its_max_z():

@@ -269,7 +269,23 @@ def reads_whole(args: argparse.Namespace) -> bool:
     reads it whole; CSVs and ProbeLogs are streamed by :func:`grains.replay.iter_force_log`."""
     from grains.io import is_bag
 
-    return str(args.log) == "-" or bool(args.columns) or args.topic is not None or is_bag(args.log)
+    if str(args.log) == "-" or bool(args.columns) or args.topic is not None or is_bag(args.log):
+        return True
+    p = Path(args.log)
+    if p.suffix == ".npz" or not p.is_file():
+        return False  # a ProbeLog (or a missing file: the streamed reader says so)
+    # A CSV: streamed when it has the plain columns; another layout (an ur_rtde recording) is
+    # recognised by grains.io. Only the first lines are read here.
+    try:
+        with p.open(encoding="utf-8", errors="replace", newline="") as fh:
+            for _, line in zip(range(1000), fh, strict=False):
+                if line.lstrip().startswith("#") or not line.strip():
+                    continue
+                header = [h.strip() for h in line[:4096].split(",")]
+                return not all(c in header for c in ("t_s", "fx_n", "fy_n"))
+    except OSError:
+        return False
+    return False
 
 
 def read_log(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, str | None]:

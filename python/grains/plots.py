@@ -231,7 +231,7 @@ def plot_top_view(
     ax.add_patch(patches.Rectangle((0, 0), size[0], size[1], fill=True, fc="#e8d9b0", ec="k", lw=1.5))
     for o in objects:  # the objects' specs, as a ProbeLog's meta holds them
         if o["kind"] in ("cylinder", "sphere"):
-            ax.add_patch(patches.Circle(o["center_xy_m"], o["radius_m"], fc="#8b5a2b", ec="k", alpha=0.8))
+            ax.add_patch(patches.Circle(tuple(o["center_xy_m"]), o["radius_m"], fc="#8b5a2b", ec="k", alpha=0.8))
         elif o["kind"] == "box":
             hx, hy = o["size_m"][0] / 2, o["size_m"][1] / 2
             c, s = np.cos(o["yaw_rad"]), np.sin(o["yaw_rad"])

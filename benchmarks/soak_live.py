@@ -68,7 +68,7 @@ def main() -> None:
         f"{'hour':>4} {'RSS MiB':>8} {'threads':>7} {'fds':>4} {'p50 µs':>7} {'p99.9 µs':>9} {'max µs':>8} "
         f"{'refits':>6} {'faults':>6}"
     )
-    rss0 = _rss_mib()
+    rss0 = rss1 = _rss_mib()
     lat = np.empty(per_hour)
     t_wall = time.perf_counter()
     k = 0
@@ -98,6 +98,8 @@ def main() -> None:
             done += c
         k += m
         hour += 1
+        if hour == 1:
+            rss1 = _rss_mib()  # after the first hour: the warm-up's allocations are made
         q = np.percentile(lat[:m], [50, 99.9])
         print(
             f"{hour:>4} {_rss_mib():>8.1f} {_threads():>7} {_fds():>4} {q[0]:>7.2f} {q[1]:>9.2f} "
@@ -105,9 +107,10 @@ def main() -> None:
             flush=True,
         )
     wall = time.perf_counter() - t_wall
-    growth = (_rss_mib() - rss0) / max(hour, 1)
+    growth = (_rss_mib() - rss1) / (hour - 1) if hour > 1 else float("nan")
     print(
-        f"{n} samples in {wall:.0f} s wall; RSS growth {growth:+.2f} MiB per simulated hour; "
+        f"{n} samples in {wall:.0f} s wall; RSS {rss0:.1f} MiB before, {rss1:.1f} after the first hour; "
+        f"growth after it {growth:+.3f} MiB per simulated hour; "
         f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB; stops {faults}"
     )
 

@@ -62,10 +62,13 @@ __all__ = [
 
 #: The longest extrapolation allowed: the target return period ``1 / λ*`` may be at most this
 #: many times the probing time the fit rests on. An extreme-value fit extrapolates a tail
-#: measured on the data; 20× is about where the bootstrap interval of a GEV quantile from
-#: ~100-200 block maxima is still within a few tenths of a z unit (the benchmark measures the
-#: rate it delivers at 12×), and beyond it the shape parameter — which the data barely
-#: constrain — dominates the answer. So 5 packings of 60 s (5 min) support λ* ≥ 0.6 per hour.
+#: measured on the data, and the error grows with the distance: measured on Gaussian AR(1)
+#: streams (``benchmarks/threshold_rate.py``), the Gumbel rule for λ* = 1/h delivers 0.2-1.1
+#: alarms an hour from 5 min of probing (12×) and 0.4-1.3 from 25 min (2.4×); the GEV and
+#: GPD rules scatter far more at 12×. At 20× a 1 h target rests on 3 min of probing, about the
+#: least from which the Gumbel rule still gets within a factor of about 3; beyond it the shape
+#: of the tail, which the data barely constrain, decides the answer. So 5 packings of 60 s
+#: (5 min) support λ* ≥ 0.6 per hour, and 0.01 per hour would need 5 h of probing.
 MAX_EXTRAPOLATION = 20.0
 
 #: The fewest packings (independent streams) a fit may rest on (issue 14: K ≥ 5).
@@ -281,8 +284,9 @@ def block_maxima(
     ``exp(-λ* B / (fs 3600))``. Gumbel is the default because the GEV's shape is barely
     constrained by a few hundred maxima (measured: on 5 streams of 60 s the GEV's z̄ gives
     0-6 alarms an hour across seeds for λ* = 1, Gumbel's 0.5-1.8); the Gumbel restriction is
-    tested against the GEV by a likelihood ratio (``fit_params["shape_lr_pvalue"]``). The
-    bootstrap refits on ``n_bootstrap`` resamples of whole streams; ``z_threshold``
+    tested against the GEV by a likelihood ratio and reported (``fit_params["gev_shape_c"]``,
+    ``["shape_lr_pvalue"]``; scipy's ``c < 0`` is a heavier tail than Gumbel's, which Gumbel
+    would under-estimate). The bootstrap refits on ``n_bootstrap`` resamples of whole streams; ``z_threshold``
     is their ``confidence`` percentile.
 
     Raises
@@ -291,8 +295,7 @@ def block_maxima(
         Fewer than ``min_packings`` streams, fewer than 30 blocks, or a return period
         ``1/λ*`` beyond ``max_extrapolation`` × the probing time.
     PoorFitError
-        The Kolmogorov–Smirnov test of the fitted law on the block maxima gives p < 0.01, or
-        (Gumbel) the likelihood-ratio test rejects shape 0 at p < 0.01.
+        The Kolmogorov–Smirnov test of the fitted law on the block maxima gives p < 0.01.
     """
     if law not in _BLOCK_LAWS:
         raise InvalidInputError(f"law must be one of {sorted(_BLOCK_LAWS)}, got {law!r}")
@@ -332,11 +335,9 @@ def block_maxima(
         gev = _st.genextreme.fit(y)
         lr = 2 * float(np.sum(_st.genextreme.logpdf(y, *gev)) - np.sum(_st.gumbel_r.logpdf(y, *params)))
         extra = {"gev_shape_c": float(gev[0]), "shape_lr_pvalue": float(_st.chi2.sf(max(lr, 0.0), 1))}
-        if extra["shape_lr_pvalue"] < GOF_ALPHA:
-            raise PoorFitError(
-                f"the block maxima reject a Gumbel tail (GEV shape c = {gev[0]:.3g}, likelihood-ratio p = "
-                f"{extra['shape_lr_pvalue']:.2g} < {GOF_ALPHA}): use law='genextreme' or another domain"
-            )
+        # Reported, not a refusal: on Gaussian null streams (5 x 300 s) it rejects shape 0 in
+        # about 5 % of calibrations at the 1 % level (the tail of y is exponential only in the
+        # limit), while the Gumbel level still delivers 0.5-2 alarms an hour in all of them.
     rng = _rng(seed)
     boot = np.full(int(n_bootstrap), np.nan)
     k = len(zs)

@@ -179,3 +179,13 @@ def test_reproducible_with_a_seed(calibration_streams):
     c = block_maxima(calibration_streams, 1.0, n_bootstrap=30, seed=12)
     assert a.as_dict() == b.as_dict()
     assert a.z_point == c.z_point and a.z_interval != c.z_interval
+
+
+def test_exponential_pot_fixes_the_shape(calibration_streams):
+    fit = peaks_over_threshold(calibration_streams, 1.0, free_shape=False, n_bootstrap=0)
+    assert fit.rule == "exponential_pot" and fit.fit_params["c"] == 0.0
+    # the level solves episodes/h x exp(-(y - u_y) / scale) = λ*, y = z**2 / 2
+    u_y = fit.fit_params["u"] ** 2 / 2
+    y = u_y + fit.fit_params["scale"] * np.log(fit.fit_params["episodes_per_hour"] / 1.0)
+    assert fit.z_point == pytest.approx(np.sqrt(2 * y))
+    assert np.isnan(fit.z_interval[0]) and fit.z_threshold == fit.z_point

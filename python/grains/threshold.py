@@ -100,7 +100,8 @@ class ThresholdFit:
     Attributes
     ----------
     rule : str
-        ``"gev_block_maxima"``, ``"gumbel_block_maxima"``, ``"gpd_pot"`` or ``"paper_max"``.
+        ``"gumbel_block_maxima"``, ``"gev_block_maxima"``, ``"gpd_pot"`` (``"exponential_pot"``
+        with the shape fixed at 0) or ``"paper_max"``.
     target_rate_per_hour : float
         λ*, false alarms per hour of probing (NaN for ``paper_max``, which has none).
     z_threshold : float
@@ -501,7 +502,7 @@ def peaks_over_threshold(
             continue
     z_bar, interval, nb = _upper(z_point, boot, conf)
     return ThresholdFit(
-        rule="gpd_pot",
+        rule="gpd_pot" if free_shape else "exponential_pot",
         target_rate_per_hour=rate,
         z_threshold=z_bar,
         z_point=z_point,

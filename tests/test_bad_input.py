@@ -134,17 +134,19 @@ def test_large_prediction_sets_are_blocked_not_materialised():
 def test_detector_bad_samples_change_nothing():
     d = grains.ProximityDetector(threshold=3.0, period_samples=50.0, window=10, horizon=5)
     d.push(0.0, 1.0, 0.0)
-    d.push(0.016, 1.0, 0.0)
-    with pytest.raises(grains.TimestampError, match="backwards"):
-        d.push(0.010, 1.0, 0.0)
+    d.push(0.016, 1.1, 0.0)
     with pytest.raises(grains.TimestampError, match="gap"):
         d.push(1.0, 1.0, 0.0)
+    with pytest.raises(grains.TimestampError, match="backwards"):
+        d.push(0.010, 1.0, 0.0)
     with pytest.raises(grains.InvalidInputError, match="fy"):
         d.push(0.032, 1.0, np.nan)
     with pytest.raises(ValueError):
         d.push(np.inf, 1.0, 0.0)
     assert d.samples_seen == 2
-    assert d.push(0.032, 1.0, 0.0).index == 2
+    # The first rejected sample latched a fault stop (tests/test_fault_core.py).
+    x = d.push(0.032, 1.0, 0.0)
+    assert (x.index, x.state, x.alarm_reason) == (2, "proximity", "gap")
 
 
 def test_detector_run_bad_arrays():

@@ -159,8 +159,11 @@ def test_preprocessing_only_when_given():
     t, fx, fy = stream(n=1500, ramp_at=1100)
     still = 60
     tt = np.concatenate([np.arange(still) / FS, t + still / FS])
-    xx = np.concatenate([np.full(still, 2.5), fx + 2.5])  # a sensor offset
-    yy = np.concatenate([np.full(still, -0.7), fy - 0.7])
+    # A sensor offset; the still period is noisy, as a live sensor's is (a constant reading is a
+    # dead sensor).
+    noise = 0.05 * np.random.default_rng(1).standard_normal((2, still))
+    xx = np.concatenate([2.5 + noise[0], fx + 2.5])
+    yy = np.concatenate([-0.7 + noise[1], fy - 0.7])
     pipe = grains.ForcePipeline(n_still=still, order=2, cutoff_hz=20.0)
     r = detector(preprocess=pipe).run(tt, xx, yy)
     assert np.all(np.isnan(r.z[: still + 400])) and np.isfinite(r.z[still + 400])

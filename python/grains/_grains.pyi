@@ -99,7 +99,24 @@ class Decision:
     @property
     def alarm_index(self) -> int | None: ...
     @property
-    def alarm_reason(self) -> Literal["z_score", "force_limit", "model_fault"] | None: ...
+    def alarm_reason(
+        self,
+    ) -> (
+        Literal[
+            "z_score",
+            "force_limit",
+            "force_drop",
+            "gap",
+            "bad_sample",
+            "dead_sensor",
+            "stuck_sensor",
+            "unstable_window",
+            "model_fault",
+        ]
+        | None
+    ): ...
+    @property
+    def fault(self) -> bool: ...
     @property
     def refit_failed(self) -> bool: ...
 
@@ -116,7 +133,22 @@ class RunResult:
     @property
     def stop_index(self) -> int | None: ...
     @property
-    def stop_reason(self) -> Literal["z_score", "force_limit", "model_fault"] | None: ...
+    def stop_reason(
+        self,
+    ) -> (
+        Literal[
+            "z_score",
+            "force_limit",
+            "force_drop",
+            "gap",
+            "bad_sample",
+            "dead_sensor",
+            "stuck_sensor",
+            "unstable_window",
+            "model_fault",
+        ]
+        | None
+    ): ...
 
 @final
 class ProximityDetector:
@@ -133,6 +165,12 @@ class ProximityDetector:
         max_gap_s: float | None = ...,
         force_limit_n: float | None = ...,
         preprocess: ForcePipeline | None = None,
+        dead_samples: int | None = 25,
+        stuck_spread_n: float | None = ...,
+        stuck_samples: int = 125,
+        unstable_window_mads: float | None = ...,
+        two_sided: bool = False,
+        refit_budget_s: float | None = ...,
     ) -> Self: ...
     def push(self, t_s: float, fx: float, fy: float) -> Decision: ...
     def run(self, t_s: npt.ArrayLike, fx: npt.ArrayLike, fy: npt.ArrayLike) -> RunResult: ...

@@ -74,6 +74,18 @@ pub enum AlarmReason {
     ForceLimit,
     /// No model covers the sample (refits failed until the horizon ran out): a fail-safe stop.
     ModelFault,
+    /// z ≤ −z̄ with two-sided monitoring: the force dropped far below its pattern.
+    ForceDrop,
+    /// A sample came more than `max_gap_s` after the previous one (a fault).
+    Gap,
+    /// A sample was rejected (non-finite, or time not increasing) after the stream began (a fault).
+    BadSample,
+    /// The raw force repeated exactly (zeros included) for `dead_samples` samples (a fault).
+    DeadSensor,
+    /// The raw |f| spread less than `stuck_spread_n` over `stuck_samples` samples (a fault).
+    StuckSensor,
+    /// The first training window is not stationary: the detector did not arm (a fault).
+    UnstableWindow,
 }
 
 impl AlarmReason {
@@ -83,7 +95,19 @@ impl AlarmReason {
             AlarmReason::ZScore => "z_score",
             AlarmReason::ForceLimit => "force_limit",
             AlarmReason::ModelFault => "model_fault",
+            AlarmReason::ForceDrop => "force_drop",
+            AlarmReason::Gap => "gap",
+            AlarmReason::BadSample => "bad_sample",
+            AlarmReason::DeadSensor => "dead_sensor",
+            AlarmReason::StuckSensor => "stuck_sensor",
+            AlarmReason::UnstableWindow => "unstable_window",
         }
+    }
+
+    /// Whether this is a fault (of the sensor, the stream or the model), not a detection (the
+    /// z-score, a force drop or the force limit).
+    pub fn is_fault(&self) -> bool {
+        !matches!(self, AlarmReason::ZScore | AlarmReason::ForceLimit | AlarmReason::ForceDrop)
     }
 }
 
@@ -110,6 +134,13 @@ pub struct Decision {
     pub refit_failed: bool,
 }
 
+impl Decision {
+    /// Whether the latched stop is a fault rather than a detection ([`AlarmReason::is_fault`]).
+    pub fn fault(&self) -> bool {
+        self.alarm.is_some_and(|(_, r)| r.is_fault())
+    }
+}
+
 /// Validates timestamps and force values at the boundary.
 #[derive(Debug, Clone)]
 pub(crate) struct StreamCheck {
@@ -126,8 +157,9 @@ impl StreamCheck {
         Ok(Self { max_gap_s, last_t: None, index: 0 })
     }
 
-    /// Checks a sample without changing any state; returns |f|.
-    pub(crate) fn check(&self, t_s: f64, fx: f64, fy: f64) -> Result<f64> {
+    /// Checks a sample without changing any state; returns |f|. `gaps`: whether to check the
+    /// gap (off once the detector has stopped, so that the stream after a gap is accepted).
+    pub(crate) fn check(&self, t_s: f64, fx: f64, fy: f64, gaps: bool) -> Result<f64> {
         let index = self.index;
         for (name, value) in [("t_s", t_s), ("fx", fx), ("fy", fy)] {
             if !value.is_finite() {
@@ -138,7 +170,7 @@ impl StreamCheck {
             if t_s <= previous_s {
                 return Err(GrainsError::TimeNotIncreasing { index, t_s, previous_s });
             }
-            if let Some(max_gap_s) = self.max_gap_s {
+            if let Some(max_gap_s) = self.max_gap_s.filter(|_| gaps) {
                 if t_s - previous_s > max_gap_s {
                     return Err(GrainsError::SampleGap { index, gap_s: t_s - previous_s, max_gap_s });
                 }
@@ -151,6 +183,75 @@ impl StreamCheck {
         self.last_t = Some(t_s);
         self.index += 1;
     }
+
+    /// The fault a rejected sample latches: none before the stream has begun.
+    pub(crate) fn fault_of(&self, e: &GrainsError) -> Option<(usize, AlarmReason)> {
+        if self.index == 0 {
+            return None;
+        }
+        match e {
+            GrainsError::SampleGap { .. } => Some((self.index, AlarmReason::Gap)),
+            GrainsError::NonFinite { .. } | GrainsError::TimeNotIncreasing { .. } => {
+                Some((self.index, AlarmReason::BadSample))
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The sensor-health checks on the raw samples, independent of the GP: a dead sensor (the same
+/// (fx, fy) repeated) and a stuck one (|f| spreads less than a floor). Allocated once; O(K) per
+/// sample, no allocation.
+#[derive(Debug, Clone)]
+pub(crate) struct Health {
+    dead_samples: Option<usize>,
+    last_xy: Option<(f64, f64)>,
+    repeats: usize,
+    stuck_spread_n: Option<f64>,
+    /// The latest raw |f|, sample i at i % len.
+    recent: Vec<f64>,
+    seen: usize,
+}
+
+impl Health {
+    fn new(cfg: &DetectorConfig) -> Self {
+        let k = if cfg.stuck_spread_n.is_some() { cfg.stuck_samples } else { 0 };
+        Self {
+            dead_samples: cfg.dead_samples,
+            last_xy: None,
+            repeats: 0,
+            stuck_spread_n: cfg.stuck_spread_n,
+            recent: vec![0.0; k],
+            seen: 0,
+        }
+    }
+
+    fn reset(&mut self) {
+        (self.last_xy, self.repeats, self.seen) = (None, 0, 0);
+    }
+
+    /// Takes in one accepted raw sample; the fault it shows, if any.
+    fn push(&mut self, fx: f64, fy: f64, raw: f64) -> Option<AlarmReason> {
+        self.repeats = if self.last_xy == Some((fx, fy)) { self.repeats + 1 } else { 1 };
+        self.last_xy = Some((fx, fy));
+        let mut fault = None;
+        if self.dead_samples.is_some_and(|k| self.repeats >= k) {
+            fault = Some(AlarmReason::DeadSensor);
+        }
+        if let Some(floor) = self.stuck_spread_n {
+            let k = self.recent.len();
+            self.recent[self.seen % k] = raw;
+            self.seen += 1;
+            if fault.is_none() && self.seen >= k {
+                let (lo, hi) =
+                    self.recent.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+                if hi - lo < floor {
+                    fault = Some(AlarmReason::StuckSensor);
+                }
+            }
+        }
+        fault
+    }
 }
 
 /// The part of `push` that does not depend on how refits run (shared by [`ProximityDetector`]
@@ -162,7 +263,9 @@ pub(crate) struct Front {
     pub(crate) pre: Option<ForcePipeline>,
     pub(crate) alarm: Option<(usize, AlarmReason)>,
     threshold: f64,
+    two_sided: bool,
     force_limit_n: Option<f64>,
+    health: Health,
 }
 
 impl Front {
@@ -172,21 +275,41 @@ impl Front {
             pre: None,
             alarm: None,
             threshold: cfg.threshold,
+            two_sided: cfg.two_sided,
             force_limit_n: cfg.force_limit_n,
+            health: Health::new(cfg),
         })
     }
 
     pub(crate) fn reset(&mut self) {
         self.check = StreamCheck { max_gap_s: self.check.max_gap_s, last_t: None, index: 0 };
+        self.health.reset();
         if let Some(p) = &mut self.pre {
             crate::filter::Stage::reset(p);
         }
         self.alarm = None;
     }
 
-    /// Checks a sample without changing anything: its index and raw force magnitude.
-    pub(crate) fn validate(&self, t_s: f64, fx: f64, fy: f64) -> Result<(usize, f64)> {
-        Ok((self.check.index, self.check.check(t_s, fx, fy)?))
+    /// Checks a sample: its index and raw force magnitude. A rejected sample changes nothing but
+    /// the latched alarm: after the stream has begun it is a fault ([`AlarmReason::Gap`],
+    /// [`AlarmReason::BadSample`]).
+    pub(crate) fn validate(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<(usize, f64)> {
+        match self.check.check(t_s, fx, fy, self.alarm.is_none()) {
+            Ok(raw) => Ok((self.check.index, raw)),
+            Err(e) => {
+                if self.alarm.is_none() {
+                    self.alarm = self.check.fault_of(&e);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// Latches `reason` at `index` unless an alarm is latched already.
+    pub(crate) fn latch(&mut self, index: usize, reason: AlarmReason) {
+        if self.alarm.is_none() {
+            self.alarm = Some((index, reason));
+        }
     }
 
     /// Applies the hard force limit (to the raw force) and the preprocessing. `None`: a sample
@@ -194,6 +317,9 @@ impl Front {
     pub(crate) fn admit(&mut self, t_s: f64, fx: f64, fy: f64, index: usize, raw: f64) -> Result<Option<f64>> {
         if self.alarm.is_none() && self.force_limit_n.is_some_and(|lim| raw >= lim) {
             self.alarm = Some((index, AlarmReason::ForceLimit));
+        }
+        if let Some(fault) = self.health.push(fx, fy, raw) {
+            self.latch(index, fault);
         }
         let processed = match &mut self.pre {
             None => Some((fx, fy)),
@@ -234,6 +360,8 @@ impl Front {
         if self.alarm.is_none() {
             if z >= self.threshold {
                 self.alarm = Some((index, AlarmReason::ZScore)); // eq:grains_eq
+            } else if self.two_sided && z <= -self.threshold {
+                self.alarm = Some((index, AlarmReason::ForceDrop));
             } else if z.is_nan() && must_cover {
                 self.alarm = Some((index, AlarmReason::ModelFault));
             }
@@ -269,6 +397,22 @@ pub struct DetectorConfig {
     pub max_gap_s: Option<f64>,
     /// Hard force limit, N, independent of the GP (None: off).
     pub force_limit_n: Option<f64>,
+    /// Dead sensor: this many consecutive identical raw (fx, fy) samples are a fault (None: off).
+    pub dead_samples: Option<usize>,
+    /// Stuck sensor: a spread (max − min) of the raw |f| below this over the last
+    /// `stuck_samples` samples is a fault, N (None: off).
+    pub stuck_spread_n: Option<f64>,
+    /// The samples the stuck-sensor check looks at.
+    pub stuck_samples: usize,
+    /// The first training window is refused (the detector does not arm) when its instability
+    /// ([`crate::refit::window_instability`]) exceeds this many robust standard deviations
+    /// (None: off).
+    pub unstable_window_mads: Option<f64>,
+    /// Stop on z ≤ −z̄ as well ([`AlarmReason::ForceDrop`]).
+    pub two_sided: bool,
+    /// Wall-time budget of one tuned refit, s (None: none); over it the refit fails and the
+    /// previous model stays in use until its horizon ends.
+    pub refit_budget_s: Option<f64>,
 }
 
 /// Largest window M and horizon M* accepted (27 minutes at 62.5 Hz).
@@ -283,6 +427,30 @@ pub const DEFAULT_HORIZON: usize = 1000;
 pub const DEFAULT_MAX_GAP_S: f64 = 0.04;
 /// Default hard force limit, N (the Robotiq FT 300's range).
 pub const DEFAULT_FORCE_LIMIT_N: f64 = 300.0;
+/// Default of `dead_samples`: 25 samples (0.4 s at 62.5 Hz). A live FT 300 has a signal noise of
+/// about 0.1 N per axis at a resolution of 0.01 N, so two consecutive identical (fx, fy) pairs
+/// are already rare and 25 in a row do not happen; a stalled driver repeating its last frame, or
+/// a disconnected sensor reading 0, do.
+pub const DEFAULT_DEAD_SAMPLES: usize = 25;
+/// Default of `stuck_spread_n`: 0.01 N, a tenth of the FT 300's noise (≈ 0.1 N): the spread of a
+/// live sensor over `stuck_samples` samples is several times its noise (≈ 0.5 N), and the force
+/// pattern of a moving probe adds its own amplitude, so only a frozen or saturated reading
+/// spreads less.
+pub const DEFAULT_STUCK_SPREAD_N: f64 = 0.01;
+/// Default of `stuck_samples`: 125 samples, 2 s at 62.5 Hz (about two force periods of the
+/// paper's spiral).
+pub const DEFAULT_STUCK_SAMPLES: usize = 125;
+/// Default of `unstable_window_mads`: see [`crate::refit::DEFAULT_UNSTABLE_WINDOW_MADS`].
+pub const DEFAULT_UNSTABLE_WINDOW_MADS: f64 = crate::refit::DEFAULT_UNSTABLE_WINDOW_MADS;
+/// Default of `refit_budget_s`: 2 s. A tuned refit takes ≈ 2 ms at M = 2000 (a thousandfold
+/// margin), and the live mode's default slack (horizon − stride = 500 samples) is 8 s, so an
+/// over-budget refit is retried and can still arrive in time; a refit that would take a minute
+/// (a length-scale bound far below the detector's) is cut off.
+pub const DEFAULT_REFIT_BUDGET_S: f64 = 2.0;
+/// Smallest lower bound of the length scale the detector accepts (below it the feature
+/// expansion needs hundreds of terms and a refit takes seconds).
+pub const MIN_LENGTH_SCALE_BOUND: f64 = 1e-2;
+
 /// Default lower bound of the length scale in the detector. Below it the ESS kernel correlates
 /// nothing but exact period multiples (e^{-2/l²} < e^{-50}): it models noise, not a pattern, and
 /// its Fourier–Bessel expansion needs hundreds of terms, so a refit on a window the kernel
@@ -305,7 +473,20 @@ impl DetectorConfig {
             },
             max_gap_s: Some(DEFAULT_MAX_GAP_S),
             force_limit_n: Some(DEFAULT_FORCE_LIMIT_N),
+            dead_samples: Some(DEFAULT_DEAD_SAMPLES),
+            stuck_spread_n: Some(DEFAULT_STUCK_SPREAD_N),
+            stuck_samples: DEFAULT_STUCK_SAMPLES,
+            unstable_window_mads: Some(DEFAULT_UNSTABLE_WINDOW_MADS),
+            two_sided: false,
+            refit_budget_s: Some(DEFAULT_REFIT_BUDGET_S),
         })
+    }
+
+    /// The GP settings the refits use: `gp` with the refit budget.
+    pub(crate) fn refit_gp(&self) -> GpConfig {
+        let mut gp = self.gp;
+        gp.options.time_budget_s = self.refit_budget_s;
+        gp
     }
 
     /// Checks every setting.
@@ -349,7 +530,39 @@ impl DetectorConfig {
         if let Some(f) = self.force_limit_n {
             check_positive("force_limit_n", f)?;
         }
+        if let Some(k) = self.dead_samples {
+            check_count("dead_samples", k, 2)?;
+        }
+        if let Some(f) = self.stuck_spread_n {
+            check_positive("stuck_spread_n", f)?;
+            check_count("stuck_samples", self.stuck_samples, 2)?;
+        }
+        if let Some(k) = self.unstable_window_mads {
+            check_positive("unstable_window_mads", k)?;
+        }
+        if let Some(b) = self.refit_budget_s {
+            check_positive("refit_budget_s", b)?;
+        }
+        let lo = self.gp.bounds.lower[crate::kernel::LENGTH_SCALE];
+        if !(lo >= MIN_LENGTH_SCALE_BOUND) {
+            return Err(GrainsError::InvalidArgument {
+                name: "length_scale_bounds",
+                reason: format!(
+                    "the detector needs a lower bound >= {MIN_LENGTH_SCALE_BOUND}, got {lo}: smaller length scales \
+                     model noise, not a pattern, and make refits take seconds"
+                ),
+            });
+        }
         self.gp.validate()
+    }
+}
+
+/// Checks a count of samples: in `min..=MAX_WINDOW`.
+fn check_count(name: &'static str, k: usize, min: usize) -> Result<()> {
+    if (min..=MAX_WINDOW).contains(&k) {
+        Ok(())
+    } else {
+        Err(GrainsError::InvalidArgument { name, reason: format!("must be in {min}..={MAX_WINDOW} samples, got {k}") })
     }
 }
 
@@ -411,7 +624,14 @@ impl ProximityDetector {
         Ok(Self {
             front: Front::new(&cfg)?,
             samples: Recent::new(cfg.window),
-            refitter: Refitter::new(cfg.window, cfg.horizon, cfg.stride, cfg.optimize, cfg.gp),
+            refitter: Refitter::new(
+                cfg.window,
+                cfg.horizon,
+                cfg.stride,
+                cfg.optimize,
+                cfg.refit_gp(),
+                cfg.unstable_window_mads,
+            ),
             horizon: None,
             spare: Horizon::new(cfg.horizon),
             modeled: 0,
@@ -508,18 +728,24 @@ impl ProximityDetector {
         let n = self.modeled;
         if self.refitter.schedule().is_due(n) && self.try_refit(n).is_err() {
             d.refit_failed = true;
+            if matches!(self.last_refit_error, Some(GrainsError::UnstableWindow { .. })) {
+                // The detector does not arm on this window: a latched stop.
+                self.front.latch(index, AlarmReason::UnstableWindow);
+                (d.alarm, d.state) = (self.front.alarm, State::Proximity);
+            }
         }
         Ok(d)
     }
 
     /// Refits on the latest window; on failure keeps the model, records the error and marks the
-    /// refit pending (retried at the next sample).
+    /// refit pending (retried at the next sample; a refused first window is not retried, it is
+    /// a latched stop).
     fn try_refit(&mut self, n: usize) -> Result<()> {
         let r = self.refit(n);
         match &r {
             Ok(()) => self.refit_pending = false,
             Err(e) => {
-                self.refit_pending = true;
+                self.refit_pending = !matches!(e, GrainsError::UnstableWindow { .. });
                 self.last_refit_error = Some(e.clone());
             }
         }
@@ -621,8 +847,19 @@ impl ForceThresholdDetector {
     }
 
     /// Scores one sample: proximity once |f| ≥ threshold (latched).
+    ///
+    /// A rejected sample after the stream has begun is a latched fault, as in
+    /// [`ProximityDetector`].
     pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
-        let force = self.check.check(t_s, fx, fy)?;
+        let force = match self.check.check(t_s, fx, fy, self.alarm.is_none()) {
+            Ok(f) => f,
+            Err(e) => {
+                if self.alarm.is_none() {
+                    self.alarm = self.check.fault_of(&e);
+                }
+                return Err(e);
+            }
+        };
         let index = self.check.index;
         if self.alarm.is_none() && force >= self.threshold_n {
             self.alarm = Some((index, AlarmReason::ForceLimit));
@@ -758,15 +995,28 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn rejected_samples_change_nothing() {
+    fn rejected_samples_change_nothing_but_latch_a_fault() {
         let mut d = ProximityDetector::new(cfg(false)).unwrap();
+        // Before the stream has begun a rejected sample only raises.
+        assert!(matches!(d.push(f64::NAN, 1.0, 0.0), Err(GrainsError::NonFinite { name: "t_s", .. })));
+        assert!(d.alarm().is_none());
         d.push(0.0, 1.0, 0.0).unwrap();
-        d.push(0.016, 1.0, 0.0).unwrap();
+        d.push(0.016, 1.1, 0.0).unwrap();
+        assert!(matches!(d.push(0.5, 1.0, 0.0), Err(GrainsError::SampleGap { .. })));
+        assert_eq!(d.alarm(), Some((2, AlarmReason::Gap)));
         assert!(matches!(d.push(0.010, 1.0, 0.0), Err(GrainsError::TimeNotIncreasing { index: 2, .. })));
         assert!(matches!(d.push(0.032, f64::NAN, 0.0), Err(GrainsError::NonFinite { name: "fx", .. })));
-        assert!(matches!(d.push(0.5, 1.0, 0.0), Err(GrainsError::SampleGap { .. })));
         assert_eq!(d.samples_seen(), 2);
-        assert!(d.push(0.032, 1.0, 0.0).is_ok());
+        // Later samples (after the gap, too) return the latched stop.
+        for t in [0.032, 0.6, 0.616] {
+            let dec = d.push(t, 1.0, 0.0).unwrap();
+            assert_eq!((dec.state, dec.alarm, dec.fault()), (State::Proximity, Some((2, AlarmReason::Gap)), true));
+        }
+        d.reset();
+        d.push(0.0, 1.0, 0.0).unwrap();
+        assert!(d.push(f64::INFINITY, 1.0, 0.0).is_err());
+        assert_eq!(d.alarm(), Some((1, AlarmReason::BadSample)));
+        assert_eq!(d.push(0.016, 1.0, 0.0).unwrap().state, State::Proximity);
     }
 
     #[test]
@@ -782,7 +1032,10 @@ pub(crate) mod tests {
         xx.extend(fx.iter().map(|v| v + 3.0));
         yy.extend(fy.iter().map(|v| v - 1.0));
         let pipe = ForcePipeline::force(still, 2, 20.0, 62.5).unwrap();
-        let mut with = ProximityDetector::new(cfg(false)).unwrap().with_preprocess(pipe);
+        // The still period is noiseless (a constant reading): a dead sensor, were the check on.
+        let mut c = cfg(false);
+        (c.dead_samples, c.stuck_spread_n) = (None, None);
+        let mut with = ProximityDetector::new(c).unwrap().with_preprocess(pipe);
         let r = with.run(&tt, &xx, &yy).unwrap();
         assert!(r.z[..still + 400].iter().all(|z| z.is_nan()));
         let (stop, _) = r.stop.expect("an alarm");
@@ -817,6 +1070,130 @@ pub(crate) mod tests {
         assert_eq!(decisions[39].state, State::Proximity);
         d.reset();
         assert!(d.last_refit_error().is_none() && d.alarm().is_none());
+    }
+
+    /// Runs `cfg` on the stream with sample `i` replaced by `edit(i, fx, fy)`.
+    fn run_edited(c: DetectorConfig, n: usize, edit: impl Fn(usize, f64, f64) -> (f64, f64)) -> RunResult {
+        let (t, mut fx, mut fy) = stream(n, 80.0, usize::MAX, 0.0, 11);
+        for i in 0..n {
+            (fx[i], fy[i]) = edit(i, fx[i], fy[i]);
+        }
+        ProximityDetector::new(c).unwrap().run(&t, &fx, &fy).unwrap()
+    }
+
+    #[test]
+    fn a_clean_stream_trips_no_check() {
+        let r = run_edited(cfg(true), 1200, |_, x, y| (x, y));
+        assert_eq!(r.stop, None);
+    }
+
+    #[test]
+    fn a_dead_sensor_is_a_latched_fault() {
+        // Frozen at its last value from sample 600, or at exactly 0.
+        let frozen = run_edited(cfg(true), 1000, |i, x, y| if i >= 600 { (1.25, -0.5) } else { (x, y) });
+        assert_eq!(frozen.stop, Some((600 + DEFAULT_DEAD_SAMPLES - 1, AlarmReason::DeadSensor)));
+        let zero = run_edited(cfg(true), 1000, |i, x, y| if i >= 100 { (0.0, 0.0) } else { (x, y) });
+        assert_eq!(zero.stop, Some((100 + DEFAULT_DEAD_SAMPLES - 1, AlarmReason::DeadSensor)));
+        assert!(AlarmReason::DeadSensor.is_fault() && !AlarmReason::ZScore.is_fault());
+    }
+
+    #[test]
+    fn a_stuck_sensor_is_a_latched_fault() {
+        // |f| held at 2 N to within 1 mN while the direction still turns (not a repeated value).
+        let stuck = run_edited(cfg(true), 1000, |i, x, y| {
+            let (a, m) = (i as f64 * 0.1, 2.0 + 1e-3 * (i as f64 * 0.7).sin());
+            if i >= 100 {
+                (m * a.cos(), m * a.sin())
+            } else {
+                (x, y)
+            }
+        });
+        assert_eq!(stuck.stop, Some((100 + DEFAULT_STUCK_SAMPLES - 1, AlarmReason::StuckSensor)));
+        // Off: no alarm from it (the GP scores the flat force, a drop, which one-sided misses).
+        let mut c = cfg(true);
+        (c.stuck_spread_n, c.dead_samples) = (None, None);
+        let r = run_edited(c, 300, |i, _, _| (2.0 + 1e-4 * i as f64, 0.0));
+        assert_eq!(r.stop, None);
+    }
+
+    #[test]
+    fn a_first_window_with_a_step_or_an_outlier_does_not_arm() {
+        for (what, edit) in [
+            (
+                "step",
+                Box::new(|i: usize, x: f64, y: f64| if i >= 200 { (x + 50.0, y) } else { (x, y) })
+                    as Box<dyn Fn(usize, f64, f64) -> (f64, f64)>,
+            ),
+            ("outlier", Box::new(|i: usize, x: f64, y: f64| if i == 250 { (x + 50.0, y) } else { (x, y) })),
+        ] {
+            let mut d = ProximityDetector::new(cfg(true)).unwrap();
+            let (t, fx, fy) = stream(900, 80.0, usize::MAX, 0.0, 11);
+            let mut decisions = Vec::new();
+            for i in 0..t.len() {
+                let (x, y) = edit(i, fx[i], fy[i]);
+                decisions.push(d.push(t[i], x, y).unwrap());
+            }
+            assert_eq!(d.alarm(), Some((399, AlarmReason::UnstableWindow)), "{what}");
+            assert!(decisions[..399].iter().all(|d| d.state == State::WarmingUp), "{what}");
+            assert!(decisions[399..].iter().all(|d| d.state == State::Proximity && d.fault()), "{what}");
+            assert!(matches!(d.last_refit_error(), Some(GrainsError::UnstableWindow { .. })), "{what}");
+            assert!(d.last_fit().is_none_or(|f| f.at_sample > 400), "{what}: armed on it");
+        }
+        // A stationary window scores far below the limit.
+        let (_, fx, fy) = stream(400, 80.0, usize::MAX, 0.0, 11);
+        let f: Vec<f64> = fx.iter().zip(&fy).map(|(x, y)| force_pattern(*x, *y)).collect();
+        let s = crate::refit::window_instability(&f, 80.0);
+        assert!(s < DEFAULT_UNSTABLE_WINDOW_MADS / 2.0, "{s}");
+    }
+
+    #[test]
+    fn two_sided_monitoring_stops_on_a_force_drop() {
+        let drop = |i: usize, x: f64, y: f64| if i >= 700 { (0.2 * x, 0.2 * y) } else { (x, y) };
+        assert_eq!(run_edited(cfg(false), 900, drop).stop, None);
+        let mut c = cfg(false);
+        c.two_sided = true;
+        let (at, reason) = run_edited(c, 900, drop).stop.expect("a stop");
+        assert_eq!(reason, AlarmReason::ForceDrop);
+        assert!((700..705).contains(&at), "{at}");
+        assert!(!reason.is_fault());
+    }
+
+    #[test]
+    fn a_refit_over_its_budget_keeps_the_model_and_the_horizon_decides() {
+        let mut c = cfg(true);
+        c.refit_budget_s = Some(1e-9);
+        let (t, fx, fy) = stream(700, 80.0, usize::MAX, 0.0, 3);
+        let mut d = ProximityDetector::new(c).unwrap();
+        let r = d.run(&t, &fx, &fy).unwrap();
+        assert!(matches!(d.last_refit_error(), Some(GrainsError::OverBudget { .. })));
+        assert_eq!(d.refits(), 0);
+        assert_eq!(r.stop, Some((400, AlarmReason::ModelFault)));
+        // An evaluation budget as well.
+        let mut c = cfg(true);
+        c.gp.options.max_evaluations = 2;
+        let mut d = ProximityDetector::new(c).unwrap();
+        d.run(&t, &fx, &fy).unwrap();
+        assert!(matches!(d.last_refit_error(), Some(GrainsError::OverBudget { max_evaluations: 2, .. })));
+    }
+
+    #[test]
+    fn hyperparameter_bounds_and_checks_are_validated() {
+        let bad: [fn(&mut DetectorConfig); 9] = [
+            |c| c.gp.bounds.lower[crate::kernel::LENGTH_SCALE] = 1e-5,
+            |c| c.gp.bounds.upper[crate::kernel::VARIANCE] = 1e300,
+            |c| c.gp.bounds.lower[crate::kernel::NOISE_LEVEL] = 1e-20,
+            |c| c.refit_budget_s = Some(0.0),
+            |c| c.dead_samples = Some(1),
+            |c| c.stuck_samples = MAX_WINDOW + 1,
+            |c| c.stuck_spread_n = Some(f64::NAN),
+            |c| c.unstable_window_mads = Some(-1.0),
+            |c| c.gp.options.max_evaluations = 0,
+        ];
+        for (i, f) in bad.iter().enumerate() {
+            let mut c = cfg(true);
+            f(&mut c);
+            assert!(matches!(ProximityDetector::new(c), Err(GrainsError::InvalidArgument { .. })), "case {i}");
+        }
     }
 
     #[test]

@@ -101,6 +101,38 @@ pub enum GrainsError {
         at_sample: usize,
     },
 
+    /// The first training window is not stationary (a step or an outlier in it): the detector
+    /// does not arm on it.
+    #[error(
+        "the first training window (before sample {at_sample}) is not stationary: instability \
+         {statistic:.3} robust standard deviations, above the limit of {limit}; a step or an outlier \
+         in it would be learned as normal (reset and start again where the force is steady)"
+    )]
+    UnstableWindow {
+        /// The sample count n of the window (samples n−M..n−1).
+        at_sample: usize,
+        /// Its instability.
+        statistic: f64,
+        /// The limit.
+        limit: f64,
+    },
+
+    /// A fit went over its budget of optimiser evaluations or wall time.
+    #[error(
+        "the fit went over its budget after {evaluations} evaluations and {elapsed_s:.3} s \
+         (at most {max_evaluations} evaluations, {budget_s:?} s)"
+    )]
+    OverBudget {
+        /// Evaluations used.
+        evaluations: usize,
+        /// Wall time used, s.
+        elapsed_s: f64,
+        /// The evaluation budget.
+        max_evaluations: usize,
+        /// The wall-time budget, s.
+        budget_s: Option<f64>,
+    },
+
     /// The hyperparameter optimiser produced a non-finite objective or gradient.
     #[error("the log marginal likelihood is not finite at theta = {theta:?}")]
     NonFiniteObjective {

@@ -51,6 +51,10 @@ pub const MAX_FEATURE_CELLS: usize = 20_000_000;
 const PREDICT_BLOCK: usize = 512;
 /// Most training points the dense engine accepts (its M×M matrices take 8·M² bytes each).
 pub const MAX_DENSE_POINTS: usize = 20_000;
+/// Smallest lower bound of the variance, length scale and noise level accepted.
+pub const MIN_HYPER_BOUND: f64 = 1e-12;
+/// Largest upper bound of the variance, length scale and noise level accepted.
+pub const MAX_HYPER_BOUND: f64 = 1e12;
 /// scikit-learn's default `alpha`.
 pub const DEFAULT_ALPHA: f64 = 1e-10;
 
@@ -93,6 +97,23 @@ impl GpConfig {
         check_non_negative("alpha", self.alpha)?;
         if self.options.max_iter == 0 {
             return Err(GrainsError::InvalidArgument { name: "max_iter", reason: "must be >= 1".into() });
+        }
+        if self.options.max_evaluations == 0 {
+            return Err(GrainsError::InvalidArgument { name: "max_evaluations", reason: "must be >= 1".into() });
+        }
+        if let Some(b) = self.options.time_budget_s {
+            crate::error::check_positive("time_budget_s", b)?;
+        }
+        // Sane ranges: beyond them the likelihood loses its precision and the optimiser wanders
+        // (a variance bound of 1e300 took 15 s).
+        for i in [crate::kernel::VARIANCE, crate::kernel::LENGTH_SCALE, crate::kernel::NOISE_LEVEL] {
+            let (lo, hi) = (self.bounds.lower[i], self.bounds.upper[i]);
+            if !(lo >= MIN_HYPER_BOUND && hi <= MAX_HYPER_BOUND) {
+                return Err(GrainsError::InvalidArgument {
+                    name: ["variance_bounds", "length_scale_bounds", "periodicity_bounds", "noise_level_bounds"][i],
+                    reason: format!("must lie within [{MIN_HYPER_BOUND:e}, {MAX_HYPER_BOUND:e}], got ({lo}, {hi})"),
+                });
+            }
         }
         Ok(())
     }

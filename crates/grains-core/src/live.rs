@@ -237,6 +237,10 @@ impl LiveDetector {
         let (index, raw) = self.front.validate(t_s, fx, fy)?;
         let k = self.modeled;
         let refit_failed = self.poll();
+        if refit_failed && matches!(self.last_refit_error, Some(GrainsError::UnstableWindow { .. })) {
+            // The first window was refused: the detector does not arm on it.
+            self.front.latch(index, AlarmReason::UnstableWindow);
+        }
         if self.retry_after.is_some_and(|n| k > n) {
             self.retry_after = None;
             self.request(k);
@@ -301,7 +305,8 @@ fn spawn(cfg: &DetectorConfig) -> Result<(Arc<Shared>, JoinHandle<()>)> {
 fn work(shared: &Shared, cfg: &DetectorConfig) {
     let m = cfg.window;
     let cap = shared.ring.len();
-    let mut refitter = Refitter::new(m, cfg.horizon, cfg.stride, cfg.optimize, cfg.gp);
+    let mut refitter =
+        Refitter::new(m, cfg.horizon, cfg.stride, cfg.optimize, cfg.refit_gp(), cfg.unstable_window_mads);
     let mut train_y = vec![0.0; m];
     let mut scratch = Horizon::new(cfg.horizon);
     let mut taken = 0;
@@ -446,12 +451,32 @@ mod tests {
     }
 
     #[test]
+    fn a_gap_and_an_unstable_first_window_are_latched_faults() {
+        let (t, fx, fy) = stream(700, usize::MAX);
+        let mut live = LiveDetector::new(cfg(false)).unwrap();
+        live.push(t[0], fx[0], fy[0]).unwrap();
+        assert!(matches!(live.push(t[0] + 1.0, fx[1], fy[1]), Err(GrainsError::SampleGap { .. })));
+        let d = live.push(t[0] + 1.016, fx[1], fy[1]).unwrap();
+        assert_eq!((d.state, d.alarm), (State::Proximity, Some((1, AlarmReason::Gap))));
+        let mut live = LiveDetector::new(cfg(false)).unwrap();
+        let mut last = None;
+        for i in 0..t.len() {
+            let x = if i >= 300 { fx[i] + 50.0 } else { fx[i] };
+            last = Some(live.push(t[i], x, fy[i]).unwrap());
+            assert!(live.wait_idle(Duration::from_secs(10)));
+        }
+        assert!(matches!(live.alarm(), Some((400, AlarmReason::UnstableWindow))), "{:?}", live.alarm());
+        assert!(last.unwrap().fault());
+    }
+
+    #[test]
     fn rejected_samples_change_nothing_and_bad_settings_are_errors() {
         let mut live = LiveDetector::new(cfg(false)).unwrap();
         live.push(0.0, 1.0, 0.0).unwrap();
         assert!(matches!(live.push(-1.0, 1.0, 0.0), Err(GrainsError::TimeNotIncreasing { .. })));
         assert!(matches!(live.push(0.016, f64::NAN, 0.0), Err(GrainsError::NonFinite { .. })));
         assert_eq!(live.samples_seen(), 1);
+        assert_eq!(live.alarm(), Some((1, AlarmReason::BadSample)));
         let mut bad = cfg(false);
         bad.stride = 0;
         assert!(LiveDetector::new(bad).is_err());

@@ -8,7 +8,8 @@
 //! steps alone stall. In four dimensions this reaches the same optimum as scipy's L-BFGS-B (what
 //! scikit-learn uses) from the same start, and converges tighter.
 
-use crate::error::Result;
+use crate::error::{GrainsError, Result};
+use std::time::Instant;
 
 /// Stopping rules.
 #[derive(Debug, Clone, Copy)]
@@ -19,11 +20,46 @@ pub struct Options {
     pub gtol: f64,
     /// Stop when an accepted step changes f by less than `ftol · max(1, |f|)`.
     pub ftol: f64,
+    /// Most objective evaluations: more is an error ([`GrainsError::OverBudget`]).
+    pub max_evaluations: usize,
+    /// Most wall time, s (None: no limit): more is an error ([`GrainsError::OverBudget`]).
+    pub time_budget_s: Option<f64>,
 }
+
+/// Default of [`Options::max_evaluations`]: above what the iteration limit allows in practice
+/// (a fit uses tens to hundreds), and a bound on the pathological fits.
+pub const DEFAULT_MAX_EVALUATIONS: usize = 5000;
 
 impl Default for Options {
     fn default() -> Self {
-        Self { max_iter: 200, gtol: 1e-10, ftol: 1e-15 }
+        Self { max_iter: 200, gtol: 1e-10, ftol: 1e-15, max_evaluations: DEFAULT_MAX_EVALUATIONS, time_budget_s: None }
+    }
+}
+
+/// Counts evaluations and enforces the budget.
+struct Budget {
+    start: Option<Instant>,
+    opts: Options,
+}
+
+impl Budget {
+    fn new(opts: Options) -> Self {
+        Self { start: opts.time_budget_s.map(|_| Instant::now()), opts }
+    }
+
+    /// Checks the budget before evaluation number `evaluations + 1`.
+    fn check(&self, evaluations: usize) -> Result<()> {
+        let elapsed_s = self.start.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        let over_time = self.opts.time_budget_s.is_some_and(|b| elapsed_s > b);
+        if evaluations >= self.opts.max_evaluations || over_time {
+            return Err(GrainsError::OverBudget {
+                evaluations,
+                elapsed_s,
+                max_evaluations: self.opts.max_evaluations,
+                budget_s: self.opts.time_budget_s,
+            });
+        }
+        Ok(())
     }
 }
 
@@ -60,6 +96,7 @@ pub fn minimize<F>(mut f: F, x0: [f64; 4], lo: [f64; 4], hi: [f64; 4], opts: Opt
 where
     F: FnMut(&[f64; 4]) -> Result<(f64, [f64; 4])>,
 {
+    let budget = Budget::new(opts);
     let mut x = project(x0, &lo, &hi);
     let (mut fx, mut g) = f(&x)?;
     let mut evaluations = 1;
@@ -102,6 +139,7 @@ where
             if s.iter().all(|v| *v == 0.0) {
                 break;
             }
+            budget.check(evaluations)?;
             evaluations += 1;
             if let Ok((ft, gt)) = f(&trial) {
                 if ft.is_finite() && gt.iter().all(|v| v.is_finite()) && ft <= fx + 1e-4 * dot(&g, &s) {
@@ -142,6 +180,7 @@ where
             let mut xp = x;
             xp[j] = if x[j] + step <= hi[j] { x[j] + step } else { x[j] - step };
             let hj = xp[j] - x[j];
+            budget.check(evaluations)?;
             evaluations += 1;
             match f(&xp) {
                 Ok((_, gp)) if gp.iter().all(|v| v.is_finite()) => {
@@ -168,6 +207,7 @@ where
         for _ in 0..30 {
             let trial = project(std::array::from_fn(|i| x[i] + step * d[i]), &lo, &hi);
             let s: [f64; 4] = std::array::from_fn(|i| trial[i] - x[i]);
+            budget.check(evaluations)?;
             evaluations += 1;
             // Near the optimum f changes by less than its rounding noise (≈ 1e-11 relative for
             // an LML at M = 500), while the gradient stays accurate: a Newton step is taken when

@@ -8,6 +8,9 @@
 //! refit does not rebuild the model: a [`SlidingWindow`] is moved from the previous refit's
 //! window to this one, O(D) per sample, and predicts the mean in O(M*·D); the posterior std does
 //! not depend on the data and is computed once.
+//!
+//! The first window is checked before the detector arms on it ([`window_instability`]): a step
+//! or an outlier in it would be learned as the normal pattern.
 
 use crate::error::{GrainsError, Result};
 use crate::gp::{FittedGp, GpConfig};
@@ -88,11 +91,70 @@ pub(crate) struct Refitter {
     sliding: Option<(SlidingWindow, usize)>,
     /// The posterior std over the horizon of `sliding` (it does not depend on the data).
     sliding_std: Vec<f64>,
+    /// Refuse a first window whose instability exceeds this many robust standard deviations.
+    unstable_window_mads: Option<f64>,
+    /// A window has passed the stationarity check since the reset.
+    armed: bool,
+}
+
+/// Default limit of [`window_instability`] for the first window: 10 robust standard deviations.
+/// A stationary window scores about 1 when its force pattern dominates and 4–5 when the sensor
+/// noise does (the largest of M Gaussian deviations), so 10 leaves a margin of two; a +50 N step
+/// or outlier on a pattern of a few newtons scores in the tens to hundreds.
+pub const DEFAULT_UNSTABLE_WINDOW_MADS: f64 = 10.0;
+
+/// Widest running median [`window_instability`] takes (samples).
+const MAX_MEDIAN_WIDTH: usize = 127;
+
+/// How far a window is from stationary, in robust standard deviations: the running median over
+/// one force period (`period` samples, at most 127) is the local level of the force;
+/// the statistic is the larger of the largest |sample − level| (an outlier) and the range of the
+/// level away from the edges (a step or a drift), divided by 1.4826 × the median |sample − level|
+/// (the MAD: the pattern's and the noise's robust spread). 0 for fewer than 8 samples; ∞ if
+/// the spread is 0 but the window is not constant.
+pub fn window_instability(y: &[f64], period: f64) -> f64 {
+    let m = y.len();
+    if m < 8 {
+        return 0.0;
+    }
+    let w = ((period.round().max(3.0).min(MAX_MEDIAN_WIDTH as f64)) as usize).min(m / 2) | 1;
+    let h = w / 2;
+    let mut buf = Vec::with_capacity(w);
+    let level: Vec<f64> = (0..m)
+        .map(|i| {
+            buf.clear();
+            buf.extend_from_slice(&y[i.saturating_sub(h)..(i + h + 1).min(m)]);
+            let mid = buf.len() / 2;
+            *buf.select_nth_unstable_by(mid, f64::total_cmp).1
+        })
+        .collect();
+    let mut dev: Vec<f64> = y.iter().zip(&level).map(|(v, l)| (v - l).abs()).collect();
+    let largest = dev.iter().copied().fold(0.0, f64::max);
+    let mid = m / 2;
+    let scale = 1.4826 * *dev.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let inner = &level[h..m - h];
+    let (lo, hi) = inner.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let stat = largest.max(hi - lo);
+    if scale > 0.0 {
+        stat / scale
+    } else if stat > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
 }
 
 impl Refitter {
-    /// A refitter for window M, horizon M*, refits every `stride` samples, tuned or fixed.
-    pub(crate) fn new(window: usize, horizon: usize, stride: usize, optimize: bool, gp: GpConfig) -> Self {
+    /// A refitter for window M, horizon M*, refits every `stride` samples, tuned or fixed; the
+    /// first window is refused when its [`window_instability`] exceeds `unstable_window_mads`.
+    pub(crate) fn new(
+        window: usize,
+        horizon: usize,
+        stride: usize,
+        optimize: bool,
+        gp: GpConfig,
+        unstable_window_mads: Option<f64>,
+    ) -> Self {
         Self {
             schedule: Schedule::new(window, stride),
             optimize,
@@ -102,6 +164,8 @@ impl Refitter {
             hyper: gp.hyper,
             sliding: None,
             sliding_std: vec![0.0; horizon],
+            unstable_window_mads,
+            armed: false,
             gp,
         }
     }
@@ -121,12 +185,22 @@ impl Refitter {
     pub(crate) fn reset(&mut self) {
         self.hyper = self.gp.hyper;
         self.sliding = None;
+        self.armed = false;
     }
 
     /// Fits `window` (samples n−M..n−1, oldest first) and predicts samples n..n+M*−1 into `out`
     /// (`out.first` is set to n; on failure its predictions are unspecified).
     pub(crate) fn refit(&mut self, n: usize, window: &[f64], out: &mut Horizon) -> Result<FitInfo> {
         out.first = n;
+        if !self.armed {
+            if let Some(limit) = self.unstable_window_mads {
+                let statistic = window_instability(window, self.gp.hyper.periodicity);
+                if !(statistic <= limit) {
+                    return Err(GrainsError::UnstableWindow { at_sample: n, statistic, limit });
+                }
+            }
+            self.armed = true;
+        }
         if self.slides {
             return self.refit_sliding(n, window, out);
         }
@@ -189,7 +263,7 @@ mod tests {
 
     fn refitter(engine: Engine) -> Refitter {
         let gp = GpConfig { engine, ..GpConfig::new(Hyper::new(1.0, 1.5, 61.7, 0.05).unwrap()).unwrap() };
-        Refitter::new(200, 50, 10, false, gp)
+        Refitter::new(200, 50, 10, false, gp, None)
     }
 
     #[test]

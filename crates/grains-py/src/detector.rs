@@ -25,7 +25,10 @@ use pyo3::types::PyDict;
 /// ``z``, ``mean`` and ``std`` are the z-score and the GP's predicted mean and standard
 /// deviation of the force magnitude ``force_magnitude_n`` (NaN while warming up, and always for the
 /// force-threshold baseline). ``alarm_index`` is the sample where the latched alarm was raised
-/// and ``alarm_reason`` is ``"z_score"`` or ``"force_limit"``.
+/// and ``alarm_reason`` why: a detection (``"z_score"``, ``"force_limit"``, ``"force_drop"``) or
+/// a fault (``"gap"``, ``"bad_sample"``, ``"dead_sensor"``, ``"stuck_sensor"``,
+/// ``"unstable_window"``, ``"model_fault"``; then ``fault`` is True). A fault is a stop like any
+/// other: ``state == "proximity"``, latched until ``reset()``.
 #[pyclass(name = "Decision", module = "grains._grains", frozen)]
 pub struct PyDecision {
     inner: Decision,
@@ -68,11 +71,19 @@ impl PyDecision {
     fn alarm_index(&self) -> Option<usize> {
         self.inner.alarm.map(|a| a.0)
     }
-    /// "z_score", "force_limit" or "model_fault" (no model covered a sample: refits failed
-    /// until the horizon ran out; a fail-safe stop), or None.
+    /// Why the latched stop was raised, or None: "z_score", "force_limit", "force_drop"
+    /// (two-sided monitoring), or a fault: "gap", "bad_sample", "dead_sensor", "stuck_sensor",
+    /// "unstable_window", "model_fault" (no model covered a sample: refits failed, or were over
+    /// their budget, until the horizon ran out).
     #[getter]
     fn alarm_reason(&self) -> Option<&'static str> {
         self.inner.alarm.map(|a| a.1.as_str())
+    }
+    /// Whether the latched stop is a fault (of the sensor, the stream or the model) rather than a
+    /// detection.
+    #[getter]
+    fn fault(&self) -> bool {
+        self.inner.fault()
     }
     /// Whether a refit due at this sample failed (see ``ProximityDetector.last_refit_error``).
     #[getter]
@@ -108,7 +119,7 @@ pub struct PyRunResult {
     /// First alarm sample, or None.
     #[pyo3(get)]
     stop_index: Option<usize>,
-    /// "z_score", "force_limit" or "model_fault", or None.
+    /// The reason of the first alarm (as ``Decision.alarm_reason``), or None.
     #[pyo3(get)]
     stop_reason: Option<&'static str>,
 }
@@ -175,6 +186,21 @@ fn run_any<D: Detector + Send>(
 /// Refits run inside ``push`` (≈ 2 ms tuned at M = 2000), in order, so ``push`` and ``run`` are
 /// deterministic; ``stride=1`` refits after every sample (warm-started). For the robot loop wrap
 /// the detector in :class:`LiveDetector`, whose refits never block ``push``.
+///
+/// Every fault is a latched stop: ``state == "proximity"`` with ``alarm_reason`` naming it and
+/// ``fault`` True, until :meth:`reset` (there is no separate fault state, so anything that stops
+/// on ``"proximity"`` stops on a fault). A rejected sample (non-finite, time not increasing, a gap
+/// above ``max_gap_s``) still raises for that sample and changes nothing else, but once the
+/// stream has begun it latches ``"bad_sample"`` or ``"gap"``, and every later push returns the
+/// stop. Sensor health, on the raw samples: ``dead_samples`` (default 25) identical (fx, fy)
+/// readings in a row are ``"dead_sensor"``; a spread of |f| below ``stuck_spread_n`` (default
+/// 0.01 N, a tenth of the FT 300's ≈ 0.1 N noise) over ``stuck_samples`` (default 125, 2 s)
+/// samples is ``"stuck_sensor"``; a first window whose instability (a step or an outlier: the
+/// deviation from a running median over one period, in robust standard deviations) exceeds
+/// ``unstable_window_mads`` (default 10) is ``"unstable_window"`` and the detector does not arm
+/// on it. None turns a check off. ``two_sided=True`` stops on z ≤ −z̄ as well
+/// (``"force_drop"``). A tuned refit has ``refit_budget_s`` (default 2 s, ≈ 1000× a normal refit)
+/// of wall time: over it the refit fails, the previous model stays and its horizon decides.
 #[pyclass(name = "ProximityDetector", module = "grains._grains")]
 pub struct PyProximityDetector {
     inner: ProximityDetector,
@@ -182,6 +208,7 @@ pub struct PyProximityDetector {
 
 // The signature below spells the core's defaults as literals so that Python shows them.
 const _: () = assert!(detector::DEFAULT_WINDOW == 2000 && detector::DEFAULT_HORIZON == 1000);
+const _: () = assert!(detector::DEFAULT_DEAD_SAMPLES == 25 && detector::DEFAULT_STUCK_SAMPLES == 125);
 
 #[pymethods]
 impl PyProximityDetector {
@@ -189,7 +216,9 @@ impl PyProximityDetector {
     #[pyo3(signature = (
         *, threshold, period_samples, window = 2000, horizon = 1000, stride = None, optimize = true, gp = None,
         max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
-        preprocess = None,
+        preprocess = None, dead_samples = Some(25), stuck_spread_n = Some(detector::DEFAULT_STUCK_SPREAD_N),
+        stuck_samples = 125, unstable_window_mads = Some(detector::DEFAULT_UNSTABLE_WINDOW_MADS),
+        two_sided = false, refit_budget_s = Some(detector::DEFAULT_REFIT_BUDGET_S),
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -203,6 +232,12 @@ impl PyProximityDetector {
         max_gap_s: Option<f64>,
         force_limit_n: Option<f64>,
         preprocess: Option<PyRef<'_, PyForcePipeline>>,
+        dead_samples: Option<i64>,
+        stuck_spread_n: Option<f64>,
+        stuck_samples: i64,
+        unstable_window_mads: Option<f64>,
+        two_sided: bool,
+        refit_budget_s: Option<f64>,
     ) -> PyResult<Self> {
         let detector_defaults = |h: Hyper| DetectorConfig::new(threshold, h).py();
         let gp = match gp {
@@ -217,7 +252,24 @@ impl PyProximityDetector {
             Some(s) => count(s, "stride")?,
             None => horizon,
         };
-        let cfg = DetectorConfig { threshold, window, horizon, stride, optimize, gp, max_gap_s, force_limit_n };
+        let dead_samples = dead_samples.map(|k| count(k, "dead_samples")).transpose()?;
+        let stuck_samples = count(stuck_samples, "stuck_samples")?;
+        let cfg = DetectorConfig {
+            threshold,
+            window,
+            horizon,
+            stride,
+            optimize,
+            gp,
+            max_gap_s,
+            force_limit_n,
+            dead_samples,
+            stuck_spread_n,
+            stuck_samples,
+            unstable_window_mads,
+            two_sided,
+            refit_budget_s,
+        };
         let mut inner = ProximityDetector::new(cfg).py()?;
         if let Some(p) = preprocess {
             inner = inner.with_preprocess(p.inner.clone());

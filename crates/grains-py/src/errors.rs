@@ -53,7 +53,8 @@ pub fn to_pyerr(e: GrainsError) -> PyErr {
         GrainsError::NotPositiveDefinite { .. } | GrainsError::NonFiniteObjective { .. } => {
             raise(py, |c| &c.numerical, msg)
         }
-        GrainsError::RefitTooLate { .. } => raise(py, |c| &c.numerical, msg),
+        GrainsError::RefitTooLate { .. } | GrainsError::OverBudget { .. } => raise(py, |c| &c.numerical, msg),
+        GrainsError::UnstableWindow { .. } => raise(py, |c| &c.invalid_input, msg),
         GrainsError::Worker { .. } => raise(py, |c| &c.base, msg),
     })
 }

@@ -75,7 +75,8 @@ pub fn gp_config(
     }
     cfg.alpha = number(obj, "alpha")?;
     let ny = attr(obj, "normalize_y")?;
-    cfg.normalize_y = ny.extract::<bool>().map_err(|_| invalid_input(format!("normalize_y must be a bool, got {}", repr(&ny))))?;
+    cfg.normalize_y =
+        ny.extract::<bool>().map_err(|_| invalid_input(format!("normalize_y must be a bool, got {}", repr(&ny))))?;
     let e = attr(obj, "engine")?;
     let e: String = e.extract().map_err(|_| invalid_input(format!("engine must be a string, got {}", repr(&e))))?;
     cfg.engine = engine(&e)?;
@@ -102,7 +103,13 @@ impl PyFittedGp {
     /// constructor parameters, read by `gp_config`). Releases the GIL while it works.
     #[staticmethod]
     #[pyo3(signature = (t, y, *, gp, optimize))]
-    fn fit(py: Python<'_>, t: &Bound<'_, PyAny>, y: &Bound<'_, PyAny>, gp: &Bound<'_, PyAny>, optimize: bool) -> PyResult<Self> {
+    fn fit(
+        py: Python<'_>,
+        t: &Bound<'_, PyAny>,
+        y: &Bound<'_, PyAny>,
+        gp: &Bound<'_, PyAny>,
+        optimize: bool,
+    ) -> PyResult<Self> {
         let (t, y) = (vec_1d(t, "t")?, vec_1d(y, "y")?);
         let cfg = gp_config(gp, None, |h| GpConfig::new(h).py())?;
         let engine = cfg.engine;
@@ -178,4 +185,3 @@ impl PyFittedGp {
         }
     }
 }
-

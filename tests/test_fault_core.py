@@ -85,8 +85,8 @@ def test_a_rejected_first_sample_only_raises():
 @pytest.mark.parametrize(
     ("edit", "reason", "at"),
     [
-        (lambda i, x, y: (1.25, -0.5) if i >= 500 else (x, y), "dead_sensor", 524),
-        (lambda i, x, y: (0.0, 0.0) if i >= 100 else (x, y), "dead_sensor", 124),
+        (lambda i, x, y: (1.25, -0.5) if i >= 500 else (x, y), "dead_sensor", 624),
+        (lambda i, x, y: (0.0, 0.0) if i >= 100 else (x, y), "dead_sensor", 224),
         (
             lambda i, x, y: (
                 (
@@ -165,7 +165,6 @@ def test_bad_settings_are_invalid_input(kw):
         detector(**kw)
 
 
-@pytest.mark.xfail(strict=True, reason="the pyclass is not serialised yet: 'Already borrowed'")
 def test_two_threads_pushing_one_detector_serialize():
     t, fx, fy = stream(1200)
     d = detector()
@@ -209,3 +208,11 @@ def test_live_detector_latches_a_gap():
         live.push(5.0, float(fx[1]), float(fy[1]))
     x = live.push(5.016, float(fx[1]), float(fy[1]))
     assert (x.state, x.alarm_reason, x.fault) == ("proximity", "gap", True)
+
+
+def test_long_pure_computations_are_refused_by_size():
+    s = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2)
+    with pytest.raises(grains.InvalidInputError, match="segments per loop"):
+        s.discrete_loop_length_m(10**12)
+    with pytest.raises(grains.InvalidInputError, match="samples"):
+        s.sample_positions((0.0, 0.0), (100.0, 0.0))

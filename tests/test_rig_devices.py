@@ -84,7 +84,7 @@ def test_ft300_silence_stops_the_loop_within_80_ms():
     pytest.importorskip("serial")
     cal = grains.Calibration.for_material("sand")
     path = np.column_stack([np.linspace(0.1, 0.2, 600), np.zeros(600)])
-    with FakeFT300(lambda k: (1.0, 0.5, 0, 0, 0, 0), silence_after=300) as dev:
+    with FakeFT300(lambda k: (1.0 + 0.01 * (k % 7), 0.5, 0, 0, 0, 0), silence_after=300) as dev:
         arm = FakeArm()
         src = FT300Serial(dev.device)
         t0 = time.monotonic()

@@ -81,7 +81,7 @@ def _quick_cal() -> Calibration:
 
 
 def test_sensor_silence_stops():
-    f = np.ones((400, 2))
+    f = _live_force(400)
     arm = FakeArm()
     src = ReplaySource(f, realtime=True, stall_at=30)
     with pytest.raises(SensorTimeoutError, match="silent") as e:
@@ -106,7 +106,7 @@ def test_missed_periods_stop():
             return grains.ForceThresholdDetector(threshold_n=1e9).push(t, fx, fy)
 
     arm = FakeArm()
-    src = ReplaySource(np.ones((400, 2)), realtime=True)
+    src = ReplaySource(_live_force(400), realtime=True)
     with pytest.raises(LoopOverrunError, match="3 times|4 times"):
         probe(Rig(arm=arm, source=src), _quick_cal(), None, None, 0.04, path_xy=_path(400), zero_s=0.1, detector=Slow())
     assert arm.stops >= 1
@@ -114,7 +114,7 @@ def test_missed_periods_stop():
 
 def test_arm_refusal_stops_with_a_typed_error():
     arm = FakeArm(realtime=False, fail_at=20)
-    src = ReplaySource(np.ones((400, 2)))
+    src = ReplaySource(_live_force(400))
     with pytest.raises(ArmCommandError, match="servo to sample 20") as e:
         probe(Rig(arm=arm, source=src), _quick_cal(), None, None, 0.04, path_xy=_path(400), zero_s=0.1)
     assert isinstance(e.value, grains.GrainsError)
@@ -123,7 +123,7 @@ def test_arm_refusal_stops_with_a_typed_error():
 
 def test_stop_is_retried_until_confirmed_and_latched():
     arm = FakeArm(realtime=False, fail_at=5, stop_failures=2)
-    src = ReplaySource(np.ones((50, 2)))
+    src = ReplaySource(_live_force(50))
     with pytest.raises(ArmCommandError) as e:
         probe(Rig(arm=arm, source=src), _quick_cal(), None, None, 0.04, path_xy=_path(50), zero_s=0.1)
     assert arm.stops == 3
@@ -131,7 +131,7 @@ def test_stop_is_retried_until_confirmed_and_latched():
     assert [c[0] for c in arm.calls].count("servo") == 6  # none after the stop
     arm = FakeArm(realtime=False, fail_at=5, stop_failures=10)
     with pytest.raises(ArmCommandError, match="did not confirm the stop"):
-        probe(Rig(arm=arm, source=ReplaySource(np.ones((50, 2)))), _quick_cal(), None, None, 0.04, path_xy=_path(50))
+        probe(Rig(arm=arm, source=ReplaySource(_live_force(50))), _quick_cal(), None, None, 0.04, path_xy=_path(50))
 
 
 def test_model_fault_stops():
@@ -149,7 +149,7 @@ def test_model_fault_stops():
     arm = FakeArm(realtime=False)
     with pytest.raises(ModelFaultError):
         probe(
-            Rig(arm=arm, source=ReplaySource(np.ones((100, 2)))),
+            Rig(arm=arm, source=ReplaySource(_live_force(100))),
             _quick_cal(),
             None,
             None,
@@ -170,12 +170,12 @@ def test_ctrl_c_stops_then_reraises():
 
     arm = FakeArm(realtime=False)
     with pytest.raises(KeyboardInterrupt):
-        probe(Rig(arm=arm, source=Interrupting(np.ones((100, 2)))), _quick_cal(), None, None, 0.04, path_xy=_path(100))
+        probe(Rig(arm=arm, source=Interrupting(_live_force(100))), _quick_cal(), None, None, 0.04, path_xy=_path(100))
     assert arm.calls[-1] == ("stop", None)
 
 
 def test_slower_source_is_refused():
-    src = ReplaySource(np.ones((10, 2)), rate_hz=50.0)
+    src = ReplaySource(_live_force(10), rate_hz=50.0)
     with pytest.raises(SourceRateError, match="slower than the calibration"):
         probe(Rig(arm=FakeArm(), source=src), _quick_cal(), None, None, 0.04, path_xy=_path(10))
 
@@ -273,3 +273,8 @@ def test_a_missing_extra_names_the_pip_install(monkeypatch, module, extra, call)
     with pytest.raises(MissingExtraError, match=rf"pip install 'grains\[{extra}\]'") as e:
         call()
     assert isinstance(e.value, grains.GrainsError)
+
+
+def _live_force(n):
+    """A force of about 1 N with a live sensor's noise (a constant reading is a dead sensor)."""
+    return 1.0 + 0.02 * np.random.default_rng(n).standard_normal((n, 2))

@@ -102,7 +102,7 @@ def _control(servo_returns=None):
 
 
 def _stream(n, alarm_at=None):
-    f = np.ones((n, 2))
+    f = _live_force(n)
     if alarm_at is not None:
         f[alarm_at:] = 100.0  # over the detector's 50 N force limit below
     return f
@@ -172,3 +172,8 @@ def test_upper_range_registers_flag():
         flags = ctl.call_args.args[2]
         assert int(flags) & int(rtde_control.RTDEControlInterface.FLAG_UPPER_RANGE_REGISTERS)
         assert rcv.call_args.args[4] is True
+
+
+def _live_force(n):
+    """A force of about 1 N with a live sensor's noise (a constant reading is a dead sensor)."""
+    return 1.0 + 0.02 * np.random.default_rng(n).standard_normal((n, 2))

@@ -165,7 +165,7 @@ class ProximityDetector:
         max_gap_s: float | None = ...,
         force_limit_n: float | None = ...,
         preprocess: ForcePipeline | None = None,
-        dead_samples: int | None = 25,
+        dead_samples: int | None = ...,
         stuck_spread_n: float | None = ...,
         stuck_samples: int = 125,
         unstable_window_mads: float | None = ...,

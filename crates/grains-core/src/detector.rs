@@ -427,11 +427,12 @@ pub const DEFAULT_HORIZON: usize = 1000;
 pub const DEFAULT_MAX_GAP_S: f64 = 0.04;
 /// Default hard force limit, N (the Robotiq FT 300's range).
 pub const DEFAULT_FORCE_LIMIT_N: f64 = 300.0;
-/// Default of `dead_samples`: 25 samples (0.4 s at 62.5 Hz). A live FT 300 has a signal noise of
-/// about 0.1 N per axis at a resolution of 0.01 N, so two consecutive identical (fx, fy) pairs
-/// are already rare and 25 in a row do not happen; a stalled driver repeating its last frame, or
-/// a disconnected sensor reading 0, do.
-pub const DEFAULT_DEAD_SAMPLES: usize = 25;
+/// Default of `dead_samples`: 125 samples (2 s at 62.5 Hz, as the stuck check). A live FT 300
+/// has a signal noise of about 0.1 N per axis at a resolution of 0.01 N, so even two consecutive
+/// identical (fx, fy) pairs are rare and 125 in a row do not happen; a stalled driver repeating its
+/// last frame, or a disconnected sensor reading 0, do. (Shorter would also stop on the noiseless
+/// rest period of the simulated rigs, which holds one value for about half a second.)
+pub const DEFAULT_DEAD_SAMPLES: usize = 125;
 /// Default of `stuck_spread_n`: 0.01 N, a tenth of the FT 300's noise (≈ 0.1 N): the spread of a
 /// live sensor over `stuck_samples` samples is several times its noise (≈ 0.5 N), and the force
 /// pattern of a moving probe adds its own amplitude, so only a frozen or saturated reading
@@ -442,11 +443,12 @@ pub const DEFAULT_STUCK_SPREAD_N: f64 = 0.01;
 pub const DEFAULT_STUCK_SAMPLES: usize = 125;
 /// Default of `unstable_window_mads`: see [`crate::refit::DEFAULT_UNSTABLE_WINDOW_MADS`].
 pub const DEFAULT_UNSTABLE_WINDOW_MADS: f64 = crate::refit::DEFAULT_UNSTABLE_WINDOW_MADS;
-/// Default of `refit_budget_s`: 2 s. A tuned refit takes ≈ 2 ms at M = 2000 (a thousandfold
-/// margin), and the live mode's default slack (horizon − stride = 500 samples) is 8 s, so an
-/// over-budget refit is retried and can still arrive in time; a refit that would take a minute
-/// (a length-scale bound far below the detector's) is cut off.
-pub const DEFAULT_REFIT_BUDGET_S: f64 = 2.0;
+/// Default of `refit_budget_s`: 10 s. A tuned refit takes ≈ 2 ms at M = 2000 on the spectral
+/// engine and up to a second or two for a dense one on a loaded machine; the budget must stay far
+/// above that, or a loaded machine would change the results of the (deterministic) synchronous
+/// detector. It bounds a synchronous push to seconds instead of a minute; the live mode's horizon
+/// (its default slack, horizon − stride = 500 samples, is 8 s) decides before it anyway.
+pub const DEFAULT_REFIT_BUDGET_S: f64 = 10.0;
 /// Smallest lower bound of the length scale the detector accepts (below it the feature
 /// expansion needs hundreds of terms and a refit takes seconds).
 pub const MIN_LENGTH_SCALE_BOUND: f64 = 1e-2;

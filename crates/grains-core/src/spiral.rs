@@ -50,6 +50,10 @@ const ARC_PANELS: usize = 32;
 /// Most points a path may have (160 MB of coordinates): about 44 hours of samples at 62.5 Hz.
 pub const MAX_POINTS: usize = 10_000_000;
 
+/// Most samples [`SpiralTrajectory::sample_positions`] returns: 10⁶, 4.4 hours at 62.5 Hz (each
+/// costs tens of µs, so the largest path takes under a minute instead of hours).
+pub const MAX_SAMPLE_POSITIONS: usize = 1_000_000;
+
 /// `floor(x)` as a point count, or an error naming what to change when it is too many.
 fn point_count(x: f64, what: &str) -> Result<usize> {
     if x.is_finite() && x >= 0.0 && x < MAX_POINTS as f64 {
@@ -228,6 +232,15 @@ impl SpiralTrajectory {
         let total = self.arc_length_to(theta_end);
         let ds = self.speed_m_s() / self.sample_rate_hz;
         let n = point_count(total / ds * (1.0 + 1e-12), "samples")?;
+        if n >= MAX_SAMPLE_POSITIONS {
+            return Err(GrainsError::InvalidArgument {
+                name: "end_xy",
+                reason: format!(
+                    "the path would take {n} samples, more than {MAX_SAMPLE_POSITIONS} (4.4 h at 62.5 Hz); use a \
+                     shorter path or a faster speed"
+                ),
+            });
+        }
         let mut out = Vec::with_capacity(n + 1);
         let mut theta = 0.0_f64;
         for k in 0..=n {
@@ -274,11 +287,17 @@ pub fn path_xi(
     ]
 }
 
+/// Most segments per loop [`SpiralTrajectory::discrete_loop_length_m`] takes (10⁷, ≈ 0.1 s):
+/// the chord sum has converged to the arc length long before (to 1e-12 at 10⁴ segments).
+pub const MAX_POINTS_PER_LOOP: usize = 10_000_000;
+
 fn check_points_per_loop(points_per_loop: usize) -> Result<()> {
-    if points_per_loop < 3 {
+    if !(3..=MAX_POINTS_PER_LOOP).contains(&points_per_loop) {
         return Err(GrainsError::InvalidArgument {
             name: "points_per_loop",
-            reason: format!("needs at least 3 segments per loop, got {points_per_loop}"),
+            reason: format!(
+                "needs at least 3 and no more than {MAX_POINTS_PER_LOOP} segments per loop, got {points_per_loop}"
+            ),
         });
     }
     Ok(())
@@ -413,6 +432,10 @@ mod tests {
         assert!(s.sample_positions([-1e308, 0.0], [1e308, 0.0]).is_err());
         let slow = SpiralTrajectory::new(0.02, 0.01, 0.2, 1e-300, 62.5).unwrap();
         assert!(slow.sample_positions([0.0, 0.0], [0.01, 0.0]).is_err());
+        // Size limits: an error instead of hours of work.
+        assert!(s.discrete_loop_length_m(1_000_000_000_000).is_err());
+        assert!(s.discrete_loop_length_m(MAX_POINTS_PER_LOOP).is_ok());
+        assert!(matches!(s.sample_positions([0.0, 0.0], [100.0, 0.0]), Err(GrainsError::InvalidArgument { .. })));
         let tiny = SpiralTrajectory::new(0.02, 1e-300, 0.2, 0.1, 62.5).unwrap();
         assert!(tiny.waypoints([0.0, 0.0], [0.01, 0.0], 10).is_err());
     }

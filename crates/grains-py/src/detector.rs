@@ -1,7 +1,7 @@
 //! `ProximityDetector`, `ForceThresholdDetector`, and their `Decision` / `RunResult`.
 
 use crate::conv::{array_1d, count, vec_1d};
-use crate::errors::{invalid_input, IntoPy};
+use crate::errors::{guarded, invalid_input, IntoPy, Shared};
 use crate::filters::PyForcePipeline;
 use crate::gp::gp_config;
 use grains_core::detector::{
@@ -149,13 +149,13 @@ fn run_result(py: Python<'_>, r: RunResult) -> PyRunResult {
 
 fn run_any<D: Detector + Send>(
     py: Python<'_>,
-    det: &mut D,
+    det: &Shared<D>,
     t_s: &Bound<'_, PyAny>,
     fx: &Bound<'_, PyAny>,
     fy: &Bound<'_, PyAny>,
 ) -> PyResult<PyRunResult> {
     let (t, x, y) = (vec_1d(t_s, "t_s")?, vec_1d(fx, "fx")?, vec_1d(fy, "fy")?);
-    let r = py.detach(|| det.run(&t, &x, &y)).py()?;
+    let r = det.with(py, |d| d.run(&t, &x, &y))?.py()?;
     Ok(run_result(py, r))
 }
 
@@ -192,23 +192,23 @@ fn run_any<D: Detector + Send>(
 /// on ``"proximity"`` stops on a fault). A rejected sample (non-finite, time not increasing, a gap
 /// above ``max_gap_s``) still raises for that sample and changes nothing else, but once the
 /// stream has begun it latches ``"bad_sample"`` or ``"gap"``, and every later push returns the
-/// stop. Sensor health, on the raw samples: ``dead_samples`` (default 25) identical (fx, fy)
+/// stop. Sensor health, on the raw samples: ``dead_samples`` (default 125, 2 s) identical (fx, fy)
 /// readings in a row are ``"dead_sensor"``; a spread of |f| below ``stuck_spread_n`` (default
 /// 0.01 N, a tenth of the FT 300's ≈ 0.1 N noise) over ``stuck_samples`` (default 125, 2 s)
 /// samples is ``"stuck_sensor"``; a first window whose instability (a step or an outlier: the
 /// deviation from a running median over one period, in robust standard deviations) exceeds
 /// ``unstable_window_mads`` (default 10) is ``"unstable_window"`` and the detector does not arm
 /// on it. None turns a check off. ``two_sided=True`` stops on z ≤ −z̄ as well
-/// (``"force_drop"``). A tuned refit has ``refit_budget_s`` (default 2 s, ≈ 1000× a normal refit)
+/// (``"force_drop"``). A tuned refit has ``refit_budget_s`` (default 10 s, far above a normal refit)
 /// of wall time: over it the refit fails, the previous model stays and its horizon decides.
 #[pyclass(name = "ProximityDetector", module = "grains._grains")]
 pub struct PyProximityDetector {
-    inner: ProximityDetector,
+    inner: Shared<ProximityDetector>,
 }
 
 // The signature below spells the core's defaults as literals so that Python shows them.
 const _: () = assert!(detector::DEFAULT_WINDOW == 2000 && detector::DEFAULT_HORIZON == 1000);
-const _: () = assert!(detector::DEFAULT_DEAD_SAMPLES == 25 && detector::DEFAULT_STUCK_SAMPLES == 125);
+const _: () = assert!(detector::DEFAULT_DEAD_SAMPLES == 125 && detector::DEFAULT_STUCK_SAMPLES == 125);
 
 #[pymethods]
 impl PyProximityDetector {
@@ -216,7 +216,7 @@ impl PyProximityDetector {
     #[pyo3(signature = (
         *, threshold, period_samples, window = 2000, horizon = 1000, stride = None, optimize = true, gp = None,
         max_gap_s = Some(detector::DEFAULT_MAX_GAP_S), force_limit_n = Some(detector::DEFAULT_FORCE_LIMIT_N),
-        preprocess = None, dead_samples = Some(25), stuck_spread_n = Some(detector::DEFAULT_STUCK_SPREAD_N),
+        preprocess = None, dead_samples = Some(125), stuck_spread_n = Some(detector::DEFAULT_STUCK_SPREAD_N),
         stuck_samples = 125, unstable_window_mads = Some(detector::DEFAULT_UNSTABLE_WINDOW_MADS),
         two_sided = false, refit_budget_s = Some(detector::DEFAULT_REFIT_BUDGET_S),
     ))]
@@ -270,97 +270,98 @@ impl PyProximityDetector {
             two_sided,
             refit_budget_s,
         };
-        let mut inner = ProximityDetector::new(cfg).py()?;
+        let mut inner = guarded(|| ProximityDetector::new(cfg).py())?;
         if let Some(p) = preprocess {
             inner = inner.with_preprocess(p.inner.clone());
         }
-        Ok(Self { inner })
+        Ok(Self { inner: Shared::new(inner) })
     }
 
-    /// Scores one sample; returns a :class:`Decision`. Bad samples raise and change nothing.
-    fn push(&mut self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        let inner = &mut self.inner;
-        let d = py.detach(|| inner.push(t_s, fx, fy)).py()?;
+    /// Scores one sample; returns a :class:`Decision`. A bad sample raises and changes nothing
+    /// but the latched fault stop (once the stream has begun). Calls from several threads
+    /// serialize.
+    fn push(&self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+        let d = self.inner.with(py, |d| d.push(t_s, fx, fy))?.py()?;
         Ok(PyDecision { inner: d })
     }
 
     /// Replays whole arrays from a reset detector and returns a :class:`RunResult` with z,
     /// mean and std per sample (NaN where no prediction exists) and the stop index.
     fn run(
-        &mut self,
+        &self,
         py: Python<'_>,
         t_s: &Bound<'_, PyAny>,
         fx: &Bound<'_, PyAny>,
         fy: &Bound<'_, PyAny>,
     ) -> PyResult<PyRunResult> {
-        run_any(py, &mut self.inner, t_s, fx, fy)
+        run_any(py, &self.inner, t_s, fx, fy)
     }
 
-    /// Forgets every sample, model and alarm; the settings stay.
-    fn reset(&mut self) {
-        self.inner.reset()
+    /// Forgets every sample, model and alarm; the settings stay. The one way out of a stop.
+    fn reset(&self, py: Python<'_>) -> PyResult<()> {
+        self.inner.with_cleared(py, |d| d.reset())
     }
 
     /// z̄.
     #[getter]
     fn threshold(&self) -> f64 {
-        self.inner.config().threshold
+        self.inner.read(|d| d.config().threshold)
     }
     /// T, the force period in samples the detector was made for (the kernel's initial
     /// periodicity).
     #[getter]
     fn period_samples(&self) -> f64 {
-        self.inner.config().gp.hyper.periodicity
+        self.inner.read(|d| d.config().gp.hyper.periodicity)
     }
     /// M, the training window, samples.
     #[getter]
     fn window(&self) -> usize {
-        self.inner.config().window
+        self.inner.read(|d| d.config().window)
     }
     /// M*, the prediction horizon, samples.
     #[getter]
     fn horizon(&self) -> usize {
-        self.inner.config().horizon
+        self.inner.read(|d| d.config().horizon)
     }
     /// Samples between refits.
     #[getter]
     fn stride(&self) -> usize {
-        self.inner.config().stride
+        self.inner.read(|d| d.config().stride)
     }
     /// Whether refits re-optimise the hyperparameters.
     #[getter]
     fn optimize(&self) -> bool {
-        self.inner.config().optimize
+        self.inner.read(|d| d.config().optimize)
     }
     /// Samples accepted since the last reset.
     #[getter]
     fn samples_seen(&self) -> usize {
-        self.inner.samples_seen()
+        self.inner.read(|d| d.samples_seen())
     }
     /// Refits since the last reset.
     #[getter]
     fn refits(&self) -> usize {
-        self.inner.refits()
+        self.inner.read(|d| d.refits())
     }
     /// Sample index of the latched alarm, or None.
     #[getter]
     fn alarm_index(&self) -> Option<usize> {
-        self.inner.alarm().map(|a| a.0)
+        self.inner.read(|d| d.alarm().map(|a| a.0))
     }
     /// Why the last failed refit failed (kept until ``reset``), or None.
     #[getter]
     fn last_refit_error(&self) -> Option<String> {
-        self.inner.last_refit_error().map(|e| e.to_string())
+        self.inner.read(|d| d.last_refit_error().map(|e| e.to_string()))
     }
     /// The last refit: a dict with ``at_sample``, ``variance``, ``length_scale``,
     /// ``periodicity``, ``noise_level``, ``log_marginal_likelihood``, ``evaluations``; or None.
     #[getter]
     fn last_fit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        fit_info(py, self.inner.last_fit())
+        fit_info(py, self.inner.read(|d| d.last_fit()))
     }
 
     fn __repr__(&self) -> String {
-        let c = self.inner.config();
+        let c = self.inner.read(|d| *d.config());
         format!(
             "ProximityDetector(threshold={}, period_samples={}, window={}, horizon={}, stride={}, optimize={})",
             c.threshold,
@@ -400,7 +401,7 @@ fn fit_info(py: Python<'_>, info: Option<FitInfo>) -> PyResult<Option<Bound<'_, 
 /// order, deterministic); :meth:`wait_idle` after every push makes the two agree exactly.
 #[pyclass(name = "LiveDetector", module = "grains._grains")]
 pub struct PyLiveDetector {
-    inner: LiveDetector,
+    inner: Shared<LiveDetector>,
 }
 
 #[pymethods]
@@ -412,13 +413,14 @@ impl PyLiveDetector {
             let got = detector.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
             invalid_input(format!("`detector` must be a grains.ProximityDetector, got {got}"))
         })?;
-        Ok(Self { inner: LiveDetector::from_detector(&det.borrow().inner).py()? })
+        let live = det.borrow().inner.read(|d| guarded(|| LiveDetector::from_detector(d).py()))?;
+        Ok(Self { inner: Shared::new(live) })
     }
 
-    /// Scores one sample; returns a :class:`Decision`. Never waits for a refit. Bad samples
-    /// raise and change nothing.
-    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    /// Scores one sample; returns a :class:`Decision`. Never waits for a refit. A bad sample
+    /// raises and changes nothing but the latched fault stop (once the stream has begun).
+    fn push(&self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.with(py, |d| d.push(t_s, fx, fy))?.py()? })
     }
 
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
@@ -429,74 +431,74 @@ impl PyLiveDetector {
         if !(timeout_s.is_finite() && timeout_s >= 0.0) {
             return Err(invalid_input(format!("`timeout_s` must be finite and >= 0, got {timeout_s}")));
         }
-        let inner = &self.inner;
-        Ok(py.detach(|| inner.wait_idle(Duration::from_secs_f64(timeout_s))))
+        let timeout = Duration::from_secs_f64(timeout_s);
+        self.inner.with(py, |d| d.wait_idle(timeout))
     }
 
     /// Forgets every sample, model and alarm; the settings stay (starts a fresh worker).
-    fn reset(&mut self) -> PyResult<()> {
-        self.inner.reset().py()
+    fn reset(&self, py: Python<'_>) -> PyResult<()> {
+        self.inner.with_cleared(py, |d| d.reset())?.py()
     }
 
     /// z̄.
     #[getter]
     fn threshold(&self) -> f64 {
-        self.inner.config().threshold
+        self.inner.read(|d| d.config().threshold)
     }
     /// T, the force period in samples the detector was made for (the kernel's initial
     /// periodicity).
     #[getter]
     fn period_samples(&self) -> f64 {
-        self.inner.config().gp.hyper.periodicity
+        self.inner.read(|d| d.config().gp.hyper.periodicity)
     }
     /// M, the training window, samples.
     #[getter]
     fn window(&self) -> usize {
-        self.inner.config().window
+        self.inner.read(|d| d.config().window)
     }
     /// M*, the prediction horizon, samples.
     #[getter]
     fn horizon(&self) -> usize {
-        self.inner.config().horizon
+        self.inner.read(|d| d.config().horizon)
     }
     /// Samples between refits.
     #[getter]
     fn stride(&self) -> usize {
-        self.inner.config().stride
+        self.inner.read(|d| d.config().stride)
     }
     /// Samples accepted since the last reset.
     #[getter]
     fn samples_seen(&self) -> usize {
-        self.inner.samples_seen()
+        self.inner.read(|d| d.samples_seen())
     }
     /// Models received from the worker since the last reset.
     #[getter]
     fn refits(&self) -> usize {
-        self.inner.refits()
+        self.inner.read(|d| d.refits())
     }
     /// Whether a model has arrived since the last reset.
     #[getter]
     fn has_model(&self) -> bool {
-        self.inner.has_model()
+        self.inner.read(|d| d.has_model())
     }
     /// Sample index of the latched alarm, or None.
     #[getter]
     fn alarm_index(&self) -> Option<usize> {
-        self.inner.alarm().map(|a| a.0)
+        self.inner.read(|d| d.alarm().map(|a| a.0))
     }
     /// Why the last failed refit failed (kept until ``reset``), or None.
     #[getter]
     fn last_refit_error(&self) -> Option<String> {
-        self.inner.last_refit_error().map(|e| e.to_string())
+        self.inner.read(|d| d.last_refit_error().map(|e| e.to_string()))
     }
     /// The last model received, as :attr:`ProximityDetector.last_fit`; or None.
     #[getter]
     fn last_fit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        fit_info(py, self.inner.last_fit())
+        fit_info(py, self.inner.read(|d| d.last_fit()))
     }
 
     fn __repr__(&self) -> String {
-        let c = self.inner.config();
+        let c = self.inner.read(|d| *d.config());
         format!(
             "LiveDetector(threshold={}, period_samples={}, window={}, horizon={}, stride={})",
             c.threshold, c.gp.hyper.periodicity, c.window, c.horizon, c.stride
@@ -508,7 +510,7 @@ impl PyLiveDetector {
 /// (the paper uses 15 N). Same ``push`` / ``run`` / ``reset`` as :class:`ProximityDetector`.
 #[pyclass(name = "ForceThresholdDetector", module = "grains._grains")]
 pub struct PyForceThresholdDetector {
-    inner: ForceThresholdDetector,
+    inner: Shared<ForceThresholdDetector>,
 }
 
 #[pymethods]
@@ -516,32 +518,32 @@ impl PyForceThresholdDetector {
     #[new]
     #[pyo3(signature = (*, threshold_n = 15.0, max_gap_s = Some(detector::DEFAULT_MAX_GAP_S)))]
     fn new(threshold_n: f64, max_gap_s: Option<f64>) -> PyResult<Self> {
-        Ok(Self { inner: ForceThresholdDetector::new(threshold_n, max_gap_s).py()? })
+        Ok(Self { inner: Shared::new(guarded(|| ForceThresholdDetector::new(threshold_n, max_gap_s).py())?) })
     }
     /// Scores one sample.
-    fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
-        Ok(PyDecision { inner: self.inner.push(t_s, fx, fy).py()? })
+    fn push(&self, py: Python<'_>, t_s: f64, fx: f64, fy: f64) -> PyResult<PyDecision> {
+        Ok(PyDecision { inner: self.inner.with(py, |d| d.push(t_s, fx, fy))?.py()? })
     }
     /// Replays whole arrays from a reset detector.
     fn run(
-        &mut self,
+        &self,
         py: Python<'_>,
         t_s: &Bound<'_, PyAny>,
         fx: &Bound<'_, PyAny>,
         fy: &Bound<'_, PyAny>,
     ) -> PyResult<PyRunResult> {
-        run_any(py, &mut self.inner, t_s, fx, fy)
+        run_any(py, &self.inner, t_s, fx, fy)
     }
     /// Forgets the stream.
-    fn reset(&mut self) {
-        self.inner.reset()
+    fn reset(&self, py: Python<'_>) -> PyResult<()> {
+        self.inner.with_cleared(py, |d| d.reset())
     }
     /// The threshold, N.
     #[getter]
     fn threshold_n(&self) -> f64 {
-        self.inner.threshold_n()
+        self.inner.read(|d| d.threshold_n())
     }
     fn __repr__(&self) -> String {
-        format!("ForceThresholdDetector(threshold_n={})", self.inner.threshold_n())
+        format!("ForceThresholdDetector(threshold_n={})", self.inner.read(|d| d.threshold_n()))
     }
 }

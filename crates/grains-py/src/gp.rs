@@ -1,6 +1,7 @@
 //! The fitted GP model behind `grains.GaussianProcess` (which holds the estimator API).
 
 use crate::conv::{array_1d, count, pair, vec_1d};
+use crate::errors::{catch, guarded, internal_error};
 use crate::errors::{invalid_input, IntoPy};
 use grains_core::gp::{Engine, FittedGp, GpConfig};
 use grains_core::kernel::Hyper;
@@ -113,7 +114,8 @@ impl PyFittedGp {
         let (t, y) = (vec_1d(t, "t")?, vec_1d(y, "y")?);
         let cfg = gp_config(gp, None, |h| GpConfig::new(h).py())?;
         let engine = cfg.engine;
-        let inner = py.detach(move || FittedGp::fit(&cfg, &t, &y, optimize, None)).py()?;
+        let inner =
+            py.detach(move || catch(|| FittedGp::fit(&cfg, &t, &y, optimize, None))).map_err(internal_error)?.py()?;
         Ok(Self { inner, engine })
     }
 
@@ -129,7 +131,7 @@ impl PyFittedGp {
         let mut mean = vec![0.0; ts.len()];
         let mut std = if return_std { Some(vec![0.0; ts.len()]) } else { None };
         let inner = &self.inner;
-        py.detach(|| inner.predict_into(&ts, &mut mean, std.as_deref_mut())).py()?;
+        py.detach(|| catch(|| inner.predict_into(&ts, &mut mean, std.as_deref_mut()))).map_err(internal_error)?.py()?;
         let mean = array_1d(py, mean);
         Ok(match std {
             Some(s) => PyTuple::new(py, [mean.into_any(), array_1d(py, s).into_any()])?.into_any(),
@@ -146,7 +148,7 @@ impl PyFittedGp {
         eval_gradient: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         let h = Hyper::from_theta(theta).py()?;
-        let (v, g) = self.inner.log_marginal_likelihood_at(&h, self.engine, eval_gradient).py()?;
+        let (v, g) = guarded(|| self.inner.log_marginal_likelihood_at(&h, self.engine, eval_gradient).py())?;
         Ok(match g {
             Some(g) => {
                 PyTuple::new(py, [v.into_pyobject(py)?.into_any(), PyArray1::from_slice(py, &g).into_any()])?.into_any()

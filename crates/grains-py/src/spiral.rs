@@ -2,6 +2,7 @@
 
 use crate::conv::{count, point, points_2d};
 use crate::errors::IntoPy;
+use crate::errors::{catch, guarded, internal_error};
 use grains_core::spiral::{self, SpiralTrajectory};
 use numpy::PyArray2;
 use pyo3::prelude::*;
@@ -78,7 +79,8 @@ impl PySpiral {
 
     /// eq:path_length_one_spiral: the chord sum of one loop cut into ``points_per_loop`` segments.
     fn discrete_loop_length_m(&self, points_per_loop: i64) -> PyResult<f64> {
-        self.inner.discrete_loop_length_m(count(points_per_loop, "points_per_loop")?).py()
+        let n = count(points_per_loop, "points_per_loop")?;
+        guarded(|| self.inner.discrete_loop_length_m(n).py())
     }
 
     /// Waypoints of eq:path_xi with ``points_per_loop`` segments per loop, an (N, 2) array.
@@ -114,7 +116,7 @@ impl PySpiral {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (s, e) = (point(start_xy, "start_xy")?, point(end_xy, "end_xy")?);
         let inner = self.inner.clone();
-        let pos = py.detach(move || inner.sample_positions(s, e)).py()?;
+        let pos = py.detach(move || catch(|| inner.sample_positions(s, e))).map_err(internal_error)?.py()?;
         points_2d(py, &pos)
     }
 

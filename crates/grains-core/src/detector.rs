@@ -546,7 +546,7 @@ impl DetectorConfig {
             check_positive("refit_budget_s", b)?;
         }
         let lo = self.gp.bounds.lower[crate::kernel::LENGTH_SCALE];
-        if !(lo >= MIN_LENGTH_SCALE_BOUND) {
+        if lo.is_nan() || lo < MIN_LENGTH_SCALE_BOUND {
             return Err(GrainsError::InvalidArgument {
                 name: "length_scale_bounds",
                 reason: format!(

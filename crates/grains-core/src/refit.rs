@@ -195,7 +195,7 @@ impl Refitter {
         if !self.armed {
             if let Some(limit) = self.unstable_window_mads {
                 let statistic = window_instability(window, self.gp.hyper.periodicity);
-                if !(statistic <= limit) {
+                if statistic.is_nan() || statistic > limit {
                     return Err(GrainsError::UnstableWindow { at_sample: n, statistic, limit });
                 }
             }

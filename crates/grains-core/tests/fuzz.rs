@@ -17,7 +17,10 @@ fn wild() -> impl Strategy<Value = f64> {
     ]
 }
 
-fn config() -> impl Strategy<Value = (f64, (f64, f64, f64, f64), usize, usize, usize, bool, [Option<f64>; 4], bool)> {
+/// threshold, hyperparameters, window, horizon, stride, optimize, optional settings, two-sided.
+type Settings = (f64, (f64, f64, f64, f64), usize, usize, usize, bool, [Option<f64>; 4], bool);
+
+fn config() -> impl Strategy<Value = Settings> {
     (
         wild(),
         (wild(), wild(), 1.0..200.0f64, wild()),

@@ -56,7 +56,7 @@ wrong = st.one_of(
 #: A bad value of any kind: NaN, ±Inf, zero, negative, tiny, huge (floats and ints beyond i64),
 #: or the wrong type.
 bad = st.one_of(st.sampled_from(SPECIAL_FLOATS), st.sampled_from(HUGE_INTS), st.integers(-(10**6), 0), wrong, floats)
-#: Without ints beyond a float's or an i64's range (for the filters: see the xfail test).
+#: Without ints beyond a float's or an i64's range (those are tested for the filters below).
 bad_in_range = st.one_of(st.sampled_from(SPECIAL_FLOATS), st.integers(-(2**63), 0), wrong, floats)
 anything = st.one_of(bad, st.integers(-5, 300))
 
@@ -329,7 +329,7 @@ def test_force_threshold_detector(kw, samples, run_args):
 
 # -- Zeroing, ButterworthLowPass ----------------------------------------------------------------
 # Their integer and float arguments stay within i64 and a float's range here: beyond them see
-# the xfail test below.
+# the test below.
 
 f64_sample = mostly(st.floats(-50, 50), bad_in_range)
 
@@ -378,12 +378,6 @@ def test_butterworth_low_pass(order, cutoff, rate, steady, xs, freq, arr):
     _run("ButterworthLowPass", steps)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=OverflowError,
-    reason="the filters' shim (filters.rs) still takes i64 and f64: an int beyond them is an OverflowError "
-    "there (conv::Int and conv::Float fix it; left to the Rust side)",
-)
 @pytest.mark.parametrize(
     "make",
     [

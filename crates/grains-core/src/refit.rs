@@ -103,11 +103,13 @@ pub(crate) struct Refitter {
 /// or outlier on a pattern of a few newtons scores in the tens to hundreds.
 pub const DEFAULT_UNSTABLE_WINDOW_MADS: f64 = 10.0;
 
-/// Widest running median [`window_instability`] takes (samples).
-const MAX_MEDIAN_WIDTH: usize = 127;
+/// Widest running median [`window_instability`] takes (samples): 65 s at 62.5 Hz, above every
+/// period of the paper's spirals (T = 125–439). The median must span a whole period, or it
+/// follows the force pattern and the pattern's own swing reads as a step.
+const MAX_MEDIAN_WIDTH: usize = 4095;
 
 /// How far a window is from stationary, in robust standard deviations: the running median over
-/// one force period (`period` samples, at most 127) is the local level of the force;
+/// one force period (`period` samples, at most 4095) is the local level of the force;
 /// the statistic is the larger of the largest |sample − level| (an outlier) and the range of the
 /// level away from the edges (a step or a drift), divided by 1.4826 × the median |sample − level|
 /// (the MAD: the pattern's and the noise's robust spread). 0 for fewer than 8 samples; ∞ if

@@ -4,8 +4,8 @@
 //! the meaning checks (order, cutoff below Nyquist, `n_still` ≥ 1, finite samples) live in
 //! the core constructors and methods.
 
-use crate::conv;
-use crate::errors::to_pyerr;
+use crate::conv::{self, Float, Int};
+use crate::errors::{catch, internal_error, to_pyerr};
 use grains_core::filter::{self, InitialState};
 use grains_core::GrainsError;
 use numpy::ndarray::Array2;
@@ -45,7 +45,8 @@ pub struct PyButterworthLowPass {
 impl PyButterworthLowPass {
     #[new]
     #[pyo3(signature = (*, order, cutoff_hz, sample_rate_hz, steady_state_start = false))]
-    fn new(order: i64, cutoff_hz: f64, sample_rate_hz: f64, steady_state_start: bool) -> PyResult<Self> {
+    fn new(order: Int, cutoff_hz: Float, sample_rate_hz: Float, steady_state_start: bool) -> PyResult<Self> {
+        let (order, cutoff_hz, sample_rate_hz) = (order.0, cutoff_hz.0, sample_rate_hz.0);
         let order = usize::try_from(order).map_err(|_| {
             to_pyerr(GrainsError::InvalidArgument {
                 name: "order",
@@ -99,13 +100,13 @@ impl PyButterworthLowPass {
     }
 
     /// The magnitude response at ``freq_hz`` (1 at DC, 1/sqrt(2) at ``cutoff_hz``).
-    fn gain_at_hz(&self, freq_hz: f64) -> f64 {
-        self.inner.gain_at_hz(freq_hz)
+    fn gain_at_hz(&self, freq_hz: Float) -> f64 {
+        self.inner.gain_at_hz(freq_hz.0)
     }
 
     /// Filters one sample and returns the filtered value.
-    fn process(&mut self, x: f64) -> PyResult<f64> {
-        self.inner.process(x).map_err(to_pyerr)
+    fn process(&mut self, x: Float) -> PyResult<f64> {
+        self.inner.process(x.0).map_err(to_pyerr)
     }
 
     /// Filters a 1-D array, continuing from the current state, and returns a new array.
@@ -115,7 +116,7 @@ impl PyButterworthLowPass {
     fn filter<'py>(&mut self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut data = conv::vec_1d(x, "x")?;
         let inner = &mut self.inner;
-        py.detach(|| inner.filter_in_place(&mut data)).map_err(to_pyerr)?;
+        py.detach(|| catch(|| inner.filter_in_place(&mut data))).map_err(internal_error)?.map_err(to_pyerr)?;
         Ok(data.into_pyarray(py))
     }
 
@@ -158,7 +159,8 @@ pub struct PyZeroing {
 impl PyZeroing {
     #[new]
     #[pyo3(signature = (*, n_still))]
-    fn new(n_still: i64) -> PyResult<Self> {
+    fn new(n_still: Int) -> PyResult<Self> {
+        let n_still = n_still.0;
         let n_still = usize::try_from(n_still).map_err(|_| {
             to_pyerr(GrainsError::InvalidArgument {
                 name: "n_still",
@@ -194,8 +196,8 @@ impl PyZeroing {
     }
 
     /// Takes one sample: None during the still period, else ``(fx - offset_x, fy - offset_y)``.
-    fn push(&mut self, fx: f64, fy: f64) -> PyResult<Option<(f64, f64)>> {
-        let out = self.inner.push([fx, fy]).map_err(to_pyerr)?;
+    fn push(&mut self, fx: Float, fy: Float) -> PyResult<Option<(f64, f64)>> {
+        let out = self.inner.push([fx.0, fy.0]).map_err(to_pyerr)?;
         Ok(out.map(|[x, y]| (x, y)))
     }
 
@@ -235,16 +237,20 @@ pub struct PyForcePipeline {
 #[pymethods]
 impl PyForcePipeline {
     #[new]
-    #[pyo3(signature = (*, n_still, order, cutoff_hz, sample_rate_hz = 62.5))]
-    fn new(n_still: i64, order: i64, cutoff_hz: f64, sample_rate_hz: f64) -> PyResult<Self> {
-        let (n_still, order) = (conv::count(n_still, "n_still")?, conv::count(order, "order")?);
+    #[pyo3(
+        signature = (*, n_still, order, cutoff_hz, sample_rate_hz = Float(62.5)),
+        text_signature = "(*, n_still, order, cutoff_hz, sample_rate_hz=62.5)"
+    )]
+    fn new(n_still: Int, order: Int, cutoff_hz: Float, sample_rate_hz: Float) -> PyResult<Self> {
+        let (n_still, order) = (n_still.count("n_still")?, order.count("order")?);
+        let (cutoff_hz, sample_rate_hz) = (cutoff_hz.0, sample_rate_hz.0);
         let inner = filter::ForcePipeline::force(n_still, order, cutoff_hz, sample_rate_hz).map_err(to_pyerr)?;
         Ok(Self { inner, settings: (n_still, order, cutoff_hz, sample_rate_hz) })
     }
 
     /// Takes one sample: None during the still period, else the zeroed, filtered (fx, fy).
-    fn push(&mut self, fx: f64, fy: f64) -> PyResult<Option<(f64, f64)>> {
-        self.inner.push_xy(fx, fy).map_err(to_pyerr)
+    fn push(&mut self, fx: Float, fy: Float) -> PyResult<Option<(f64, f64)>> {
+        self.inner.push_xy(fx.0, fy.0).map_err(to_pyerr)
     }
 
     /// Forgets the offset and the filter state.

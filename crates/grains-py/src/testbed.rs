@@ -3,6 +3,7 @@
 //! Private: users call `grains.testbed.GranularBed`, which wraps these. Bad input raises
 //! `grains._errors.InvalidInputError` (a `ValueError`); the long calls release the GIL.
 
+use crate::errors::{catch, internal_error};
 use grains_testbed as tb;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -207,7 +208,10 @@ impl PySettledBed {
         objects: &Bound<'_, PyList>,
     ) -> PyResult<Self> {
         let spec = valid_spec(py, material, size_m, fill_height_m, seed, objects)?;
-        let bed = py.detach(|| tb::SettledBed::settle(&spec)).map_err(|e| to_pyerr(py, e))?;
+        let bed = py
+            .detach(|| catch(|| tb::SettledBed::settle(&spec)))
+            .map_err(internal_error)?
+            .map_err(|e| to_pyerr(py, e))?;
         Ok(PySettledBed { inner: bed })
     }
 
@@ -263,7 +267,8 @@ impl PySettledBed {
             let d = o.cast::<PyDict>().map_err(|_| invalid(py, "each object must be a dict"))?;
             objs.push(object_from_dict(d)?);
         }
-        let bed = py.detach(|| self.inner.bury(&objs)).map_err(|e| to_pyerr(py, e))?;
+        let bed =
+            py.detach(|| catch(|| self.inner.bury(&objs))).map_err(internal_error)?.map_err(|e| to_pyerr(py, e))?;
         Ok(PySettledBed { inner: bed })
     }
 
@@ -360,14 +365,17 @@ impl PyProbeRun {
             ..tb::RunOptions::default()
         };
         let bed = bed.get();
-        let run = py.detach(|| tb::ProbeRun::new(&bed.inner, opts)).map_err(|e| to_pyerr(py, e))?;
+        let run = py
+            .detach(|| catch(|| tb::ProbeRun::new(&bed.inner, opts)))
+            .map_err(internal_error)?
+            .map_err(|e| to_pyerr(py, e))?;
         Ok(PyProbeRun { inner: run })
     }
 
     /// Moves the probe one sample to (x, y); returns (fx, fy, fz, gap_m, touching, dynamic_grains).
     fn advance(&mut self, py: Python<'_>, x: f64, y: f64) -> PyResult<(f64, f64, f64, f64, bool, usize)> {
         let inner = &mut self.inner;
-        let r = py.detach(|| inner.advance([x, y])).map_err(|e| to_pyerr(py, e))?;
+        let r = py.detach(|| catch(|| inner.advance([x, y]))).map_err(internal_error)?.map_err(|e| to_pyerr(py, e))?;
         Ok((r.force_n[0], r.force_n[1], r.force_z_n, r.gap_m, r.touching, r.dynamic_grains))
     }
 

@@ -10,28 +10,13 @@ import numpy as np
 import pytest
 
 import grains
-
-FS = 62.5
+from test_detector import detector
+from test_detector import stream as _stream
 
 
 def stream(n=900, period=80.0, seed=0, noise=0.05):
-    rng = np.random.default_rng(seed)
-    i = np.arange(n)
-    phase = 2 * np.pi * i / period
-    mag = 2.0 + 0.5 * np.sin(phase) + 0.2 * np.cos(2 * phase) + noise * rng.standard_normal(n)
-    return i / FS, mag * np.cos(phase), mag * np.sin(phase)
-
-
-def detector(**kw):
-    args = dict(
-        threshold=4.0,
-        period_samples=80.0,
-        window=400,
-        horizon=200,
-        gp=grains.GaussianProcess(variance=0.3, length_scale=1.0, noise_level=0.01),
-    )
-    args.update(kw)
-    return grains.ProximityDetector(**args)
+    """test_detector's stream without its ramp: the normal pattern alone."""
+    return _stream(n=n, period=period, ramp_at=10**9, seed=seed, noise=noise)
 
 
 def test_a_clean_stream_trips_no_check():

@@ -75,22 +75,10 @@ def _write_bag(path, kind, topics):
 
 def _detector_opts(tmp_path, window=440, horizon=220):
     """``--calibration FILE`` of a calibration for the generated stream (z̄ 3.9, T, M, M*)."""
-    from grains.calibration import Calibration
+    from test_rig_loop import _cal
 
     path = tmp_path / "generated.toml"
-    Calibration(
-        speed_fraction=0.2,
-        period_samples=T,
-        threshold=3.9,
-        material="generated",
-        circle_radius_m=0.02,
-        advance_m=0.01,
-        max_speed_m_s=0.08968,
-        sample_rate_hz=62.5,
-        window=window,
-        horizon=horizon,
-        pattern_loops=2.0,
-    ).save(path)
+    _cal(window=window, horizon=horizon).save(path)
     return ["--calibration", str(path)]
 
 

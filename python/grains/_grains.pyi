@@ -1,6 +1,6 @@
 # Type stubs of the private extension module grains._grains (kept in sync by
 # tests/test_docs.py::test_stubs_match_the_extension, which runs mypy.stubtest).
-from typing import Any, Literal, Self, final
+from typing import Any, Literal, Self, TypeAlias, final
 
 import numpy as np
 import numpy.typing as npt
@@ -24,6 +24,20 @@ __all__ = [
     "testbed_validate",
     "Zeroing",
 ]
+
+#: Why a latched stop was raised: a detection or a fault (``Decision.fault``).
+_AlarmReason: TypeAlias = Literal[
+    "z_score",
+    "force_limit",
+    "force_drop",
+    "gap",
+    "bad_sample",
+    "dead_sensor",
+    "stuck_sensor",
+    "unstable_window",
+    "model_fault",
+]
+
 DEFAULT_ALPHA: float
 
 @final
@@ -99,22 +113,7 @@ class Decision:
     @property
     def alarm_index(self) -> int | None: ...
     @property
-    def alarm_reason(
-        self,
-    ) -> (
-        Literal[
-            "z_score",
-            "force_limit",
-            "force_drop",
-            "gap",
-            "bad_sample",
-            "dead_sensor",
-            "stuck_sensor",
-            "unstable_window",
-            "model_fault",
-        ]
-        | None
-    ): ...
+    def alarm_reason(self) -> _AlarmReason | None: ...
     @property
     def fault(self) -> bool: ...
     @property
@@ -133,22 +132,7 @@ class RunResult:
     @property
     def stop_index(self) -> int | None: ...
     @property
-    def stop_reason(
-        self,
-    ) -> (
-        Literal[
-            "z_score",
-            "force_limit",
-            "force_drop",
-            "gap",
-            "bad_sample",
-            "dead_sensor",
-            "stuck_sensor",
-            "unstable_window",
-            "model_fault",
-        ]
-        | None
-    ): ...
+    def stop_reason(self) -> _AlarmReason | None: ...
 
 @final
 class ProximityDetector:

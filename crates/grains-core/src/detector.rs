@@ -184,8 +184,25 @@ impl StreamCheck {
         self.index += 1;
     }
 
+    /// [`StreamCheck::check`] with the gap check on while `alarm` is clear; a rejected sample
+    /// after the stream has begun latches its fault ([`AlarmReason::Gap`],
+    /// [`AlarmReason::BadSample`]) into `alarm` unless one is latched already.
+    pub(crate) fn check_latching(
+        &self,
+        t_s: f64,
+        fx: f64,
+        fy: f64,
+        alarm: &mut Option<(usize, AlarmReason)>,
+    ) -> Result<f64> {
+        self.check(t_s, fx, fy, alarm.is_none()).inspect_err(|e| {
+            if alarm.is_none() {
+                *alarm = self.fault_of(e);
+            }
+        })
+    }
+
     /// The fault a rejected sample latches: none before the stream has begun.
-    pub(crate) fn fault_of(&self, e: &GrainsError) -> Option<(usize, AlarmReason)> {
+    fn fault_of(&self, e: &GrainsError) -> Option<(usize, AlarmReason)> {
         if self.index == 0 {
             return None;
         }
@@ -294,15 +311,8 @@ impl Front {
     /// the latched alarm: after the stream has begun it is a fault ([`AlarmReason::Gap`],
     /// [`AlarmReason::BadSample`]).
     pub(crate) fn validate(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<(usize, f64)> {
-        match self.check.check(t_s, fx, fy, self.alarm.is_none()) {
-            Ok(raw) => Ok((self.check.index, raw)),
-            Err(e) => {
-                if self.alarm.is_none() {
-                    self.alarm = self.check.fault_of(&e);
-                }
-                Err(e)
-            }
-        }
+        let raw = self.check.check_latching(t_s, fx, fy, &mut self.alarm)?;
+        Ok((self.check.index, raw))
     }
 
     /// Latches `reason` at `index` unless an alarm is latched already.
@@ -310,6 +320,17 @@ impl Front {
         if self.alarm.is_none() {
             self.alarm = Some((index, reason));
         }
+    }
+
+    /// After a failed refit whose error is `error`: if the first window was refused
+    /// ([`GrainsError::UnstableWindow`]), the detector does not arm on it, so latch
+    /// [`AlarmReason::UnstableWindow`] at `index`. Returns whether it was refused.
+    pub(crate) fn latch_refused_window(&mut self, index: usize, error: Option<&GrainsError>) -> bool {
+        let refused = matches!(error, Some(GrainsError::UnstableWindow { .. }));
+        if refused {
+            self.latch(index, AlarmReason::UnstableWindow);
+        }
+        refused
     }
 
     /// Applies the hard force limit (to the raw force) and the preprocessing. `None`: a sample
@@ -730,9 +751,7 @@ impl ProximityDetector {
         let n = self.modeled;
         if self.refitter.schedule().is_due(n) && self.try_refit(n).is_err() {
             d.refit_failed = true;
-            if matches!(self.last_refit_error, Some(GrainsError::UnstableWindow { .. })) {
-                // The detector does not arm on this window: a latched stop.
-                self.front.latch(index, AlarmReason::UnstableWindow);
+            if self.front.latch_refused_window(index, self.last_refit_error.as_ref()) {
                 (d.alarm, d.state) = (self.front.alarm, State::Proximity);
             }
         }
@@ -853,15 +872,7 @@ impl ForceThresholdDetector {
     /// A rejected sample after the stream has begun is a latched fault, as in
     /// [`ProximityDetector`].
     pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
-        let force = match self.check.check(t_s, fx, fy, self.alarm.is_none()) {
-            Ok(f) => f,
-            Err(e) => {
-                if self.alarm.is_none() {
-                    self.alarm = self.check.fault_of(&e);
-                }
-                return Err(e);
-            }
-        };
+        let force = self.check.check_latching(t_s, fx, fy, &mut self.alarm)?;
         let index = self.check.index;
         if self.alarm.is_none() && force >= self.threshold_n {
             self.alarm = Some((index, AlarmReason::ForceLimit));

@@ -237,9 +237,8 @@ impl LiveDetector {
         let (index, raw) = self.front.validate(t_s, fx, fy)?;
         let k = self.modeled;
         let refit_failed = self.poll();
-        if refit_failed && matches!(self.last_refit_error, Some(GrainsError::UnstableWindow { .. })) {
-            // The first window was refused: the detector does not arm on it.
-            self.front.latch(index, AlarmReason::UnstableWindow);
+        if refit_failed {
+            self.front.latch_refused_window(index, self.last_refit_error.as_ref());
         }
         if self.retry_after.is_some_and(|n| k > n) {
             self.retry_after = None;

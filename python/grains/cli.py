@@ -307,6 +307,53 @@ def _cmd_results_page(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_validate_bed(args: argparse.Namespace) -> int:
+    import json
+
+    from grains.testbed import MATERIALS
+    from grains.testbed import validation as V
+
+    profile = V.QUICK if args.quick else V.FULL
+    out = Path(args.out)
+    folder = out.with_suffix("")  # docs/testbed-validation/ beside docs/testbed-validation.md
+    materials = args.material or list(MATERIALS)
+    for m in materials:
+        if m not in MATERIALS:
+            raise grains.InvalidInputError(f"unknown material {m!r}; choose from {', '.join(MATERIALS)}")
+    if not args.check:
+        folder.mkdir(parents=True, exist_ok=True)
+        for m in materials:
+            part = folder / f"{m}.json"
+            if part.exists() and not args.force:
+                print(f"{m}: measured already ({part}); --force measures it again")
+                continue
+            say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+            checks = V.run(m, profile, only=args.only.split(",") if args.only else None, log=say)
+            doc = {"profile": profile.name, "material": m, "settings": V.engine_settings(), "checks": V.as_dicts(checks)}
+            part.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    parts = {}
+    for m in MATERIALS:
+        part = folder / f"{m}.json"
+        if part.exists():
+            try:
+                parts[m] = json.loads(part.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+                raise grains.InvalidInputError(f"cannot read {part}: {e}") from None
+    text = V.render_from_dicts(parts)
+    if args.check:
+        old = out.read_text(encoding="utf-8") if out.exists() else ""
+        if old != text:
+            print(f"{out}: out of date; run grains validate-bed", file=sys.stderr)
+            return EXIT_USER_ERROR
+        print(f"{out}: up to date")
+        return EXIT_OK
+    out.write_text(text, encoding="utf-8")
+    n = sum(1 for d in parts.values() for c in d["checks"] if c["passed"])
+    total = sum(len(d["checks"]) for d in parts.values())
+    print(f"{out}: {n} of {total} checks within their band ({', '.join(parts)})")
+    return EXIT_OK
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     print(f"grains {grains.__version__}; test bed: {'yes' if _has_testbed() else 'no'}")
     print(f"shipped calibrations: {', '.join(grains.Calibration.shipped_materials()) or 'none'}")
@@ -482,6 +529,22 @@ def _parser() -> argparse.ArgumentParser:
     rpg.add_argument("summary", nargs="?", help="the study's summary.json (default: results/summary.json beside it)")
     rpg.add_argument("--check", action="store_true", help="only check: exit 2 if the page is out of date")
     rpg.set_defaults(func=_cmd_results_page)
+
+    vb = sub.add_parser(
+        "validate-bed",
+        help="measure the test bed against granular physics and write docs/testbed-validation.md",
+        description="Runs the bed's validation checks (angle of repose, packing, drag, convergence, wedge, "
+        "fluctuation, force near a cylinder) per material, stores each material's figures in a JSON file "
+        "beside the page (a material measured already is skipped: the run is resumable) and writes the page.",
+    )
+    vb.add_argument("--material", action="append", help="a preset (repeatable; default all four)")
+    vb.add_argument("--out", default="docs/testbed-validation.md", help="the page (default docs/testbed-validation.md)")
+    vb.add_argument("--quick", action="store_true", help="the short profile (CI): shorter drags, one packing")
+    vb.add_argument("--only", help="comma-separated check names (default all)")
+    vb.add_argument("--force", action="store_true", help="measure materials measured already again")
+    vb.add_argument("--check", action="store_true", help="only check that the page matches its JSON files")
+    vb.add_argument("--quiet", action="store_true", help="no progress output")
+    vb.set_defaults(func=_cmd_validate_bed)
 
     i = sub.add_parser("info", help="print the version, the build and the shipped calibrations")
     i.set_defaults(func=_cmd_info)

@@ -48,6 +48,8 @@ fn get_opt<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) ->
 
 fn material_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::Material> {
     let aspect: Option<f64> = get_opt(d, "clump_aspect")?;
+    let angular: Option<(u32, u32)> = get_opt(d, "angular_spheres")?;
+    let roundness: Option<f64> = get_opt(d, "roundness")?;
     Ok(tb::Material {
         name: get(d, "name")?,
         grain_diameter_m: get(d, "grain_diameter_m")?,
@@ -56,9 +58,12 @@ fn material_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::Material> {
         friction: get(d, "friction")?,
         restitution: get(d, "restitution")?,
         angular_damping: get(d, "angular_damping")?,
-        shape: match aspect {
-            None => tb::GrainShape::Sphere,
-            Some(aspect) => tb::GrainShape::Clump { aspect },
+        shape: match (angular, aspect) {
+            (Some((min_spheres, max_spheres)), _) => {
+                tb::GrainShape::Angular { min_spheres, max_spheres, roundness: roundness.unwrap_or(0.6) }
+            }
+            (None, None) => tb::GrainShape::Sphere,
+            (None, Some(aspect)) => tb::GrainShape::Clump { aspect },
         },
         coarse_grain_factor: get(d, "coarse_grain_factor")?,
     })
@@ -73,9 +78,16 @@ fn material_to_dict<'py>(py: Python<'py>, m: &tb::Material) -> PyResult<Bound<'p
     d.set_item("friction", m.friction)?;
     d.set_item("restitution", m.restitution)?;
     d.set_item("angular_damping", m.angular_damping)?;
+    d.set_item("clump_aspect", py.None())?;
+    d.set_item("angular_spheres", py.None())?;
+    d.set_item("roundness", py.None())?;
     match m.shape {
-        tb::GrainShape::Sphere => d.set_item("clump_aspect", py.None())?,
+        tb::GrainShape::Sphere => {}
         tb::GrainShape::Clump { aspect } => d.set_item("clump_aspect", aspect)?,
+        tb::GrainShape::Angular { min_spheres, max_spheres, roundness } => {
+            d.set_item("angular_spheres", (min_spheres, max_spheres))?;
+            d.set_item("roundness", roundness)?;
+        }
     }
     d.set_item("coarse_grain_factor", m.coarse_grain_factor)?;
     Ok(d)
@@ -138,6 +150,10 @@ fn testbed_constants<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("quench_every", s.quench_every)?;
     d.set_item("contact_hz", s.contact_hz)?;
     d.set_item("static_contact_hz", s.static_contact_hz)?;
+    d.set_item("contact_damping_ratio", s.contact_damping_ratio)?;
+    d.set_item("max_corrective_velocity_m_s", s.max_corrective_velocity_m_s)?;
+    d.set_item("max_omega_h", tb::MAX_OMEGA_H)?;
+    d.set_item("shape_library_size", tb::SHAPE_LIBRARY_SIZE)?;
     d.set_item("max_settle_steps", s.max_settle_steps)?;
     d.set_item("settle_speed_m_s", s.settle_speed_m_s)?;
     Ok(d)
@@ -145,7 +161,7 @@ fn testbed_constants<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
 
 /// Checks a bed spec without settling it (raises InvalidInputError).
 #[pyfunction]
-#[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects))]
+#[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects, sim = None))]
 fn testbed_validate(
     py: Python<'_>,
     material: &Bound<'_, PyDict>,
@@ -153,8 +169,35 @@ fn testbed_validate(
     fill_height_m: f64,
     seed: u64,
     objects: &Bound<'_, PyList>,
+    sim: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<()> {
-    valid_spec(py, material, size_m, fill_height_m, seed, objects).map(|_| ())
+    valid_spec(py, material, size_m, fill_height_m, seed, objects, sim).map(|_| ())
+}
+
+/// The default engine settings with the entries of `d` (keys as in `testbed_constants`)
+/// replaced; an unknown key is an error.
+fn sim_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<tb::SimSettings> {
+    let mut s = tb::SimSettings::default();
+    let Some(d) = d else { return Ok(s) };
+    for (k, _) in d.iter() {
+        let k: String = k.extract().map_err(|_| invalid(d.py(), "sim keys must be strings"))?;
+        match k.as_str() {
+            "dt_s" => s.dt_s = get(d, &k)?,
+            "substeps" => s.substeps = get(d, &k)?,
+            "settle_dt_s" => s.settle_dt_s = get(d, &k)?,
+            "settle_substeps" => s.settle_substeps = get(d, &k)?,
+            "prediction_distance" => s.prediction_distance = get(d, &k)?,
+            "contact_hz" => s.contact_hz = get(d, &k)?,
+            "static_contact_hz" => s.static_contact_hz = get(d, &k)?,
+            "contact_damping_ratio" => s.contact_damping_ratio = get(d, &k)?,
+            "max_corrective_velocity_m_s" => s.max_corrective_velocity_m_s = get(d, &k)?,
+            "max_settle_steps" => s.max_settle_steps = get(d, &k)?,
+            "settle_speed_m_s" => s.settle_speed_m_s = get(d, &k)?,
+            "quench_every" => s.quench_every = get(d, &k)?,
+            other => return Err(invalid(d.py(), format!("unknown sim setting {other:?}"))),
+        }
+    }
+    Ok(s)
 }
 
 /// A poured and settled granular bed (private; see ``grains.testbed.GranularBed``).
@@ -169,6 +212,7 @@ fn spec_from(
     fill_height_m: f64,
     seed: u64,
     objects: &Bound<'_, PyList>,
+    sim: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<tb::BedSpec> {
     let material = material_from_dict(material)?;
     let mut objs = Vec::new();
@@ -176,7 +220,7 @@ fn spec_from(
         let d = o.cast::<PyDict>().map_err(|_| invalid(objects.py(), "each object must be a dict"))?;
         objs.push(object_from_dict(d)?);
     }
-    Ok(tb::BedSpec { material, size_m, fill_height_m, seed, objects: objs, sim: tb::SimSettings::default() })
+    Ok(tb::BedSpec { material, size_m, fill_height_m, seed, objects: objs, sim: sim_from(sim)? })
 }
 
 /// [`spec_from`], then the core's validation of the whole spec.
@@ -187,8 +231,9 @@ fn valid_spec(
     fill_height_m: f64,
     seed: u64,
     objects: &Bound<'_, PyList>,
+    sim: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<tb::BedSpec> {
-    let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
+    let spec = spec_from(material, size_m, fill_height_m, seed, objects, sim)?;
     spec.validate().map_err(|e| to_pyerr(py, e))?;
     Ok(spec)
 }
@@ -198,7 +243,7 @@ impl PySettledBed {
     /// Pours and settles a bed (releases the GIL; tens of seconds for tens of thousands of
     /// grains).
     #[staticmethod]
-    #[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects))]
+    #[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects, sim = None))]
     fn settle(
         py: Python<'_>,
         material: &Bound<'_, PyDict>,
@@ -206,8 +251,9 @@ impl PySettledBed {
         fill_height_m: f64,
         seed: u64,
         objects: &Bound<'_, PyList>,
+        sim: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = valid_spec(py, material, size_m, fill_height_m, seed, objects)?;
+        let spec = valid_spec(py, material, size_m, fill_height_m, seed, objects, sim)?;
         let bed = py
             .detach(|| catch(|| tb::SettledBed::settle(&spec)))
             .map_err(internal_error)?
@@ -218,7 +264,7 @@ impl PySettledBed {
     /// A bed from cached grains: positions (N, 3), rotations (N, 4) as (x, y, z, w) and
     /// diameters (N,), float32 or float64.
     #[staticmethod]
-    #[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects, positions, rotations, diameters, settle_steps, final_max_speed_m_s))]
+    #[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects, positions, rotations, diameters, settle_steps, final_max_speed_m_s, shapes = None, sim = None))]
     #[allow(clippy::too_many_arguments)]
     fn from_grains(
         py: Python<'_>,
@@ -232,10 +278,23 @@ impl PySettledBed {
         diameters: PyReadonlyArray1<'_, f64>,
         settle_steps: usize,
         final_max_speed_m_s: f64,
+        shapes: Option<PyReadonlyArray1<'_, i64>>,
+        sim: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = spec_from(material, size_m, fill_height_m, seed, objects)?;
+        let spec = spec_from(material, size_m, fill_height_m, seed, objects, sim)?;
         let (p, r, d) = (positions.as_array(), rotations.as_array(), diameters.as_array());
         let n = d.len();
+        let n_shapes = spec.material.shapes().len() as i64;
+        let shape_ids: Vec<u16> = match &shapes {
+            None => vec![0; n],
+            Some(a) => {
+                let a = a.as_array();
+                if a.len() != n || a.iter().any(|&k| !(0..n_shapes).contains(&k)) {
+                    return Err(invalid(py, format!("shapes must be (N,) integers in [0, {n_shapes})")));
+                }
+                a.iter().map(|&k| k as u16).collect()
+            }
+        };
         if p.shape() != [n, 3] || r.shape() != [n, 4] {
             return Err(invalid(
                 py,
@@ -251,6 +310,7 @@ impl PySettledBed {
                 position: [p[[i, 0]] as f32, p[[i, 1]] as f32, p[[i, 2]] as f32],
                 rotation: [r[[i, 0]] as f32, r[[i, 1]] as f32, r[[i, 2]] as f32, r[[i, 3]] as f32],
                 diameter: d[i] as f32,
+                shape: shape_ids[i],
             })
             .collect();
         let bed = tb::SettledBed::from_grains(&spec, grains, settle_steps, final_max_speed_m_s)
@@ -284,6 +344,48 @@ impl PySettledBed {
         let r = Array2::from_shape_fn((n, 4), |(i, j)| g[i].rotation[j] as f64);
         let d: Vec<f64> = g.iter().map(|x| x.diameter as f64).collect();
         (p.into_pyarray(py), r.into_pyarray(py), PyArray1::from_vec(py, d))
+    }
+
+    /// Index of each grain's shape in its material's shape library, (N,) int64.
+    fn shapes<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        PyArray1::from_vec(py, self.inner.grains.iter().map(|g| g.shape as i64).collect())
+    }
+
+    /// Solid volume of each grain, (N,) m^3.
+    fn grain_volumes<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.spec.material.grain_volumes(&self.inner.grains))
+    }
+
+    /// This bed, grain for grain, probed with other engine settings (`sim`: keys as in
+    /// `testbed_constants`, the rest default).
+    fn with_sim(&self, py: Python<'_>, sim: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let s = sim_from(Some(sim))?;
+        Ok(PySettledBed { inner: self.inner.with_sim(s).map_err(|e| to_pyerr(py, e))? })
+    }
+
+    /// The slump test: the +x wall taken away, the grains flow out `run_out_m` over a rough
+    /// floor; returns (positions (N, 3) at rest, steps, final 99.5th-percentile speed)
+    /// (releases the GIL).
+    #[allow(clippy::type_complexity)]
+    fn slump<'py>(
+        &self,
+        py: Python<'py>,
+        run_out_m: f64,
+        max_steps: usize,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, usize, f64)> {
+        let r = py
+            .detach(|| catch(|| self.inner.slump(run_out_m, max_steps)))
+            .map_err(internal_error)?
+            .map_err(|e| to_pyerr(py, e))?;
+        let g = &r.grains;
+        let p = Array2::from_shape_fn((g.len(), 3), |(i, j)| g[i].position[j] as f64);
+        Ok((p.into_pyarray(py), r.steps, r.final_max_speed_m_s))
+    }
+
+    /// (mean, largest) overlap of touching spheres of different grains over the mean grain
+    /// diameter, and the number of touching pairs.
+    fn overlap_stats(&self) -> (f64, f64, usize) {
+        self.inner.overlap_stats()
     }
 
     /// Number of grains.
@@ -383,6 +485,11 @@ impl PyProbeRun {
     fn grain_positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let g = self.inner.grain_positions();
         Array2::from_shape_fn((g.len(), 3), |(i, j)| g[i][j] as f64).into_pyarray(py)
+    }
+
+    /// Current grain speeds (N,), m/s (0 for frozen grains).
+    fn grain_speeds<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.grain_speeds().into_iter().map(f64::from).collect())
     }
 
     /// Grain centres at the start of the run (N, 3), m.

@@ -18,8 +18,10 @@ pub mod object;
 pub mod rng;
 
 pub use bed::probe::{ProbeRun, RunOptions, SampleReading};
-pub use bed::{BedSpec, Grain, SettledBed, SimSettings, PROBE_DIAMETER_M, PROBE_LENGTH_M, SAMPLE_RATE_HZ};
-pub use material::{GrainShape, Material};
+pub use bed::{
+    BedSpec, Grain, SettledBed, SimSettings, Slump, MAX_OMEGA_H, PROBE_DIAMETER_M, PROBE_LENGTH_M, SAMPLE_RATE_HZ,
+};
+pub use material::{ClumpShape, GrainShape, Material, SHAPE_LIBRARY_SIZE};
 pub use object::{ObjectShape, ObjectSpec, PlacedObject};
 
 /// Everything that can go wrong building or driving a bed: bad input, or an interruption.

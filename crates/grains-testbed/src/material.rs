@@ -1,9 +1,10 @@
 //! Material presets for the paper's four granules (Sec. *Proximity Sensing in Various GMs*).
 //!
-//! Rapier has no rolling resistance: `angular_damping` stands in for it (DESIGN.md, "The test
-//! bed"). Sizes marked *coarse-grained* are scaled up from the real granule so that the bed
+//! Rapier has no rolling resistance: the grains' shapes give it (angular clumps for sand and
+//! cat litter, elongated clumps for the seeds), as the corners of real grains do. Sizes marked *coarse-grained* are scaled up from the real granule so that the bed
 //! holds thousands rather than millions of grains; `coarse_grain_factor` says by how much.
 
+use crate::rng::SplitMix64;
 use crate::TestbedError;
 
 /// The shape of one grain.
@@ -17,7 +18,34 @@ pub enum GrainShape {
         /// Length over width, >= 1.
         aspect: f64,
     },
+    /// An angular grain: a rigid clump of `min_spheres..=max_spheres` overlapping spheres of
+    /// diameter `roundness` x d whose centres lie (1 - roundness) d / 2 from the grain's centre
+    /// in well-spread random directions, so every clump fits a sphere of diameter d. The
+    /// shapes are drawn once per material from a fixed seed ([`Material::shapes`]); each grain
+    /// picks one of them. Rapier has no rolling resistance: the lobes of a clump give it, as the
+    /// corners of a real grain do.
+    Angular {
+        /// Fewest spheres in a clump, >= 2.
+        min_spheres: u32,
+        /// Most spheres in a clump, <= 6.
+        max_spheres: u32,
+        /// Sphere diameter over the grain's size, in [0.4, 0.9]: lower is more angular.
+        roundness: f64,
+    },
 }
+
+/// One grain shape at unit size: the spheres of a clump (centre, radius) for a grain of size 1
+/// (the diameter `d` of [`Grain`](crate::Grain) scales it), and its solid volume at size 1.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClumpShape {
+    /// (centre, radius) of each sphere, in units of the grain size.
+    pub balls: Vec<([f64; 3], f64)>,
+    /// Solid volume of the union of the spheres at size 1.
+    pub volume: f64,
+}
+
+/// How many shapes a material with [`GrainShape::Angular`] draws ([`Material::shapes`]).
+pub const SHAPE_LIBRARY_SIZE: usize = 32;
 
 /// A granular material: what a grain is made of and how big it is.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,18 +74,24 @@ impl Material {
     /// The names of the presets, in the paper's order.
     pub const PRESETS: [&'static str; 4] = ["sand", "cat_litter", "cassia_seed", "soybean"];
 
-    /// A preset by name.
+    /// A preset by name. Each preset beside the real granule (the measured figures are in
+    /// `docs/testbed-validation.md`):
     ///
-    /// * `sand`: silica, real diameter 0.5–1.6 mm (median ≈ 1 mm). **Coarse-grained ×5**: the
-    ///   bed simulates 5 mm grains (±15 %). Rough and angular: friction 0.6, strong angular
-    ///   damping. Density 2650 kg/m³ (quartz).
-    /// * `cat_litter`: clay granules, real 3–4 mm. **Coarse-grained ×1.6**: 5.5 mm (±15 %). Very
-    ///   rough: friction 0.7, strong angular damping. Density 1200 kg/m³ (porous clay).
-    /// * `cassia_seed`: real 3.5 mm × 2.5 mm, smooth, elongated. **Coarse-grained ×1.6**: a
-    ///   clump of two 4 mm spheres, 5.6 mm long (aspect 1.4). Smooth: friction 0.3, weak angular
-    ///   damping. Density 1300 kg/m³.
-    /// * `soybean`: real 6.5 mm, smooth and round, **true size** (factor 1): 6.5 mm (±8 %),
-    ///   friction 0.25, weak angular damping. Density 1200 kg/m³.
+    /// * `sand`: silica, real 0.5–1.6 mm (median ≈ 1 mm), angular, repose 30–35°.
+    ///   **Coarse-grained ×5**: angular clumps of 3–4 spheres of 0.5 × the grain size, 5 mm
+    ///   (±15 %); friction 0.6; 2650 kg/m³ (quartz).
+    /// * `cat_litter`: clay granules, real 3–4 mm, rough and irregular, repose 33–40°.
+    ///   **Coarse-grained ×1.6**: angular clumps of 3–4 spheres (roundness 0.5), 5.5 mm (±15 %);
+    ///   friction 0.9 (rough clay); 1200 kg/m³ (porous clay).
+    /// * `cassia_seed`: real 3.5 mm × 2.5 mm, smooth, elongated, repose 25–30°.
+    ///   **Coarse-grained ×1.6**: two-sphere clumps 4 mm wide, 6.4 mm long (aspect 1.6); friction
+    ///   0.4; 1300 kg/m³.
+    /// * `soybean`: real ≈ 6–7 mm, slightly oblate, smooth, repose 23–29°, **true size**:
+    ///   two-sphere clumps 6 mm wide (±12 %), aspect 1.25 (near-spherical); friction 0.4;
+    ///   1200 kg/m³.
+    ///
+    /// Angular damping (0.5 s⁻¹) only drains the last rattling; the grains' shape, not a damping,
+    /// gives their resistance to rolling.
     pub fn preset(name: &str) -> Result<Material, TestbedError> {
         let m = match name {
             "sand" => Material {
@@ -67,8 +101,8 @@ impl Material {
                 density_kg_m3: 2650.0,
                 friction: 0.6,
                 restitution: 0.1,
-                angular_damping: 5.0,
-                shape: GrainShape::Sphere,
+                angular_damping: 0.5,
+                shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5 },
                 coarse_grain_factor: 5.0,
             },
             "cat_litter" => Material {
@@ -76,32 +110,32 @@ impl Material {
                 grain_diameter_m: 0.0055,
                 diameter_spread: 0.15,
                 density_kg_m3: 1200.0,
-                friction: 0.7,
+                friction: 0.9,
                 restitution: 0.1,
-                angular_damping: 5.0,
-                shape: GrainShape::Sphere,
+                angular_damping: 0.5,
+                shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5 },
                 coarse_grain_factor: 1.6,
             },
             "cassia_seed" => Material {
                 name: name.into(),
                 grain_diameter_m: 0.004,
-                diameter_spread: 0.08,
+                diameter_spread: 0.10,
                 density_kg_m3: 1300.0,
-                friction: 0.3,
+                friction: 0.4,
                 restitution: 0.1,
-                angular_damping: 1.0,
-                shape: GrainShape::Clump { aspect: 1.4 },
+                angular_damping: 0.5,
+                shape: GrainShape::Clump { aspect: 1.6 },
                 coarse_grain_factor: 1.6,
             },
             "soybean" => Material {
                 name: name.into(),
-                grain_diameter_m: 0.0065,
-                diameter_spread: 0.08,
+                grain_diameter_m: 0.006,
+                diameter_spread: 0.12,
                 density_kg_m3: 1200.0,
-                friction: 0.25,
+                friction: 0.4,
                 restitution: 0.1,
                 angular_damping: 0.5,
-                shape: GrainShape::Sphere,
+                shape: GrainShape::Clump { aspect: 1.25 },
                 coarse_grain_factor: 1.0,
             },
             other => return Err(TestbedError::UnknownMaterial { name: other.to_string() }),
@@ -130,19 +164,59 @@ impl Material {
         if !(self.angular_damping.is_finite() && self.angular_damping >= 0.0) {
             return bad("angular_damping must be >= 0");
         }
-        if let GrainShape::Clump { aspect } = self.shape {
-            if !(aspect.is_finite() && (1.0..=3.0).contains(&aspect)) {
-                return bad("clump aspect must be in [1, 3]");
+        match self.shape {
+            GrainShape::Sphere => {}
+            GrainShape::Clump { aspect } => {
+                if !(aspect.is_finite() && (1.0..=3.0).contains(&aspect)) {
+                    return bad("clump aspect must be in [1, 3]");
+                }
+            }
+            GrainShape::Angular { min_spheres, max_spheres, roundness } => {
+                if !(2 <= min_spheres && min_spheres <= max_spheres && max_spheres <= 6) {
+                    return bad("angular grains need 2 <= min_spheres <= max_spheres <= 6");
+                }
+                if !(roundness.is_finite() && (0.4..=0.9).contains(&roundness)) {
+                    return bad("angular roundness must be in [0.4, 0.9]");
+                }
             }
         }
         Ok(())
     }
 
-    /// Solid volume of a grain of diameter `d`, m^3.
+    /// The grain shapes of this material at unit size: one for spheres and two-sphere clumps,
+    /// [`SHAPE_LIBRARY_SIZE`] random clumps for angular grains. Deterministic: the same
+    /// material always gives the same shapes (a fixed seed, not the bed's).
+    pub fn shapes(&self) -> Vec<ClumpShape> {
+        match self.shape {
+            GrainShape::Sphere => vec![ClumpShape { balls: vec![([0.0; 3], 0.5)], volume: std::f64::consts::PI / 6.0 }],
+            GrainShape::Clump { aspect } => {
+                let s = (aspect - 1.0) / 2.0;
+                vec![ClumpShape {
+                    balls: vec![([-s, 0.0, 0.0], 0.5), ([s, 0.0, 0.0], 0.5)],
+                    volume: self.grain_volume(1.0),
+                }]
+            }
+            GrainShape::Angular { min_spheres, max_spheres, roundness } => {
+                let mut rng = SplitMix64::new(0x5EED_C1A5, 3);
+                (0..SHAPE_LIBRARY_SIZE)
+                    .map(|_| {
+                        let k = min_spheres + (rng.next_u64() % (max_spheres - min_spheres + 1) as u64) as u32;
+                        angular_clump(&mut rng, k as usize, roundness)
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// Mean solid volume of a grain of diameter `d`, m^3 (over the shapes for angular grains).
     pub fn grain_volume(&self, d: f64) -> f64 {
         let ball = std::f64::consts::PI / 6.0 * d * d * d;
         match self.shape {
             GrainShape::Sphere => ball,
+            GrainShape::Angular { .. } => {
+                let shapes = self.shapes();
+                shapes.iter().map(|s| s.volume).sum::<f64>() / shapes.len() as f64 * d * d * d
+            }
             GrainShape::Clump { aspect } => {
                 // Two balls of radius r whose centres are s apart: 2 V - lens (s < 2r).
                 let r = d / 2.0;
@@ -153,13 +227,75 @@ impl Material {
         }
     }
 
+    /// Solid volume of each of `grains`, m^3 (its shape's volume at its size).
+    pub fn grain_volumes(&self, grains: &[crate::Grain]) -> Vec<f64> {
+        let shapes = self.shapes();
+        grains
+            .iter()
+            .map(|g| shapes[(g.shape as usize).min(shapes.len() - 1)].volume * (g.diameter as f64).powi(3))
+            .collect()
+    }
+
     /// Largest extent of a grain of diameter `d`, m.
     pub fn grain_length(&self, d: f64) -> f64 {
         match self.shape {
             GrainShape::Sphere => d,
             GrainShape::Clump { aspect } => aspect * d,
+            GrainShape::Angular { .. } => d,
         }
     }
+}
+
+/// A random clump of `k` spheres of diameter `roundness` whose centres lie (1 - roundness) / 2
+/// from the origin in directions at least 60° apart (drawn by rejection; the last draw is kept
+/// after 1000 tries), recentred on the centroid of the sphere centres and scaled back into the
+/// unit sphere if that pushed it out. Its volume is a
+/// Monte Carlo estimate over 20 000 points (0.4 % standard error).
+fn angular_clump(rng: &mut SplitMix64, k: usize, roundness: f64) -> ClumpShape {
+    let r = roundness / 2.0;
+    let reach = 0.5 - r;
+    let unit = |rng: &mut SplitMix64| loop {
+        let v = [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)];
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if n > 1e-3 && n <= 1.0 {
+            return [v[0] / n, v[1] / n, v[2] / n];
+        }
+    };
+    let min_cos = 0.5; // 60°
+    let mut dirs: Vec<[f64; 3]> = Vec::new();
+    for _ in 0..1000 {
+        dirs = (0..k).map(|_| unit(rng)).collect();
+        let spread = (0..k).all(|i| {
+            (i + 1..k).all(|j| dirs[i][0] * dirs[j][0] + dirs[i][1] * dirs[j][1] + dirs[i][2] * dirs[j][2] < min_cos)
+        });
+        if spread {
+            break;
+        }
+    }
+    let mut centres: Vec<[f64; 3]> = dirs.iter().map(|u| [u[0] * reach, u[1] * reach, u[2] * reach]).collect();
+    let mut c = [0.0; 3];
+    for p in &centres {
+        for a in 0..3 {
+            c[a] += p[a] / k as f64;
+        }
+    }
+    for p in &mut centres {
+        for a in 0..3 {
+            p[a] -= c[a];
+        }
+    }
+    // Recentring may push a sphere past the unit grain's bounding sphere: scale back into it.
+    let bound = centres.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() + r).fold(0.0, f64::max);
+    let s = if bound > 0.5 { 0.5 / bound } else { 1.0 };
+    let balls: Vec<([f64; 3], f64)> = centres.into_iter().map(|p| ([p[0] * s, p[1] * s, p[2] * s], r * s)).collect();
+    let n = 20_000;
+    let inside = (0..n)
+        .filter(|_| {
+            let q = [rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), rng.range(-0.5, 0.5)];
+            balls.iter().any(|(p, r)| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2) <= r * r)
+        })
+        .count();
+    ClumpShape { balls, volume: inside as f64 / n as f64 }
 }
 
 #[cfg(test)]
@@ -172,6 +308,39 @@ mod tests {
             Material::preset(name).unwrap().validate().unwrap();
         }
         assert!(matches!(Material::preset("gravel"), Err(TestbedError::UnknownMaterial { .. })));
+    }
+
+    #[test]
+    fn angular_shapes_are_seeded_fit_their_size_and_have_plausible_volumes() {
+        let m = Material::preset("sand").unwrap();
+        let shapes = m.shapes();
+        assert_eq!(shapes.len(), SHAPE_LIBRARY_SIZE);
+        assert_eq!(shapes, m.shapes(), "the library is the same every time");
+        let GrainShape::Angular { min_spheres, max_spheres, .. } = m.shape else { panic!("sand is angular") };
+        let mut counts = std::collections::BTreeSet::new();
+        for s in &shapes {
+            counts.insert(s.balls.len());
+            assert!((min_spheres as usize..=max_spheres as usize).contains(&s.balls.len()));
+            for (p, r) in &s.balls {
+                let reach = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() + r;
+                assert!(reach <= 0.5 + 1e-9, "a sphere reaches {reach} > 0.5");
+            }
+            // The union is at least the largest ball and at most their sum, and well below a
+            // sphere of the grain's size (lobed, not round).
+            let ball = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+            let largest = s.balls.iter().map(|(_, r)| ball(*r)).fold(0.0, f64::max);
+            let sum: f64 = s.balls.iter().map(|(_, r)| ball(*r)).sum();
+            assert!(s.volume > 0.95 * largest && s.volume < sum, "{} vs {largest}, {sum}", s.volume);
+            assert!(s.volume < 0.8 * ball(0.5));
+        }
+        assert!(counts.len() > 1, "both 3- and 4-sphere clumps are drawn: {counts:?}");
+        // Distinct shapes.
+        assert!(shapes.windows(2).all(|w| w[0] != w[1]));
+        let bad =
+            Material { shape: GrainShape::Angular { min_spheres: 1, max_spheres: 4, roundness: 0.5 }, ..m.clone() };
+        assert!(bad.validate().is_err());
+        let bad = Material { shape: GrainShape::Angular { min_spheres: 2, max_spheres: 4, roundness: 0.2 }, ..m };
+        assert!(bad.validate().is_err());
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Determinism golden: a tiny bed poured and settled with a fixed seed around a fixed cylinder,
 //! a heavy box buried in it, and a short probe run past the box with sensor noise. The hashes
-//! of every grain, every force sample and the run's counters were recorded on the code before
-//! `bed.rs` was split into modules; any change to the physics, or to the order of its
+//! of every grain, every force sample and the run's counters were recorded on the bed of angular
+//! grains with soft contacts (issue 11); any change to the physics, or to the order of its
 //! floating-point operations, changes them.
 //!
 //! The hashes are of the exact bits, so they hold for one platform's floating point and libm
@@ -42,6 +42,7 @@ fn hash_grains(grains: &[Grain]) -> u64 {
     for g in grains {
         g.position.iter().chain(&g.rotation).for_each(|v| h.f32(*v));
         h.f32(g.diameter);
+        h.u64(g.shape as u64);
     }
     h.0
 }
@@ -92,10 +93,10 @@ fn hash_run(run: &ProbeRun) -> u64 {
 
 /// The recorded hashes: (name, value).
 const GOLDEN: [(&str, u64); 4] = [
-    ("settled bed", 0x81fd_3197_8bd2_f8ba),
-    ("buried bed", 0xae0a_9813_e980_0c03),
-    ("probe samples", 0xeb05_48bf_a2c9_07c8),
-    ("probe run state", 0x38df_ef71_31ea_6e7b),
+    ("settled bed", 0x556f_6538_45f6_71be),
+    ("buried bed", 0x283b_8bdc_ed1a_bcea),
+    ("probe samples", 0x11c2_91ec_c2f5_c27e),
+    ("probe run state", 0x6790_01d3_8dba_0717),
 ];
 
 #[test]

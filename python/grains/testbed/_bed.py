@@ -9,7 +9,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -43,13 +43,15 @@ DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 DEFAULT_FILL_HEIGHT_M = 0.065
 
 # Bump when the settling or the grain model changes: old cached beds are then ignored.
-_CACHE_VERSION = 2
+_CACHE_VERSION = 3
 #: The engine settings a settled bed depends on (the probing step does not change it).
 _SETTLE_KEYS = (
     "settle_dt_s",
     "settle_substeps",
     "contact_hz",
     "static_contact_hz",
+    "contact_damping_ratio",
+    "max_corrective_velocity_m_s",
     "max_settle_steps",
     "settle_speed_m_s",
     "quench_every",
@@ -160,6 +162,11 @@ class GranularBed:
         Seeds the grain sizes, the pour and the orientations. Same seed, same bed, bit for bit.
     objects : sequence of BuriedCylinder, BuriedBox, BuriedSphere
         Buried objects.
+    sim : mapping or None
+        Engine settings to change from the defaults (keys of
+        ``grains._grains.testbed_constants()``: ``substeps``, ``contact_hz``, …), for settling
+        and probing. The bed refuses contacts too stiff for the substep (2π f h > 0.8). To probe
+        one packing with other settings, use :meth:`with_sim`.
     cache : bool, default True
         Keep settled beds in memory and on disk (``$GRAINS_CACHE_DIR/testbed`` or
         ``~/.cache/grains/testbed``), keyed by every setting above: settling takes tens of
@@ -184,6 +191,7 @@ class GranularBed:
         fill_height_m: float = DEFAULT_FILL_HEIGHT_M,
         seed: int = 0,
         objects: Iterable[BuriedObject] = (),
+        sim: Mapping[str, float] | None = None,
         cache: bool = True,
     ) -> None:
         if isinstance(material, Material):
@@ -207,6 +215,7 @@ class GranularBed:
         for i, o in enumerate(self.objects):
             if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
                 raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
+        self.sim = dict(sim or {})
         self.cache = bool(cache)
         _grains.testbed_validate(**self._spec_kwargs())
         self._settled: Any = None
@@ -221,11 +230,13 @@ class GranularBed:
             "fill_height_m": self.fill_height_m,
             "seed": self.seed,
             "objects": [o._spec() for o in self.objects],
+            "sim": self.sim,
         }
 
     def _key(self) -> str:
-        settle = {k: _C[k] for k in _SETTLE_KEYS}
-        blob = json.dumps({"v": _CACHE_VERSION, "c": settle, **self._spec_kwargs()}, sort_keys=True)
+        settle = {k: self.sim.get(k, _C[k]) for k in _SETTLE_KEYS}
+        spec = {k: v for k, v in self._spec_kwargs().items() if k != "sim"}
+        blob = json.dumps({"v": _CACHE_VERSION, "c": settle, **spec}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
     def __repr__(self) -> str:
@@ -275,6 +286,7 @@ class GranularBed:
             fill_height_m=self.fill_height_m,
             seed=self.seed,
             objects=self.objects + tuple(objects),
+            sim=self.sim,
             cache=self.cache,
         )
         self.settle()
@@ -295,6 +307,7 @@ class GranularBed:
                         diameters=z["diameters"],
                         settle_steps=int(z["settle_steps"]),
                         final_max_speed_m_s=float(z["final_max_speed_m_s"]),
+                        shapes=z["shapes"].astype(np.int64),
                     )
             except (OSError, ValueError, KeyError):
                 bed = None  # a damaged cache file: settle again
@@ -310,6 +323,7 @@ class GranularBed:
                         positions=p,
                         rotations=r,
                         diameters=d,
+                        shapes=bed.shapes().astype(np.uint16),
                         settle_steps=bed.settle_steps,
                         final_max_speed_m_s=bed.final_max_speed_m_s,
                     )
@@ -339,6 +353,43 @@ class GranularBed:
         """Settled grains: centres (N, 3), quaternions (N, 4) as (x, y, z, w), diameters (N,)
         (after :meth:`settle`)."""
         return self._require_settled("grains_()").grains()
+
+    def grain_volumes_(self) -> np.ndarray:
+        """Solid volume of each settled grain (N,), m³ (after :meth:`settle`)."""
+        return self._require_settled("grain_volumes_()").grain_volumes()
+
+    def grain_shapes_(self) -> np.ndarray:
+        """Index of each settled grain's shape in the material's shape library (N,) (after
+        :meth:`settle`)."""
+        return self._require_settled("grain_shapes_()").shapes()
+
+    def with_sim(self, **sim: float) -> GranularBed:
+        """This bed, grain for grain (settled first if needed), probed with other engine
+        settings: ``bed.with_sim(substeps=32)`` doubles the substep rate of its probe runs. For
+        convergence checks on one packing; the settling settings it reports no longer say how
+        the grains were settled."""
+        self.settle()
+        new = GranularBed(
+            material=self.material,
+            size_m=self.size_m,
+            fill_height_m=self.fill_height_m,
+            seed=self.seed,
+            objects=self.objects,
+            sim={**self.sim, **sim},
+            cache=False,
+        )
+        new._settled = self._settled.with_sim({**self.sim, **sim})
+        new.buried_ = self.buried_
+        return new
+
+    def slump(self, run_out_m: float = 0.15, max_steps: int = 2500) -> np.ndarray:
+        """The slump test (dam break): the settled bed's +x wall is taken away and the grains
+        flow out over a rough floor ``run_out_m`` long, between the side walls, until they rest
+        (or ``max_steps`` settling steps). Returns their centres (N, 3), m; the final slope is
+        the angle of repose (:func:`grains.testbed.validation.repose_angle_deg`)."""
+        settled = self.settle()._settled
+        p, _steps, _vmax = settled.slump(float(run_out_m), int(max_steps))
+        return p
 
     # -- probing ----------------------------------------------------------------------------
 

@@ -132,9 +132,15 @@ class Material:
     angular_damping : float
         1/s; stands in for rolling resistance, which Rapier lacks.
     clump_aspect : float or None
-        ``None``: spheres. A number: two-sphere clumps of that length/width (cassia seeds).
+        A number: two-sphere clumps of that length/width (cassia seeds, soybeans).
     coarse_grain_factor : float
         Simulated size over real size (sand: 5; 1 = true size).
+    angular_spheres : (int, int) or None
+        Angular grains: rigid clumps of between these many overlapping spheres (2–6), drawn
+        once per material from a fixed seed (sand, cat litter). Takes precedence over
+        ``clump_aspect``. ``None`` and no ``clump_aspect``: spheres.
+    roundness : float or None
+        Angular grains: sphere diameter over grain size, 0.4–0.9 (lower is more angular).
     """
 
     name: str
@@ -146,6 +152,23 @@ class Material:
     angular_damping: float
     clump_aspect: float | None
     coarse_grain_factor: float
+    angular_spheres: tuple[int, int] | None = None
+    roundness: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.angular_spheres is not None:
+            try:
+                lo, hi = (int(v) for v in self.angular_spheres)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"angular_spheres must be (min, max), got {self.angular_spheres!r}") from None
+            object.__setattr__(self, "angular_spheres", (lo, hi))
+
+    @property
+    def shape(self) -> str:
+        """``"angular"``, ``"clump"`` or ``"sphere"``."""
+        if self.angular_spheres is not None:
+            return "angular"
+        return "clump" if self.clump_aspect is not None else "sphere"
 
     def _spec(self) -> dict[str, Any]:
         return asdict(self)

@@ -84,7 +84,7 @@ impl SettledBed {
         let grains: Vec<Grain> = handles
             .iter()
             .zip(&kept)
-            .map(|((h, dynamic), g)| if *dynamic { grain_of(&world.w.bodies[*h], g.diameter) } else { *g })
+            .map(|((h, dynamic), g)| if *dynamic { grain_of(&world.w.bodies[*h], g) } else { *g })
             .collect();
         let surface = surface_height(&grains, spec.size_m, m.grain_diameter_m);
         Ok(SettledBed {

@@ -6,9 +6,12 @@ use crate::material::Material;
 use crate::object::{ObjectSpec, PlacedObject};
 use crate::TestbedError;
 
+pub use slump::Slump;
+
 mod bury;
 pub(crate) mod probe;
 mod settle;
+mod slump;
 mod world;
 
 /// The F/T sensor's rate (paper: fs = 62.5 Hz).
@@ -42,11 +45,20 @@ pub struct SimSettings {
     /// predicting contacts 0.1 diameters ahead changed the mean drag in sand by 2 % (within
     /// its noise) and cost 20 % more time, so the default stays.
     pub prediction_distance: f64,
-    /// Contact natural frequency, Hz. Rapier's default 30 Hz lets mm grains sink into each
-    /// other (54 % overlap in a 10-grain column); 500 Hz brings it under 1 %.
+    /// Natural frequency of grain–grain and grain–probe contacts, Hz. With the damping ratio
+    /// of 1 it keeps ω·h = 2π f h at 0.79 for 1 ms substeps, inside the soft-contact regime
+    /// where the solver converges (ω·h <= 0.8: at least 8 substeps per contact period);
+    /// [`BedSpec::validate`] refuses settings outside it.
     pub contact_hz: f64,
-    /// Natural frequency of contacts with fixed bodies (walls, floor, frozen grains), Hz.
+    /// Natural frequency of contacts with fixed bodies (walls, floor, and the grains frozen
+    /// outside the dynamic region, which must push back as the moving ones do), Hz.
     pub static_contact_hz: f64,
+    /// Damping ratio of the contacts (1: critical, no bounce from the contact spring itself).
+    pub contact_damping_ratio: f64,
+    /// Largest speed at which the solver pushes overlapping grains apart, m/s: above the
+    /// probe's top speed (0.063 m/s at MV 0.7), so the probe cannot drive grains into each
+    /// other faster than the solver separates them.
+    pub max_corrective_velocity_m_s: f64,
     /// Most settling steps; settling stops earlier once 99.5 % of the grains are slower than
     /// `settle_speed_m_s`.
     pub max_settle_steps: usize,
@@ -65,12 +77,31 @@ impl Default for SimSettings {
             settle_dt_s: 0.004,
             settle_substeps: 4,
             prediction_distance: 0.02,
-            contact_hz: 500.0,
-            static_contact_hz: 1000.0,
+            contact_hz: 125.0,
+            static_contact_hz: 125.0,
+            contact_damping_ratio: 1.0,
+            max_corrective_velocity_m_s: 0.5,
             max_settle_steps: 600,
             settle_speed_m_s: 0.002,
             quench_every: 25,
         }
+    }
+}
+
+/// Largest ω·h = 2π f h of a contact (f its natural frequency, h the substep) the bed accepts:
+/// the soft-step solver converges for ω·h well below 1 (Box2D v3, whose scheme Rapier shares,
+/// keeps the contact frequency at a quarter of the substep rate or less, ω·h <= 1.6; 0.8 is
+/// the issue's converged setting: the mean drag then moves 2.6 % from 1000 to 2000 substeps per
+/// second).
+pub const MAX_OMEGA_H: f64 = 0.8;
+
+impl SimSettings {
+    /// The largest ω·h = 2π f h over the contact frequencies and the probing and settling
+    /// substeps.
+    pub fn omega_h(&self) -> f64 {
+        let f = self.contact_hz.max(self.static_contact_hz);
+        let h = (self.dt_s / self.substeps.max(1) as f64).max(self.settle_dt_s / self.settle_substeps.max(1) as f64);
+        2.0 * std::f64::consts::PI * f * h
     }
 }
 
@@ -136,6 +167,20 @@ impl BedSpec {
         {
             return bad("sim settings must be positive (dt_s and settle_dt_s <= 0.02, prediction_distance <= 1)".into());
         }
+        if !(s.contact_damping_ratio.is_finite()
+            && s.contact_damping_ratio > 0.0
+            && s.max_corrective_velocity_m_s.is_finite()
+            && s.max_corrective_velocity_m_s > 0.0)
+        {
+            return bad("contact_damping_ratio and max_corrective_velocity_m_s must be finite and > 0".into());
+        }
+        let worst = s.omega_h();
+        if !(worst <= MAX_OMEGA_H) {
+            return bad(format!(
+                "contacts too stiff for the substep: 2π f h = {worst:.3} > {MAX_OMEGA_H} (f = max(contact_hz, \
+                 static_contact_hz), h = dt / substeps); raise the substeps or lower the contact frequency"
+            ));
+        }
         for (i, o) in self.objects.iter().enumerate() {
             o.shape.validate(i, self.size_m, self.fill_height_m)?;
             if let Some(rho) = o.density_kg_m3 {
@@ -169,8 +214,12 @@ pub struct Grain {
     pub position: [f32; 3],
     /// Orientation as a unit quaternion (x, y, z, w).
     pub rotation: [f32; 4],
-    /// Sphere diameter, m.
+    /// Sphere diameter (spheres, two-sphere clumps) or size (angular clumps: the diameter of
+    /// the sphere that holds the clump), m.
     pub diameter: f32,
+    /// Index of the grain's shape in its material's [`Material::shapes`] (0 for spheres and
+    /// two-sphere clumps).
+    pub shape: u16,
 }
 
 /// A poured and settled bed: the starting state of every probe run on it.
@@ -190,6 +239,43 @@ pub struct SettledBed {
     pub settle_steps: usize,
     /// 99.5th percentile of grain speed when settling stopped, m/s.
     pub final_max_speed_m_s: f64,
+}
+
+impl SettledBed {
+    /// This bed, grain for grain, with other engine settings for its probe runs (settling
+    /// settings are kept but no longer describe how the grains were settled).
+    pub fn with_sim(&self, sim: SimSettings) -> Result<SettledBed, TestbedError> {
+        let mut bed = self.clone();
+        bed.spec.sim = sim;
+        bed.spec.validate()?;
+        Ok(bed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contacts_too_stiff_for_the_substep_are_refused() {
+        let ok = tiny(0);
+        assert!(ok.validate().is_ok());
+        assert!(ok.sim.omega_h() <= MAX_OMEGA_H);
+        // The old bed's 500 Hz at 1 ms substeps: ω·h = 3.1.
+        let stiff = BedSpec { sim: SimSettings { contact_hz: 500.0, ..SimSettings::default() }, ..tiny(0) };
+        assert!(matches!(stiff.validate(), Err(TestbedError::InvalidBed { what }) if what.contains("too stiff")));
+        // Twice the substeps make room for twice the frequency, probing and settling alike.
+        let sim = SimSettings {
+            contact_hz: 250.0,
+            static_contact_hz: 250.0,
+            substeps: 32,
+            settle_substeps: 8,
+            ..SimSettings::default()
+        };
+        assert!(BedSpec { sim: sim.clone(), ..tiny(0) }.validate().is_ok());
+        let only_probe = SimSettings { settle_substeps: 4, ..sim };
+        assert!(BedSpec { sim: only_probe, ..tiny(0) }.validate().is_err());
+    }
 }
 
 /// A small sand bed for the unit tests: 6 x 5 cm, filled to 3 cm.

@@ -433,6 +433,11 @@ impl ProbeRun {
             .collect()
     }
 
+    /// Speed of every grain now, m/s (0 for the frozen ones).
+    pub fn grain_speeds(&self) -> Vec<f32> {
+        self.grains.iter().map(|h| self.world.w.bodies[*h].linvel().length()).collect()
+    }
+
     /// Grain centres at the start of the run (the settled bed).
     pub fn initial_positions(&self) -> &[[f32; 3]] {
         &self.initial

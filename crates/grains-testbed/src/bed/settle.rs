@@ -4,6 +4,7 @@ use rapier3d::prelude::*;
 
 use super::world::{grain_of, World};
 use super::{BedSpec, Grain, SettledBed};
+use crate::material::ClumpShape;
 use crate::rng::SplitMix64;
 use crate::TestbedError;
 
@@ -71,7 +72,8 @@ impl SettledBed {
         })
     }
 
-    /// Pours the grains on a jittered lattice (no overlaps), then lets them fall and settle
+    /// Pours the grains by random sequential insertion (no lattice, no overlaps: see
+    /// [`pour`]), then lets them fall and settle
     /// under gravity with every grain dynamic, quenching their velocities every
     /// `sim.quench_every` steps once landed, until 99.5 % are slower than
     /// `sim.settle_speed_m_s` or `sim.max_settle_steps` ran out. Deterministic for a spec.
@@ -90,8 +92,7 @@ impl SettledBed {
         let mut rng = SplitMix64::new(spec.seed, 1);
         let [lx, ly, lz] = spec.size_m;
         let d0 = m.grain_diameter_m;
-        let dmax = d0 * (1.0 + m.diameter_spread);
-        let pitch = m.grain_length(dmax) * 1.02;
+        let shapes = m.shapes();
 
         // How many grains make the fill: solid fraction x (box volume - objects).
         let provisional = spec.placed_objects();
@@ -109,62 +110,13 @@ impl SettledBed {
             .sum();
         let mean_v = m.grain_volume(d0) * (1.0 + m.diameter_spread.powi(2)); // E[d^3] ≈ d0^3 (1 + s^2)
         let n_target = ((PACKING_FRACTION * (lx * ly * spec.fill_height_m - objects_volume)) / mean_v).round() as usize;
-
-        // Lattice sites, layer by layer, alternate layers shifted by half a pitch.
-        let nx = ((lx - pitch) / pitch).floor() as usize + 1;
-        let ny = ((ly - pitch) / pitch).floor() as usize + 1;
-        let mut grains = Vec::with_capacity(n_target);
-        let mut layer = 0usize;
-        'fill: loop {
-            let z = pitch / 2.0 + layer as f64 * pitch;
-            if z + pitch / 2.0 > 4.0 * lz {
-                // The pour would overflow far above the wall: the fill cannot be reached.
-                return Err(TestbedError::InvalidBed {
-                    what: format!("cannot pour {n_target} grains into size_m = {:?}; lower fill_height_m", spec.size_m),
-                });
-            }
-            let shift = if layer % 2 == 1 { pitch / 2.0 } else { 0.0 };
-            for j in 0..ny {
-                for i in 0..nx {
-                    let mut x = pitch / 2.0 + i as f64 * pitch + shift;
-                    let mut y = pitch / 2.0 + j as f64 * pitch + shift;
-                    if x > lx - pitch / 2.0 || y > ly - pitch / 2.0 {
-                        continue;
-                    }
-                    x += rng.range(-0.01, 0.01) * pitch;
-                    y += rng.range(-0.01, 0.01) * pitch;
-                    // Keep out of the objects (as placed for a surface at the fill height).
-                    let clear = provisional.iter().all(|o| {
-                        let c = o.spec.shape.center_xy();
-                        o.horizontal_distance([x, y], c, z - pitch, z + pitch).is_none_or(|dist| dist > pitch)
-                    });
-                    let d = d0 * (1.0 + m.diameter_spread * rng.range(-1.0, 1.0));
-                    // Random orientation (uniform quaternion, Shoemake 1992).
-                    let (u1, u2, u3) = (rng.uniform(), rng.uniform(), rng.uniform());
-                    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-                    let tau = 2.0 * std::f64::consts::PI;
-                    let q = [
-                        (a * (tau * u2).sin()) as f32,
-                        (a * (tau * u2).cos()) as f32,
-                        (b * (tau * u3).sin()) as f32,
-                        (b * (tau * u3).cos()) as f32,
-                    ];
-                    if !clear {
-                        continue;
-                    }
-                    grains.push(Grain { position: [x as f32, y as f32, z as f32], rotation: q, diameter: d as f32 });
-                    if grains.len() >= n_target {
-                        break 'fill;
-                    }
-                }
-            }
-            layer += 1;
-        }
+        let grains = pour(spec, &shapes, &provisional, n_target, &mut rng)?;
 
         // Settle with everything dynamic.
         // While pouring, the walls reach above the highest grain (the loose pour stands
         // higher than the settled fill).
-        let pour_top = grains.iter().map(|g| g.position[2] as f64).fold(0.0, f64::max) + pitch;
+        let pour_top = grains.iter().map(|g| g.position[2] as f64).fold(0.0, f64::max)
+            + m.grain_length(d0 * (1.0 + m.diameter_spread));
         let mut world = World::new(spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
         world.add_box(spec, lz.max(pour_top));
         world.add_objects(&provisional);
@@ -172,8 +124,7 @@ impl SettledBed {
         let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.settle_dt_s) as usize + 10;
         let (steps, vmax) =
             settle_loop(&mut world, &handles, spec, min_steps, spec.sim.max_settle_steps, &mut keep_going)?;
-        let settled: Vec<Grain> =
-            handles.iter().zip(&grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g.diameter)).collect();
+        let settled: Vec<Grain> = handles.iter().zip(&grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g)).collect();
         let surface = surface_height(&settled, spec.size_m, d0);
         Ok(SettledBed {
             spec: spec.clone(),
@@ -184,6 +135,174 @@ impl SettledBed {
             final_max_speed_m_s: vmax,
         })
     }
+}
+
+/// Centres and radii, in the bed's frame, of the spheres of grain `g` (shapes at unit size).
+pub(super) fn balls_of<'a>(shapes: &'a [ClumpShape], g: &'a Grain) -> impl Iterator<Item = ([f64; 3], f64)> + 'a {
+    let c = &shapes[(g.shape as usize).min(shapes.len() - 1)];
+    let d = g.diameter as f64;
+    let [qx, qy, qz, qw] = g.rotation.map(|v| v as f64);
+    c.balls.iter().map(move |(p, r)| {
+        // v' = v + 2 w (q x v) + 2 q x (q x v), q the vector part.
+        let v = [p[0] * d, p[1] * d, p[2] * d];
+        let t = [2.0 * (qy * v[2] - qz * v[1]), 2.0 * (qz * v[0] - qx * v[2]), 2.0 * (qx * v[1] - qy * v[0])];
+        let rot = [
+            v[0] + qw * t[0] + (qy * t[2] - qz * t[1]),
+            v[1] + qw * t[1] + (qz * t[0] - qx * t[2]),
+            v[2] + qw * t[2] + (qx * t[1] - qy * t[0]),
+        ];
+        let o = g.position.map(|v| v as f64);
+        ([o[0] + rot[0], o[1] + rot[1], o[2] + rot[2]], r * d)
+    })
+}
+
+impl SettledBed {
+    /// Overlap of the grains' spheres where they touch: (mean, largest) over the touching pairs
+    /// of spheres of different grains, as fractions of the mean grain diameter, and the number
+    /// of touching pairs. Soft contacts carry load by overlapping; a converged bed keeps the mean
+    /// small (the validation suite's band: <= 0.5 %).
+    pub fn overlap_stats(&self) -> (f64, f64, usize) {
+        use std::collections::HashMap;
+        let m = &self.spec.material;
+        let shapes = m.shapes();
+        let d0 = m.grain_diameter_m;
+        let cell = m.grain_length(d0 * (1.0 + m.diameter_spread));
+        let key = |p: [f32; 3]| {
+            (
+                (p[0] as f64 / cell).floor() as i64,
+                (p[1] as f64 / cell).floor() as i64,
+                (p[2] as f64 / cell).floor() as i64,
+            )
+        };
+        let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+        for (i, g) in self.grains.iter().enumerate() {
+            grid.entry(key(g.position)).or_default().push(i);
+        }
+        let balls: Vec<Vec<([f64; 3], f64)>> = self.grains.iter().map(|g| balls_of(&shapes, g).collect()).collect();
+        let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
+        for (i, g) in self.grains.iter().enumerate() {
+            let (a, b, c) = key(g.position);
+            for da in -1..=1 {
+                for db in -1..=1 {
+                    for dc in -1..=1 {
+                        let Some(ids) = grid.get(&(a + da, b + db, c + dc)) else { continue };
+                        for &j in ids.iter().filter(|&&j| j > i) {
+                            for (c1, r1) in &balls[i] {
+                                for (c2, r2) in &balls[j] {
+                                    let dist =
+                                        ((c1[0] - c2[0]).powi(2) + (c1[1] - c2[1]).powi(2) + (c1[2] - c2[2]).powi(2))
+                                            .sqrt();
+                                    let o = r1 + r2 - dist;
+                                    if o > 0.0 {
+                                        sum += o;
+                                        max = max.max(o);
+                                        n += 1;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if n == 0 {
+            return (0.0, 0.0, 0);
+        }
+        (sum / n as f64 / d0, max / d0, n)
+    }
+}
+
+/// Random sequential insertion of `n` grains into the box, bottom up: each grain (its size,
+/// shape and orientation drawn first) is tried at up to 100 uniformly random places in a slab
+/// two grains high, and kept at the first where none of its spheres overlaps a sphere of an
+/// earlier grain (with 1 % of a grain of clearance), a wall or an object; when 100 tries fail
+/// the slab rises by a quarter grain. The slab fills close to the jamming density of random
+/// sequential insertion (about 0.38 for spheres), with no lattice: the settled bed is a random
+/// packing, not a crystal.
+fn pour(
+    spec: &BedSpec,
+    shapes: &[ClumpShape],
+    objects: &[crate::object::PlacedObject],
+    n: usize,
+    rng: &mut SplitMix64,
+) -> Result<Vec<Grain>, TestbedError> {
+    use std::collections::HashMap;
+    let m = &spec.material;
+    let [lx, ly, lz] = spec.size_m;
+    let d0 = m.grain_diameter_m;
+    let lmax = m.grain_length(d0 * (1.0 + m.diameter_spread));
+    let cell = lmax;
+    let key = |p: [f64; 3]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64, (p[2] / cell).floor() as i64);
+    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+    let mut grains: Vec<Grain> = Vec::with_capacity(n);
+    let mut z_lo = lmax / 2.0;
+    let slab = 2.0 * lmax;
+    let tau = 2.0 * std::f64::consts::PI;
+    while grains.len() < n {
+        let d = d0 * (1.0 + m.diameter_spread * rng.range(-1.0, 1.0));
+        let shape = (rng.next_u64() % shapes.len() as u64) as u16;
+        // Random orientation (uniform quaternion, Shoemake 1992).
+        let (u1, u2, u3) = (rng.uniform(), rng.uniform(), rng.uniform());
+        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+        let q = [
+            (a * (tau * u2).sin()) as f32,
+            (a * (tau * u2).cos()) as f32,
+            (b * (tau * u3).sin()) as f32,
+            (b * (tau * u3).cos()) as f32,
+        ];
+        let half = m.grain_length(d) / 2.0;
+        let mut placed = false;
+        while !placed {
+            if z_lo + slab > 4.0 * lz {
+                // The pour would overflow far above the wall: the fill cannot be reached.
+                return Err(TestbedError::InvalidBed {
+                    what: format!("cannot pour {n} grains into size_m = {:?}; lower fill_height_m", spec.size_m),
+                });
+            }
+            for _ in 0..100 {
+                let p =
+                    [rng.range(half, lx - half), rng.range(half, ly - half), rng.range(z_lo.max(half), z_lo + slab)];
+                let g = Grain { position: p.map(|v| v as f32), rotation: q, diameter: d as f32, shape };
+                let clear_of_objects = objects.iter().all(|o| {
+                    let c = o.spec.shape.center_xy();
+                    o.horizontal_distance([p[0], p[1]], c, p[2] - half, p[2] + half).is_none_or(|dist| dist > half)
+                });
+                if !clear_of_objects {
+                    continue;
+                }
+                let (i, j, k) = key(p);
+                let mine: Vec<([f64; 3], f64)> = balls_of(shapes, &g).collect();
+                let clear = (-1..=1).all(|di| {
+                    (-1..=1).all(|dj| {
+                        (-1..=1).all(|dk| {
+                            grid.get(&(i + di, j + dj, k + dk)).is_none_or(|ids| {
+                                ids.iter().all(|&o| {
+                                    balls_of(shapes, &grains[o]).all(|(c2, r2)| {
+                                        mine.iter().all(|(c1, r1)| {
+                                            let dist2 = (c1[0] - c2[0]).powi(2)
+                                                + (c1[1] - c2[1]).powi(2)
+                                                + (c1[2] - c2[2]).powi(2);
+                                            dist2 > (r1 + r2 + 0.01 * d0).powi(2)
+                                        })
+                                    })
+                                })
+                            })
+                        })
+                    })
+                });
+                if clear {
+                    grid.entry((i, j, k)).or_default().push(grains.len());
+                    grains.push(g);
+                    placed = true;
+                    break;
+                }
+            }
+            if !placed {
+                z_lo += lmax / 4.0;
+            }
+        }
+    }
+    Ok(grains)
 }
 
 /// Steps `world` until the 99.5th percentile of the speed of the grains `handles` falls
@@ -237,6 +356,39 @@ pub(super) fn settle_loop(
 mod tests {
     use super::super::tiny;
     use super::*;
+
+    #[test]
+    fn the_pour_has_no_overlaps_and_no_lattice() {
+        let spec = tiny(5);
+        let shapes = spec.material.shapes();
+        let n = 600;
+        let grains = pour(&spec, &shapes, &[], n, &mut SplitMix64::new(5, 1)).unwrap();
+        assert_eq!(grains.len(), n);
+        let balls: Vec<Vec<([f64; 3], f64)>> = grains.iter().map(|g| balls_of(&shapes, g).collect()).collect();
+        for i in 0..n {
+            for (c, r) in &balls[i] {
+                assert!(c[0] >= r - 1e-6 && c[1] >= r - 1e-6 && c[2] >= r - 1e-6, "a sphere pokes through the box");
+                assert!(c[0] <= spec.size_m[0] - r + 1e-6 && c[1] <= spec.size_m[1] - r + 1e-6);
+            }
+            for j in i + 1..n {
+                for (c1, r1) in &balls[i] {
+                    for (c2, r2) in &balls[j] {
+                        let dist = ((c1[0] - c2[0]).powi(2) + (c1[1] - c2[1]).powi(2) + (c1[2] - c2[2]).powi(2)).sqrt();
+                        assert!(dist > r1 + r2, "grains {i} and {j} overlap");
+                    }
+                }
+            }
+        }
+        // No lattice: the x positions fill their range evenly (a lattice puts them on a few
+        // columns), and sizes and shapes vary.
+        let mut hist = [0usize; 20];
+        for g in &grains {
+            hist[((g.position[0] as f64 / spec.size_m[0]) * 20.0).min(19.0) as usize] += 1;
+        }
+        assert!(hist[1..19].iter().all(|&k| k > n / 40), "{hist:?}");
+        assert!(grains.iter().any(|g| g.shape != grains[0].shape));
+        assert!(grains.iter().any(|g| (g.diameter - grains[0].diameter).abs() > 1e-4));
+    }
 
     #[test]
     fn settling_stops_when_asked_to() {

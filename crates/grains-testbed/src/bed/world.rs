@@ -3,12 +3,14 @@
 use rapier3d::prelude::*;
 
 use super::{BedSpec, Grain};
-use crate::material::{GrainShape, Material};
+use crate::material::{ClumpShape, Material};
 use crate::object::{ObjectShape, PlacedObject};
 
 /// Rapier's state, bundled.
 pub(super) struct World {
     pub(super) w: PhysicsWorld,
+    /// The material's grain shapes at unit size ([`Material::shapes`]).
+    shapes: Vec<ClumpShape>,
 }
 
 pub(super) fn v3(x: f64, y: f64, z: f64) -> Vector {
@@ -28,11 +30,16 @@ impl World {
         p.length_unit = spec.material.grain_diameter_m as Real;
         p.contact_softness.natural_frequency = spec.sim.contact_hz as Real;
         p.static_contact_softness.natural_frequency = spec.sim.static_contact_hz as Real;
+        p.contact_softness.damping_ratio = spec.sim.contact_damping_ratio as Real;
+        p.static_contact_softness.damping_ratio = spec.sim.contact_damping_ratio as Real;
+        // Rapier's cap is in length units per second.
+        p.normalized_max_corrective_velocity =
+            (spec.sim.max_corrective_velocity_m_s / spec.material.grain_diameter_m) as Real;
         // One Coulomb cone per contact point: the per-point tangent impulses are then written
         // back, which the virtual F/T sensor reads (the simplified model keeps only one per
         // manifold and does not report it).
         p.friction_model = FrictionModel::Coulomb;
-        World { w }
+        World { w, shapes: spec.material.shapes() }
     }
 
     /// The floor and four walls, fixed.
@@ -93,21 +100,29 @@ impl World {
         out
     }
 
-    fn grain_collider(material: &Material, d: f32) -> ColliderBuilder {
-        let r = d / 2.0;
-        let col = match material.shape {
-            GrainShape::Sphere => ColliderBuilder::ball(r),
-            GrainShape::Clump { aspect } => {
-                let s = ((aspect as f32) - 1.0) * d / 2.0;
-                ColliderBuilder::compound(vec![
-                    (Pose::from_translation(Vector::new(-s, 0.0, 0.0)), SharedShape::ball(r)),
-                    (Pose::from_translation(Vector::new(s, 0.0, 0.0)), SharedShape::ball(r)),
-                ])
-            }
+    /// The collider of a grain of size `d` and shape `shape`: one ball, or a compound of balls
+    /// whose density is scaled so that the clump weighs its solid volume (the union of the
+    /// balls) times the material's density, not the sum of the overlapping balls.
+    fn grain_collider(&self, material: &Material, d: f32, shape: u16) -> ColliderBuilder {
+        let c = &self.shapes[(shape as usize).min(self.shapes.len() - 1)];
+        let col = if c.balls.len() == 1 {
+            ColliderBuilder::ball(c.balls[0].1 as Real * d)
+        } else {
+            let parts = c
+                .balls
+                .iter()
+                .map(|(p, r)| {
+                    (
+                        Pose::from_translation(v3(p[0] * d as f64, p[1] * d as f64, p[2] * d as f64)),
+                        SharedShape::ball(*r as Real * d),
+                    )
+                })
+                .collect();
+            ColliderBuilder::compound(parts)
         };
-        col.density(material.density_kg_m3 as Real)
-            .friction(material.friction as Real)
-            .restitution(material.restitution as Real)
+        let balls: f64 = c.balls.iter().map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+        let density = material.density_kg_m3 * c.volume / balls;
+        col.density(density as Real).friction(material.friction as Real).restitution(material.restitution as Real)
     }
 
     pub(super) fn add_grain(&mut self, material: &Material, g: &Grain, dynamic: bool) -> RigidBodyHandle {
@@ -116,13 +131,15 @@ impl World {
         let rb = if dynamic { RigidBodyBuilder::dynamic() } else { RigidBodyBuilder::fixed() }
             .pose(pose)
             .angular_damping(material.angular_damping as Real);
-        let (h, _) = self.w.insert(rb, Self::grain_collider(material, g.diameter));
+        let col = self.grain_collider(material, g.diameter, g.shape);
+        let (h, _) = self.w.insert(rb, col);
         h
     }
 }
 
-pub(super) fn grain_of(rb: &RigidBody, d: f32) -> Grain {
+/// The grain `g` at the pose of its body `rb`.
+pub(super) fn grain_of(rb: &RigidBody, g: &Grain) -> Grain {
     let p = rb.translation();
     let q = rb.rotation();
-    Grain { position: [p.x, p.y, p.z], rotation: [q.x, q.y, q.z, q.w], diameter: d }
+    Grain { position: [p.x, p.y, p.z], rotation: [q.x, q.y, q.z, q.w], ..*g }
 }

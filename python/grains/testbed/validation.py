@@ -1,0 +1,573 @@
+"""The test bed's own evidence: each preset measured against bands from granular physics.
+
+``grains validate-bed`` runs these checks and writes ``docs/testbed-validation.md``. Each
+check measures the bed the way a laboratory would measure the granule (a slump test, a drag at
+depth, a settled packing), and compares the figure with a band from the literature. The bands
+are targets to approach honestly, not parameters to fit: none of them is a sensing range.
+
+Every check is a function of a bed (or a material) that returns a :class:`Check`; ``run``
+collects them for one material under a :class:`Profile` (``QUICK`` for CI, ``FULL`` for the
+document).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from grains.testbed._bed import _C, PROBE_RADIUS_M, GranularBed
+from grains.testbed._objects import MATERIALS, BuriedCylinder, Material
+from grains.testbed.checks import V_MAX_M_S, straight_path
+
+__all__ = [
+    "BANDS",
+    "Check",
+    "FULL",
+    "Profile",
+    "QUICK",
+    "q6_median",
+    "packing_fraction",
+    "render_markdown",
+    "repose_angle_deg",
+    "run",
+]
+
+#: Probe diameter, m.
+PROBE_D_M = 2 * PROBE_RADIUS_M
+G = 9.81
+
+
+@dataclass(frozen=True)
+class Band:
+    """A target band [lo, hi] (either may be None: one-sided) and where it comes from."""
+
+    lo: float | None
+    hi: float | None
+    source: str
+
+    def holds(self, v: float) -> bool:
+        return bool(np.isfinite(v)) and (self.lo is None or v >= self.lo) and (self.hi is None or v <= self.hi)
+
+    def text(self, unit: str = "") -> str:
+        u = f" {unit}" if unit else ""
+        if self.lo is not None and self.hi is not None:
+            return f"{self.lo:g}–{self.hi:g}{u}"
+        if self.lo is not None:
+            return f"≥ {self.lo:g}{u}"
+        return f"≤ {self.hi:g}{u}"
+
+
+_SRC_DRAG = "lateral earth pressure on a pile, η ≈ 1.5 K_p (Broms 1964) and small-scale drag tests"
+_SRC_ALBERT = "slow drag in granular media, F ∝ d h² independent of speed (Albert et al., PRL 82, 205, 1999)"
+_SRC_REPOSE = "angle of repose of the real granule (review: Al-Hashemi & Al-Amoudi, Powder Technol. 330, 2018)"
+_SRC_PACK = "random loose to random close packing, 0.55–0.64 (Onoda & Liniger 1990; Scott & Kilgour 1969)"
+_SRC_Q6 = "bond order q6: FCC 0.57, HCP 0.48, random packings ≈ 0.3–0.4 (Steinhardt, Nelson & Ronchetti 1983)"
+_SRC_WEDGE = "passive Rankine wedge, reach h·tan(45° + φ/2), φ the measured angle of repose"
+_SRC_NUM = "numerical convergence of the soft-step contact solver"
+
+#: The bands of issue 11, per check and material.
+BANDS: dict[str, dict[str, Band]] = {
+    "drag_coefficient": {
+        "sand": Band(4, 10, _SRC_DRAG),
+        "cat_litter": Band(5, 10, _SRC_DRAG),
+        "cassia_seed": Band(3, 6, _SRC_DRAG),
+        "soybean": Band(3, 6, _SRC_DRAG),
+    },
+    "depth_exponent": {m: Band(1.8, 2.2, _SRC_ALBERT) for m in MATERIALS},
+    "speed_independence": {m: Band(None, 0.10, _SRC_ALBERT) for m in MATERIALS},
+    "convergence_substeps": {m: Band(None, 0.05, _SRC_NUM) for m in MATERIALS},
+    "convergence_stiffness": {m: Band(None, 0.05, _SRC_NUM) for m in MATERIALS},
+    "mean_overlap": {m: Band(None, 0.005, _SRC_NUM) for m in MATERIALS},
+    "repose_angle": {
+        "sand": Band(30, 35, _SRC_REPOSE),
+        "cat_litter": Band(33, 40, _SRC_REPOSE),
+        "cassia_seed": Band(25, 30, _SRC_REPOSE),
+        "soybean": Band(23, 29, _SRC_REPOSE),
+    },
+    "packing_fraction": {m: Band(0.58, 0.64, _SRC_PACK) for m in MATERIALS},
+    "q6_median": {m: Band(None, 0.45, _SRC_Q6) for m in MATERIALS},
+    "wedge_reach": {m: Band(0.8, 1.2, _SRC_WEDGE) for m in MATERIALS},
+    "force_fluctuation": {m: Band(None, 0.05, "target of issue 11 (a 10–25 % rise must stand out)") for m in MATERIALS},
+    "cylinder_ratio": {m: Band(1.2, None, "issue 11: the jam must be felt 2–4 cm ahead") for m in MATERIALS},
+}
+
+
+@dataclass(frozen=True)
+class Check:
+    """One measured figure beside its band."""
+
+    name: str
+    material: str
+    value: float
+    band: Band
+    unit: str
+    what: str
+    detail: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return self.band.holds(self.value)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How long the checks run: the bed, the drags and the number of packings."""
+
+    name: str
+    bed_size_m: tuple[float, float, float] = (0.16, 0.12, 0.09)
+    fill_height_m: float = 0.065
+    drag_length_m: float = 0.04
+    depths_m: tuple[float, ...] = (0.025, 0.035, 0.045)
+    cylinder_packings: int = 1
+    seeds: tuple[int, ...] = (0,)
+    column_m: tuple[float, float, float] = (0.06, 0.08, 0.06)
+    checks: tuple[str, ...] = tuple(BANDS)
+
+
+QUICK = Profile("quick", drag_length_m=0.03, depths_m=(0.025, 0.045), cylinder_packings=1)
+FULL = Profile("full", cylinder_packings=5)
+
+
+# -- packing -----------------------------------------------------------------------------------
+
+
+def _interior(bed: GranularBed, margin_d: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """Mask of grains whose centres are at least ``margin_d`` grains from the walls, the floor
+    and the surface; and the box (lo, hi) it covers."""
+    p, _, _ = bed.grains_()
+    d = bed.material.grain_diameter_m
+    m = margin_d * d
+    lo = np.array([m, m, m])
+    hi = np.array([bed.size_m[0] - m, bed.size_m[1] - m, bed.surface_height_m_ - m])
+    inside = np.all((p >= lo) & (p <= hi), axis=1)
+    return inside, np.stack([lo, hi])
+
+
+def packing_fraction(bed: GranularBed) -> float:
+    """Solid fraction of the settled bed away from its walls, floor and surface: the solid
+    volume of the grains whose centres lie in an interior box over the box's volume (grains cut
+    by the box's faces count whole or not at all; the errors cancel on average)."""
+    inside, (lo, hi) = _interior(bed)
+    return float(bed.grain_volumes_()[inside].sum() / np.prod(hi - lo))
+
+
+def _sph_harm_6(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Y_6^m(θ, φ) for m = -6..6, (13, N) complex (θ polar, φ azimuth)."""
+    from scipy import special
+
+    ms = np.arange(-6, 7)
+    if hasattr(special, "sph_harm_y"):
+        return np.stack([special.sph_harm_y(6, m, theta, phi) for m in ms])
+    return np.stack([special.sph_harm(m, 6, phi, theta) for m in ms])  # pragma: no cover (old scipy)
+
+
+def q6_median(bed: GranularBed, cutoff_d: float = 1.2) -> float:
+    """Median local bond order q6 (Steinhardt et al. 1983) of the interior grains: neighbours
+    are the grain centres within ``cutoff_d`` mean grain lengths."""
+    from scipy.spatial import cKDTree
+
+    p, _, d = bed.grains_()
+    length = float(np.mean(d)) * (bed.material.clump_aspect or 1.0)
+    inside, _ = _interior(bed)
+    tree = cKDTree(p)
+    pairs = tree.query_pairs(cutoff_d * length, output_type="ndarray")
+    if len(pairs) == 0:
+        return float("nan")
+    i, j = pairs[:, 0], pairs[:, 1]
+    v = p[j] - p[i]
+    r = np.linalg.norm(v, axis=1)
+    theta = np.arccos(np.clip(v[:, 2] / r, -1, 1))
+    phi = np.arctan2(v[:, 1], v[:, 0])
+    y = _sph_harm_6(theta, phi)  # (13, P); the bond j->i is the inverse: Y(π-θ, φ+π) = (-1)^6 Y
+    n = len(p)
+    acc = np.zeros((13, n), complex)
+    np.add.at(acc.T, i, y.T)
+    np.add.at(acc.T, j, y.T)
+    cnt = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    ok = inside & (cnt > 0)
+    q = np.sqrt(4 * np.pi / 13 * np.sum(np.abs(acc[:, ok] / cnt[ok]) ** 2, axis=0))
+    return float(np.median(q))
+
+
+# -- slump -------------------------------------------------------------------------------------
+
+
+def repose_angle_deg(positions: np.ndarray, d: float, width_m: float) -> float:
+    """Angle of the slope a slump left: the top of the grains in bins one grain long along x
+    (over the middle of the channel, 1.5 grains from each side wall), and a straight line fitted
+    to the bins between 20 % and 80 % of the highest top."""
+    y0 = width_m / 2
+    sel = np.abs(positions[:, 1] - y0) < y0 - 1.5 * d
+    x, top = positions[sel, 0], positions[sel, 2] + d / 2
+    edges = np.arange(0.0, x.max() + d, d)
+    idx = np.digitize(x, edges) - 1
+    h = np.zeros(len(edges))
+    np.maximum.at(h, idx, top)
+    keep = (h > 0.2 * h.max()) & (h < 0.8 * h.max())
+    if keep.sum() < 3:
+        return float("nan")
+    slope = np.polyfit(edges[keep] + d / 2, h[keep], 1)[0]
+    return float(np.degrees(np.arctan(-slope)))
+
+
+def _column(material: Material, profile: Profile, seed: int) -> GranularBed:
+    lx, ly, h = profile.column_m
+    return GranularBed(material=material, size_m=(lx, ly, h * 1.5), fill_height_m=h, seed=seed)
+
+
+def check_repose(material: Material, profile: Profile) -> Check:
+    angles = []
+    for s in profile.seeds:
+        col = _column(material, profile, s)
+        p = col.slump(run_out_m=0.15)
+        angles.append(repose_angle_deg(p, material.grain_diameter_m, profile.column_m[1]))
+    a = float(np.mean(angles))
+    lx, ly, h = profile.column_m
+    return Check(
+        "repose_angle",
+        material.name,
+        a,
+        BANDS["repose_angle"][material.name],
+        "°",
+        "angle of repose (slump test)",
+        f"dam break of a {lx * 100:g} × {ly * 100:g} × {h * 100:g} cm column onto a rough floor, "
+        f"{len(angles)} packing(s): {', '.join(f'{v:.1f}' for v in angles)}°",
+    )
+
+
+# -- drags -------------------------------------------------------------------------------------
+
+
+def _drag(
+    bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, y: float, x0: float = 0.04
+) -> np.ndarray:
+    """|f| along a straight drag (second half), N."""
+    path = straight_path(x0, x0 + length_m, y, speed_m_s)
+    log = bed.run_probe(path, depth_m=depth_m, progress=False)
+    f = log.force_magnitude_n
+    return f[len(f) // 2 :]
+
+
+def _rel(a: float, b: float) -> float:
+    return abs(a - b) / (0.5 * (a + b))
+
+
+def run(
+    material: str | Material,
+    profile: Profile = QUICK,
+    *,
+    only: Sequence[str] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> list[Check]:
+    """Every check of ``profile`` (or those named in ``only``) for one material."""
+    mat = MATERIALS[material] if isinstance(material, str) else material
+    names = [c for c in profile.checks if only is None or c in only]
+    say = log or (lambda _s: None)
+    out: list[Check] = []
+    d = mat.grain_diameter_m
+    y = profile.bed_size_m[1] / 2
+    h = 0.04
+    v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
+    t0 = time.monotonic()
+    bed = GranularBed(material=mat, size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=0).settle()
+    say(f"{mat.name}: bed of {bed.n_grains_} grains settled ({time.monotonic() - t0:.0f} s)")
+    phi = packing_fraction(bed)
+    settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
+    if "packing_fraction" in names:
+        out.append(
+            Check("packing_fraction", mat.name, phi, BANDS["packing_fraction"][mat.name], "", "packing fraction", settled)
+        )
+    if "q6_median" in names:
+        out.append(
+            Check("q6_median", mat.name, q6_median(bed), BANDS["q6_median"][mat.name], "", "bond order q6, median", settled)
+        )
+    if "mean_overlap" in names:
+        mean, worst, n = bed._settled.overlap_stats()
+        out.append(
+            Check(
+                "mean_overlap",
+                mat.name,
+                mean,
+                BANDS["mean_overlap"][mat.name],
+                "d",
+                "mean overlap of touching grains",
+                f"{n} touching sphere pairs, largest {100 * worst:.1f} % of d",
+            )
+        )
+    slow = None
+    if {"drag_coefficient", "force_fluctuation", "speed_independence", "convergence_substeps"} & set(names):
+        slow = _drag(bed, h, profile.drag_length_m, v_slow, y)
+        say(f"{mat.name}: drag at MV 0.2: {slow.mean():.3f} N ({time.monotonic() - t0:.0f} s)")
+    if "drag_coefficient" in names and slow is not None:
+        rho_bulk = phi * mat.density_kg_m3
+        eta = slow.mean() / (rho_bulk * G * PROBE_D_M * h**2)
+        out.append(
+            Check(
+                "drag_coefficient",
+                mat.name,
+                float(eta),
+                BANDS["drag_coefficient"][mat.name],
+                "",
+                "drag coefficient η = F/(ρ_bulk g d h²)",
+                f"F = {slow.mean():.3f} N at h = 4 cm, MV 0.2; ρ_bulk = {rho_bulk:.0f} kg/m³",
+            )
+        )
+    if "force_fluctuation" in names and slow is not None:
+        out.append(
+            Check(
+                "force_fluctuation",
+                mat.name,
+                float(slow.std() / slow.mean()),
+                BANDS["force_fluctuation"][mat.name],
+                "",
+                "force fluctuation sd/mean at 62.5 Hz",
+                f"{len(slow)} samples of a steady drag at MV 0.2",
+            )
+        )
+    if "speed_independence" in names and slow is not None:
+        fast = _drag(bed, h, profile.drag_length_m, v_fast, y)
+        out.append(
+            Check(
+                "speed_independence",
+                mat.name,
+                _rel(slow.mean(), fast.mean()),
+                BANDS["speed_independence"][mat.name],
+                "",
+                "speed independence, |F(0.2) − F(0.7)| / mean",
+                f"F = {slow.mean():.3f} N at MV 0.2, {fast.mean():.3f} N at MV 0.7",
+            )
+        )
+    if "depth_exponent" in names:
+        forces = [_drag(bed, z, profile.drag_length_m, 0.04, y).mean() for z in profile.depths_m]
+        alpha = float(np.polyfit(np.log(profile.depths_m), np.log(forces), 1)[0])
+        out.append(
+            Check(
+                "depth_exponent",
+                mat.name,
+                alpha,
+                BANDS["depth_exponent"][mat.name],
+                "",
+                "depth exponent of the slow drag",
+                "F = " + ", ".join(f"{f:.3f}" for f in forces) + " N at h = " + ", ".join(f"{z * 100:g}" for z in profile.depths_m) + " cm",
+            )
+        )
+        say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
+    if "convergence_substeps" in names and slow is not None:
+        n2 = bed.with_sim(substeps=2 * int(_C["substeps"]), settle_substeps=2 * int(_C["settle_substeps"]))
+        f2 = _drag(n2, h, profile.drag_length_m, v_slow, y)
+        out.append(
+            Check(
+                "convergence_substeps",
+                mat.name,
+                _rel(slow.mean(), f2.mean()),
+                BANDS["convergence_substeps"][mat.name],
+                "",
+                "convergence: N vs 2N substeps per second",
+                f"F = {slow.mean():.3f} N at {int(_C['substeps'] / _C['dt_s'])}/s, {f2.mean():.3f} N at twice that",
+            )
+        )
+        if "convergence_stiffness" in names:
+            f_hz = float(_C["contact_hz"])
+            s2 = n2.with_sim(contact_hz=2 * f_hz, static_contact_hz=2 * f_hz)
+            f3 = _drag(s2, h, profile.drag_length_m, v_slow, y)
+            out.append(
+                Check(
+                    "convergence_stiffness",
+                    mat.name,
+                    _rel(f2.mean(), f3.mean()),
+                    BANDS["convergence_stiffness"][mat.name],
+                    "",
+                    "convergence: contact frequency f vs 2f (at 2N)",
+                    f"F = {f2.mean():.3f} N at {f_hz:g} Hz, {f3.mean():.3f} N at {2 * f_hz:g} Hz",
+                )
+            )
+        say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")
+    repose = None
+    if "repose_angle" in names or "wedge_reach" in names:
+        repose = check_repose(mat, profile)
+        say(f"{mat.name}: repose {repose.value:.1f}° ({time.monotonic() - t0:.0f} s)")
+        if "repose_angle" in names:
+            out.append(repose)
+    if "wedge_reach" in names and repose is not None:
+        reach = wedge_reach_m(bed, h, profile.drag_length_m, v_slow, y)
+        theory = h * math.tan(math.radians(45 + repose.value / 2))
+        out.append(
+            Check(
+                "wedge_reach",
+                mat.name,
+                reach / theory,
+                BANDS["wedge_reach"][mat.name],
+                "× theory",
+                "failure-wedge reach over h·tan(45° + φ/2)",
+                f"front {reach * 100:.1f} cm ahead at h = 4 cm; theory {theory * 100:.1f} cm (φ = {repose.value:.1f}°)",
+            )
+        )
+    if "cylinder_ratio" in names:
+        ratios = []
+        for s in range(profile.cylinder_packings):
+            b = bed if s == 0 else GranularBed(
+                material=mat, size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=s
+            ).settle()
+            ratios.append(cylinder_ratio(b, y))
+        out.append(
+            Check(
+                "cylinder_ratio",
+                mat.name,
+                float(np.mean(ratios)),
+                BANDS["cylinder_ratio"][mat.name],
+                "× empty",
+                "force at a 2–4 cm gap to a buried cylinder over the empty bed's",
+                f"{len(ratios)} packing(s): " + ", ".join(f"{r:.2f}" for r in ratios),
+            )
+        )
+        say(f"{mat.name}: cylinder ({time.monotonic() - t0:.0f} s)")
+    return out
+
+
+def wedge_reach_m(bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, y: float) -> float:
+    """Reach of the failure front ahead of the probe's axis at the end of a straight drag: the
+    farthest grain, within ±1 cm of the drag line, that moved more than half a grain since the
+    probe went in or moves faster than a tenth of the probe's speed. The dynamic region reaches
+    2.5 depths ahead, so the front is not cut off by it."""
+    path = straight_path(0.04, 0.04 + length_m, y, speed_m_s)
+    run_ = bed.start_run(path[0], depth_m=depth_m, active_radius_m=2.5 * depth_m + 2 * bed.material.grain_diameter_m)
+    p0 = run_.grain_positions()
+    for x, yy in path:
+        run_.advance(x, yy)
+    p1 = run_.grain_positions()
+    v = run_.grain_speeds()
+    d = bed.material.grain_diameter_m
+    failed = (np.linalg.norm(p1 - p0, axis=1) > d / 2) | (v > 0.1 * speed_m_s)
+    near = failed & (np.abs(p1[:, 1] - y) < 0.01)
+    ahead = p1[near, 0] - path[-1, 0]
+    return float(ahead.max()) if len(ahead) else 0.0
+
+
+def cylinder_ratio(bed: GranularBed, y: float, radius_m: float = 0.015) -> float:
+    """Mean |f| where the gap to a cylinder buried in ``bed`` (at the far end of a straight
+    drag at 0.04 m/s) is 2–4 cm, over the mean |f| of the same path in the same packing
+    without it."""
+    xc = bed.size_m[0] - 0.035
+    cyl = BuriedCylinder(center_xy_m=(xc, y), radius_m=radius_m, top_depth_m=0.01)
+    withc = bed.bury(cyl)
+    x1 = xc - radius_m - PROBE_RADIUS_M - 0.005
+    path = straight_path(0.03, x1, y, 0.04)
+    a = withc.run_probe(path, depth_m=0.04, progress=False)
+    b = bed.run_probe(path[: len(a)], depth_m=0.04, progress=False)
+    sel = (a.gap_m >= 0.02) & (a.gap_m <= 0.04)
+    return float(a.force_magnitude_n[sel].mean() / b.force_magnitude_n[sel].mean())
+
+
+# -- the document ------------------------------------------------------------------------------
+
+
+def _fmt(c: Check) -> str:
+    if c.name in ("mean_overlap",):
+        return f"{100 * c.value:.2f} % of d"
+    if c.name in ("speed_independence", "convergence_substeps", "convergence_stiffness"):
+        return f"{100 * c.value:.1f} %"
+    if c.unit == "°":
+        return f"{c.value:.1f}°"
+    return f"{c.value:.3g}" + (f" {c.unit}" if c.unit and c.unit != "d" else "")
+
+
+def _band_text(c: Check) -> str:
+    if c.name == "mean_overlap":
+        return f"≤ {100 * (c.band.hi or 0):g} % of d"
+    if c.name in ("speed_independence", "convergence_substeps", "convergence_stiffness"):
+        return f"< {100 * (c.band.hi or 0):g} %"
+    return c.band.text("°" if c.unit == "°" else "")
+
+
+def render_markdown(results: dict[str, list[Check]], profile: Profile, settings: dict[str, float]) -> str:
+    """The validation document: per material a table of check, value, band, pass/fail, and
+    what was measured; the engine settings; the sources of the bands."""
+    lines = [
+        "# Test-bed validation",
+        "",
+        "Generated by `grains validate-bed` (profile "
+        f"`{profile.name}`); do not edit by hand. Each check measures the bed as a laboratory "
+        "measures the granule and compares the figure with a band from granular physics. The "
+        "bands are targets, not parameters to fit.",
+        "",
+        "Engine settings: "
+        + ", ".join(f"{k} = {v:g}" for k, v in settings.items())
+        + f"; ω·h = 2π f h = {2 * math.pi * settings['contact_hz'] * settings['dt_s'] / settings['substeps']:.2f}.",
+        "",
+    ]
+    for name, checks in results.items():
+        m = MATERIALS.get(name)
+        n_pass = sum(c.passed for c in checks)
+        lines += [f"## {name}", ""]
+        if m is not None:
+            lines += [f"Grains: {_describe(m)}", ""]
+        lines += [
+            f"{n_pass} of {len(checks)} checks within their band.",
+            "",
+            "| check | measured | band | | how |",
+            "|---|---|---|---|---|",
+        ]
+        for c in checks:
+            lines.append(f"| {c.what} | {_fmt(c)} | {_band_text(c)} | {'pass' if c.passed else '**fail**'} | {c.detail} |")
+        lines.append("")
+    lines += ["## Sources of the bands", ""]
+    seen: dict[str, None] = {}
+    for checks in results.values():
+        for c in checks:
+            seen.setdefault(c.band.source, None)
+    lines += [f"- {s}" for s in seen] + [""]
+    return "\n".join(lines)
+
+
+def render_from_dicts(parts: dict[str, dict]) -> str:
+    """:func:`render_markdown` from the JSON documents ``grains validate-bed`` stores per
+    material (``{"profile", "settings", "checks": [...]}``)."""
+    results: dict[str, list[Check]] = {}
+    profile_names = sorted({d.get("profile", "?") for d in parts.values()})
+    settings = next(iter(parts.values()))["settings"] if parts else engine_settings()
+    for m, doc in parts.items():
+        results[m] = [
+            Check(
+                c["name"],
+                c["material"],
+                float("nan") if c["value"] is None else float(c["value"]),
+                BANDS[c["name"]][m],
+                c["unit"],
+                c["what"],
+                c["detail"],
+            )
+            for c in doc["checks"]
+        ]
+    return render_markdown(results, Profile(" + ".join(profile_names) or "none"), settings)
+
+
+def _describe(m: Material) -> str:
+    if m.shape == "angular":
+        lo, hi = m.angular_spheres or (0, 0)
+        shape = f"angular clumps of {lo}–{hi} spheres (roundness {m.roundness:g})"
+    elif m.shape == "clump":
+        shape = f"two-sphere clumps of aspect {m.clump_aspect:g}"
+    else:
+        shape = "spheres"
+    return (
+        f"{shape}, size {m.grain_diameter_m * 1000:g} mm ± {100 * m.diameter_spread:g} %, "
+        f"friction {m.friction:g}, density {m.density_kg_m3:g} kg/m³, coarse-grained ×{m.coarse_grain_factor:g}."
+    )
+
+
+def engine_settings() -> dict[str, float]:
+    keys = ("dt_s", "substeps", "contact_hz", "static_contact_hz", "contact_damping_ratio", "max_corrective_velocity_m_s")
+    return {k: float(_C[k]) for k in keys}
+
+
+def as_dicts(checks: Sequence[Check]) -> list[dict]:
+    return [
+        {**{k: v for k, v in dataclasses.asdict(c).items() if k != "band"}, "band": [c.band.lo, c.band.hi], "passed": c.passed}
+        for c in checks
+    ]
+

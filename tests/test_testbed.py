@@ -62,11 +62,15 @@ def test_materials_presets():
     assert list(MATERIALS) == ["sand", "cat_litter", "cassia_seed", "soybean"]
     assert MATERIALS["sand"].coarse_grain_factor == 5.0
     assert MATERIALS["soybean"].coarse_grain_factor == 1.0
-    assert MATERIALS["cassia_seed"].clump_aspect is not None  # elongated: two-sphere clumps
-    assert all(MATERIALS[m].clump_aspect is None for m in ("sand", "cat_litter", "soybean"))
-    # Smoother, larger grains: lower friction (the paper's ordering of sensing range).
-    assert MATERIALS["cat_litter"].friction >= MATERIALS["sand"].friction > MATERIALS["cassia_seed"].friction
-    assert MATERIALS["cassia_seed"].friction > MATERIALS["soybean"].friction
+    # Angular sand and cat litter, elongated cassia seeds, near-spherical soybeans.
+    assert [MATERIALS[m].shape for m in MATERIALS] == ["angular", "angular", "clump", "clump"]
+    assert MATERIALS["cassia_seed"].clump_aspect > MATERIALS["soybean"].clump_aspect > 1.0
+    assert MATERIALS["soybean"].clump_aspect <= 1.3
+    # Size spread: no monodisperse bed (a crystal), at least 12 % for the round soybeans.
+    assert all(MATERIALS[m].diameter_spread >= 0.10 for m in MATERIALS)
+    assert MATERIALS["soybean"].diameter_spread >= 0.12
+    # Rough clay is the roughest grain.
+    assert MATERIALS["cat_litter"].friction >= MATERIALS["sand"].friction >= MATERIALS["cassia_seed"].friction
 
 
 @pytest.mark.parametrize(
@@ -256,7 +260,10 @@ def test_drives_the_real_proximity_detector():
     bed = GranularBed(**SMALL)
     x = np.linspace(0.02, 0.04, 80)
     det = grains.ProximityDetector(threshold=50.0, period_samples=40.0, window=40, horizon=20)
-    log = bed.run_probe(np.c_[x, np.full_like(x, 0.03)], depth_m=0.02, detector=det, progress=False)
+    # With a sensor's noise (0.05 N): a noiseless straight drag is so smooth that its loading
+    # ramp over the first 0.2 s reads as a step, and the detector rightly refuses to arm on it.
+    path = np.c_[x, np.full_like(x, 0.03)]
+    log = bed.run_probe(path, depth_m=0.02, detector=det, progress=False, noise_std_n=0.05)
     # It warms up on the first window (40 samples, unscored), then scores every sample; with
     # z̄ = 50 far above the bed's |z| (at most 4.0 here) it never alarms: clear to the end of
     # the path.

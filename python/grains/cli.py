@@ -320,6 +320,19 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
     for m in materials:
         if m not in MATERIALS:
             raise grains.InvalidInputError(f"unknown material {m!r}; choose from {', '.join(MATERIALS)}")
+    sizes_file = folder / "grain_size.json"
+    if args.grain_size and not args.check:
+        folder.mkdir(parents=True, exist_ok=True)
+        runs = json.loads(sizes_file.read_text(encoding="utf-8")) if sizes_file.exists() else []
+        for size_mm in args.grain_size:
+            for seed in range(args.packings):
+                if any(abs(r["size_m"] - size_mm / 1000) < 1e-9 and r["seed"] == seed for r in runs):
+                    continue
+                runs.append(V.grain_size_run(size_mm / 1000, seed))
+                if not args.quiet:
+                    print(f"grain size {size_mm:g} mm, packing {seed}: {runs[-1]}", file=sys.stderr, flush=True)
+                sizes_file.write_text(json.dumps(runs, indent=1) + "\n", encoding="utf-8")
+        materials = []
     if not args.check:
         folder.mkdir(parents=True, exist_ok=True)
         for m in materials:
@@ -329,7 +342,12 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                 continue
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
             checks = V.run(m, profile, only=args.only.split(",") if args.only else None, log=say)
-            doc = {"profile": profile.name, "material": m, "settings": V.engine_settings(), "checks": V.as_dicts(checks)}
+            doc = {
+                "profile": profile.name,
+                "material": m,
+                "settings": V.engine_settings(),
+                "checks": V.as_dicts(checks),
+            }
             part.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     parts = {}
     for m in MATERIALS:
@@ -339,7 +357,11 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                 parts[m] = json.loads(part.read_text(encoding="utf-8"))
             except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
                 raise grains.InvalidInputError(f"cannot read {part}: {e}") from None
-    text = V.render_from_dicts(parts)
+    try:
+        sizes = json.loads(sizes_file.read_text(encoding="utf-8")) if sizes_file.exists() else []
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise grains.InvalidInputError(f"cannot read {sizes_file}: {e}") from None
+    text = V.render_from_dicts(parts, sizes)
     if args.check:
         old = out.read_text(encoding="utf-8") if out.exists() else ""
         if old != text:
@@ -543,6 +565,15 @@ def _parser() -> argparse.ArgumentParser:
     vb.add_argument("--only", help="comma-separated check names (default all)")
     vb.add_argument("--force", action="store_true", help="measure materials measured already again")
     vb.add_argument("--check", action="store_true", help="only check that the page matches its JSON files")
+    vb.add_argument(
+        "--grain-size",
+        type=float,
+        action="append",
+        metavar="MM",
+        help="run the coarse-graining study at this sand grain size instead of the checks (repeatable; "
+        "finished packings are kept in grain_size.json and skipped)",
+    )
+    vb.add_argument("--packings", type=int, default=3, help="packings per grain size (default 3)")
     vb.add_argument("--quiet", action="store_true", help="no progress output")
     vb.set_defaults(func=_cmd_validate_bed)
 

@@ -78,10 +78,11 @@ impl Material {
     /// `docs/testbed-validation.md`):
     ///
     /// * `sand`: silica, real 0.5–1.6 mm (median ≈ 1 mm), angular, repose 30–35°.
-    ///   **Coarse-grained ×5**: angular clumps of 3–4 spheres of 0.5 × the grain size, 5 mm
-    ///   (±15 %); friction 0.6; 2650 kg/m³ (quartz).
+    ///   **Coarse-grained ×4.5**: angular clumps of 2–3 spheres of 0.6 × the grain size, 6 mm
+    ///   across (±15 %; the volume of a 4.5 mm sphere); friction 0.6; 2650 kg/m³ (quartz).
     /// * `cat_litter`: clay granules, real 3–4 mm, rough and irregular, repose 33–40°.
-    ///   **Coarse-grained ×1.6**: angular clumps of 3–4 spheres (roundness 0.5), 5.5 mm (±15 %);
+    ///   **Coarse-grained ×1.1**: angular clumps of 3–4 spheres (roundness 0.5), 5.5 mm across
+    ///   (±15 %; the volume of a 3.9 mm sphere);
     ///   friction 0.9 (rough clay); 1200 kg/m³ (porous clay).
     /// * `cassia_seed`: real 3.5 mm × 2.5 mm, smooth, elongated, repose 25–30°.
     ///   **Coarse-grained ×1.6**: two-sphere clumps 4 mm wide, 6.4 mm long (aspect 1.6); friction
@@ -96,14 +97,14 @@ impl Material {
         let m = match name {
             "sand" => Material {
                 name: name.into(),
-                grain_diameter_m: 0.005,
+                grain_diameter_m: 0.006,
                 diameter_spread: 0.15,
                 density_kg_m3: 2650.0,
                 friction: 0.6,
                 restitution: 0.1,
                 angular_damping: 0.5,
-                shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5 },
-                coarse_grain_factor: 5.0,
+                shape: GrainShape::Angular { min_spheres: 2, max_spheres: 3, roundness: 0.6 },
+                coarse_grain_factor: 4.5,
             },
             "cat_litter" => Material {
                 name: name.into(),
@@ -114,7 +115,7 @@ impl Material {
                 restitution: 0.1,
                 angular_damping: 0.5,
                 shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5 },
-                coarse_grain_factor: 1.6,
+                coarse_grain_factor: 1.1,
             },
             "cassia_seed" => Material {
                 name: name.into(),

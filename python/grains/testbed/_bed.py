@@ -59,6 +59,40 @@ _SETTLE_KEYS = (
 _MEMORY_CACHE: dict[str, Any] = {}
 
 
+#: Settled beds shipped with the package (the default bed of each preset, seed 0), named as
+#: in the cache: a bed whose settings or physics changed has another name and is settled anew.
+SHIPPED_BEDS_DIR = Path(__file__).resolve().parent / "beds"
+
+
+def _write_bed_file(path: Path, bed: Any, *, compressed: bool) -> None:
+    """Stores a settled bed's grains (float32: Rapier's own precision, so exact) atomically."""
+    p, r, d = bed.grains()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
+    save = np.savez_compressed if compressed else np.savez
+    save(
+        tmp,
+        positions=p.astype(np.float32),
+        rotations=r.astype(np.float32),
+        diameters=d.astype(np.float32),
+        shapes=bed.shapes().astype(np.uint16),
+        settle_steps=bed.settle_steps,
+        final_max_speed_m_s=bed.final_max_speed_m_s,
+    )
+    os.replace(tmp, path)
+
+
+def ship_default_bed(material: str) -> Path:
+    """Settles the default bed of ``material`` (seed 0) and writes it, compressed, into the
+    package's ``beds/`` folder (for maintainers, after a change of the physics: ``./dev
+    ship-beds``). Returns the file written."""
+    bed = GranularBed(material=material, cache=False)
+    settled = _grains.SettledBed.settle(**bed._spec_kwargs())
+    path = SHIPPED_BEDS_DIR / bed._cache_file_name()
+    _write_bed_file(path, settled, compressed=True)
+    return path
+
+
 class _Detector(Protocol):
     def push(self, t_s: float, fx: float, fy: float) -> Any: ...
 
@@ -259,7 +293,7 @@ class GranularBed:
         if self.cache and key in _MEMORY_CACHE:
             self._settled = _MEMORY_CACHE[key]
             return self
-        path = _default_cache_dir() / f"bed-{key}.npz"
+        path = _default_cache_dir() / self._cache_file_name()
         with _cache_lock(path if self.cache else None):
             bed = self._load_or_settle(path)
         if self.cache:
@@ -295,42 +329,41 @@ class GranularBed:
         return new
 
     def _load_or_settle(self, path: Path) -> Any:
-        """The settled bed from the disk cache at ``path``, else settled now (and stored)."""
-        bed = None
-        if self.cache and path.exists():
+        """The settled bed shipped with the package for this spec, else the one in the disk
+        cache at ``path``, else settled now (and stored in the cache)."""
+        shipped = SHIPPED_BEDS_DIR / path.name
+        for candidate in (shipped, path) if self.cache else (shipped,):
+            if candidate.exists():
+                bed = self._read_bed_file(candidate)
+                if bed is not None:
+                    return bed
+        bed = _grains.SettledBed.settle(**self._spec_kwargs())
+        if self.cache:
             try:
-                with np.load(path, allow_pickle=False) as z:
-                    bed = _grains.SettledBed.from_grains(
-                        **self._spec_kwargs(),
-                        positions=z["positions"],
-                        rotations=z["rotations"],
-                        diameters=z["diameters"],
-                        settle_steps=int(z["settle_steps"]),
-                        final_max_speed_m_s=float(z["final_max_speed_m_s"]),
-                        shapes=z["shapes"].astype(np.int64),
-                    )
-            except (OSError, ValueError, KeyError):
-                bed = None  # a damaged cache file: settle again
-        if bed is None:
-            bed = _grains.SettledBed.settle(**self._spec_kwargs())
-            if self.cache:
-                p, r, d = bed.grains()
-                try:
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
-                    np.savez(
-                        tmp,
-                        positions=p,
-                        rotations=r,
-                        diameters=d,
-                        shapes=bed.shapes().astype(np.uint16),
-                        settle_steps=bed.settle_steps,
-                        final_max_speed_m_s=bed.final_max_speed_m_s,
-                    )
-                    os.replace(tmp, path)
-                except OSError:
-                    pass  # an unwritable cache only costs time
+                _write_bed_file(path, bed, compressed=False)
+            except OSError:
+                pass  # an unwritable cache only costs time
         return bed
+
+    def _read_bed_file(self, path: Path) -> Any:
+        """The settled bed stored at ``path`` by :func:`_write_bed_file`, or None if the file is
+        damaged (it is then settled again)."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return _grains.SettledBed.from_grains(
+                    **self._spec_kwargs(),
+                    positions=z["positions"].astype(np.float64),
+                    rotations=z["rotations"].astype(np.float64),
+                    diameters=z["diameters"].astype(np.float64),
+                    settle_steps=int(z["settle_steps"]),
+                    final_max_speed_m_s=float(z["final_max_speed_m_s"]),
+                    shapes=z["shapes"].astype(np.int64),
+                )
+        except (OSError, ValueError, KeyError, EOFError):
+            return None
+
+    def _cache_file_name(self) -> str:
+        return f"bed-{self._key()}.npz"
 
     def _require_settled(self, what: str) -> Any:
         if self._settled is None:

@@ -51,10 +51,10 @@ class Band:
     source: str
 
     def holds(self, v: float) -> bool:
-        return bool(np.isfinite(v)) and (self.lo is None or v >= self.lo) and (self.hi is None or v <= self.hi)
+        return bool(np.isfinite(v) and (self.lo is None or v >= self.lo) and (self.hi is None or v <= self.hi))
 
     def text(self, unit: str = "") -> str:
-        u = f" {unit}" if unit else ""
+        u = unit if unit in ("°", "%") else (f" {unit}" if unit else "")
         if self.lo is not None and self.hi is not None:
             return f"{self.lo:g}–{self.hi:g}{u}"
         if self.lo is not None:
@@ -166,32 +166,42 @@ def _sph_harm_6(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     return np.stack([special.sph_harm(m, 6, phi, theta) for m in ms])  # pragma: no cover (old scipy)
 
 
-def q6_median(bed: GranularBed, cutoff_d: float = 1.2) -> float:
-    """Median local bond order q6 (Steinhardt et al. 1983) of the interior grains: neighbours
-    are the grain centres within ``cutoff_d`` mean grain lengths."""
+def q6_values(positions: np.ndarray, cutoff_m: float) -> np.ndarray:
+    """Local bond order q6 (Steinhardt, Nelson & Ronchetti 1983) of every point: the bonds are
+    the pairs closer than ``cutoff_m``; NaN for a point without neighbours. An FCC crystal
+    gives 0.575, HCP 0.485; random packings 0.3–0.4."""
     from scipy.spatial import cKDTree
 
-    p, _, d = bed.grains_()
-    length = float(np.mean(d)) * (bed.material.clump_aspect or 1.0)
-    inside, _ = _interior(bed)
-    tree = cKDTree(p)
-    pairs = tree.query_pairs(cutoff_d * length, output_type="ndarray")
+    p = np.asarray(positions, float)
+    n = len(p)
+    pairs = cKDTree(p).query_pairs(cutoff_m, output_type="ndarray")
     if len(pairs) == 0:
-        return float("nan")
+        return np.full(n, np.nan)
     i, j = pairs[:, 0], pairs[:, 1]
     v = p[j] - p[i]
     r = np.linalg.norm(v, axis=1)
     theta = np.arccos(np.clip(v[:, 2] / r, -1, 1))
     phi = np.arctan2(v[:, 1], v[:, 0])
-    y = _sph_harm_6(theta, phi)  # (13, P); the bond j->i is the inverse: Y(π-θ, φ+π) = (-1)^6 Y
-    n = len(p)
-    acc = np.zeros((13, n), complex)
-    np.add.at(acc.T, i, y.T)
-    np.add.at(acc.T, j, y.T)
+    # Y_6^m of the bond i->j; the bond j->i is its inverse, and Y_6^m(-u) = Y_6^m(u) (l even).
+    y = _sph_harm_6(theta, phi)
+    acc = np.zeros((n, 13), complex)
+    np.add.at(acc, i, y.T)
+    np.add.at(acc, j, y.T)
     cnt = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
-    ok = inside & (cnt > 0)
-    q = np.sqrt(4 * np.pi / 13 * np.sum(np.abs(acc[:, ok] / cnt[ok]) ** 2, axis=0))
-    return float(np.median(q))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = np.sqrt(4 * np.pi / 13 * np.sum(np.abs(acc / cnt[:, None]) ** 2, axis=1))
+    q[cnt == 0] = np.nan
+    return q
+
+
+def q6_median(bed: GranularBed, cutoff_d: float = 1.2) -> float:
+    """Median q6 (:func:`q6_values`) of the grains away from the walls, floor and surface, the
+    bonds reaching ``cutoff_d`` mean grain lengths."""
+    p, _, d = bed.grains_()
+    length = float(np.mean(d)) * (bed.material.clump_aspect or 1.0)
+    inside, _ = _interior(bed)
+    q = q6_values(p, cutoff_d * length)[inside]
+    return float(np.nanmedian(q)) if np.isfinite(q).any() else float("nan")
 
 
 # -- slump -------------------------------------------------------------------------------------
@@ -269,7 +279,6 @@ def run(
     names = [c for c in profile.checks if only is None or c in only]
     say = log or (lambda _s: None)
     out: list[Check] = []
-    d = mat.grain_diameter_m
     y = profile.bed_size_m[1] / 2
     h = 0.04
     v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
@@ -280,11 +289,21 @@ def run(
     settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
     if "packing_fraction" in names:
         out.append(
-            Check("packing_fraction", mat.name, phi, BANDS["packing_fraction"][mat.name], "", "packing fraction", settled)
+            Check(
+                "packing_fraction", mat.name, phi, BANDS["packing_fraction"][mat.name], "", "packing fraction", settled
+            )
         )
     if "q6_median" in names:
         out.append(
-            Check("q6_median", mat.name, q6_median(bed), BANDS["q6_median"][mat.name], "", "bond order q6, median", settled)
+            Check(
+                "q6_median",
+                mat.name,
+                q6_median(bed),
+                BANDS["q6_median"][mat.name],
+                "",
+                "bond order q6, median",
+                settled,
+            )
         )
     if "mean_overlap" in names:
         mean, worst, n = bed._settled.overlap_stats()
@@ -353,7 +372,11 @@ def run(
                 BANDS["depth_exponent"][mat.name],
                 "",
                 "depth exponent of the slow drag",
-                "F = " + ", ".join(f"{f:.3f}" for f in forces) + " N at h = " + ", ".join(f"{z * 100:g}" for z in profile.depths_m) + " cm",
+                "F = "
+                + ", ".join(f"{f:.3f}" for f in forces)
+                + " N at h = "
+                + ", ".join(f"{z * 100:g}" for z in profile.depths_m)
+                + " cm",
             )
         )
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
@@ -410,9 +433,13 @@ def run(
     if "cylinder_ratio" in names:
         ratios = []
         for s in range(profile.cylinder_packings):
-            b = bed if s == 0 else GranularBed(
-                material=mat, size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=s
-            ).settle()
+            b = (
+                bed
+                if s == 0
+                else GranularBed(
+                    material=mat, size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=s
+                ).settle()
+            )
             ratios.append(cylinder_ratio(b, y))
         out.append(
             Check(
@@ -463,6 +490,79 @@ def cylinder_ratio(bed: GranularBed, y: float, radius_m: float = 0.015) -> float
     return float(a.force_magnitude_n[sel].mean() / b.force_magnitude_n[sel].mean())
 
 
+# -- coarse-graining ---------------------------------------------------------------------------
+
+#: Gap bins of the grain-size study, m (the issue's table).
+GAP_BINS_M = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.045)
+#: The grain sizes of the study (sand's shape and physics, the size changed), m.
+GRAIN_SIZES_M = (0.006, 0.005, 0.0035, 0.0025)
+
+
+def grain_size_run(size_m: float, seed: int) -> dict:
+    """One packing of the grain-size study: sand with grains of ``size_m`` in a 13 × 7 cm bed
+    filled to 5.5 cm, a rod 4 cm deep dragged at 0.03 m/s along the middle towards a buried
+    cylinder (radius 2 cm, top 1 cm deep) from a 5.5 cm gap to 0.4 cm, and the same path in the
+    same packing without it. Returns the force ratio per gap bin (:data:`GAP_BINS_M`), the
+    empty drag's sd/mean at 62.5 Hz, and the run's size."""
+    mat = dataclasses.replace(MATERIALS["sand"], grain_diameter_m=float(size_m))
+    size = (0.13, 0.07, 0.08)
+    y = size[1] / 2
+    t0 = time.monotonic()
+    bed = GranularBed(material=mat, size_m=size, fill_height_m=0.055, seed=seed).settle()
+    t_settle = time.monotonic() - t0
+    r, xc = 0.02, 0.105
+    withc = bed.bury(BuriedCylinder(center_xy_m=(xc, y), radius_m=r, top_depth_m=0.01))
+    x0, x1 = 0.025, xc - r - PROBE_RADIUS_M - 0.004
+    path = straight_path(x0, x1, y, 0.03)
+    a = withc.run_probe(path, depth_m=0.04, progress=False)
+    b = bed.run_probe(path[: len(a)], depth_m=0.04, progress=False)
+    fa, fb, gap = a.force_magnitude_n, b.force_magnitude_n, a.gap_m
+    ratios = []
+    for lo, hi in zip(GAP_BINS_M[:-1], GAP_BINS_M[1:], strict=True):
+        sel = (gap >= lo) & (gap < hi)
+        ratios.append(float(fa[sel].mean() / fb[sel].mean()) if sel.any() else None)
+    steady = fb[len(fb) // 4 :]
+    return {
+        "size_m": float(size_m),
+        "seed": int(seed),
+        "ratios": ratios,
+        "sd_over_mean": float(steady.std() / steady.mean()),
+        "mean_drag_n": float(steady.mean()),
+        "n_grains": int(bed.n_grains_),
+        "settle_s": round(t_settle, 1),
+        "probe_s": round(time.monotonic() - t0 - t_settle, 1),
+    }
+
+
+def render_grain_size(runs: Sequence[dict]) -> list[str]:
+    """The grain-size section of the page: per size, the mean ratio per gap bin over its
+    packings (with their number) and the sd/mean of the empty drag."""
+    if not runs:
+        return []
+    bins = [f"{100 * lo:g}–{100 * hi:g}" for lo, hi in zip(GAP_BINS_M[:-1], GAP_BINS_M[1:], strict=True)]
+    lines = [
+        "## Coarse-graining: the jam's reach against the grain size",
+        "",
+        "Sand's grains (shape, friction, contacts) at several sizes in a 13 × 7 cm bed: a rod 4 cm "
+        "deep dragged at 0.03 m/s towards a buried cylinder (radius 2 cm, top 1 cm deep), and the same "
+        "path in the same packing without it. Force with the cylinder over the force without it, per "
+        "gap (cm), averaged over the packings; and the empty drag's sd/mean at 62.5 Hz.",
+        "",
+        "| grain size | packings | " + " | ".join(bins) + " | sd/mean | grains |",
+        "|---|---|" + "---|" * len(bins) + "---|---|",
+    ]
+    for size in sorted({r["size_m"] for r in runs}, reverse=True):
+        rs = [r for r in runs if r["size_m"] == size]
+        cells = []
+        for k in range(len(bins)):
+            v = [r["ratios"][k] for r in rs if r["ratios"][k] is not None]
+            cells.append(f"{np.mean(v):.2f}" if v else "–")
+        sd = np.mean([r["sd_over_mean"] for r in rs])
+        n = int(np.mean([r["n_grains"] for r in rs]))
+        lines.append(f"| {1000 * size:g} mm | {len(rs)} | " + " | ".join(cells) + f" | {sd:.3f} | {n} |")
+    return [*lines, ""]
+
+
 # -- the document ------------------------------------------------------------------------------
 
 
@@ -484,7 +584,12 @@ def _band_text(c: Check) -> str:
     return c.band.text("°" if c.unit == "°" else "")
 
 
-def render_markdown(results: dict[str, list[Check]], profile: Profile, settings: dict[str, float]) -> str:
+def render_markdown(
+    results: dict[str, list[Check]],
+    profile: Profile,
+    settings: dict[str, float],
+    grain_size: Sequence[dict] = (),
+) -> str:
     """The validation document: per material a table of check, value, band, pass/fail, and
     what was measured; the engine settings; the sources of the bands."""
     lines = [
@@ -513,8 +618,11 @@ def render_markdown(results: dict[str, list[Check]], profile: Profile, settings:
             "|---|---|---|---|---|",
         ]
         for c in checks:
-            lines.append(f"| {c.what} | {_fmt(c)} | {_band_text(c)} | {'pass' if c.passed else '**fail**'} | {c.detail} |")
+            lines.append(
+                f"| {c.what} | {_fmt(c)} | {_band_text(c)} | {'pass' if c.passed else '**fail**'} | {c.detail} |"
+            )
         lines.append("")
+    lines += render_grain_size(grain_size)
     lines += ["## Sources of the bands", ""]
     seen: dict[str, None] = {}
     for checks in results.values():
@@ -524,7 +632,7 @@ def render_markdown(results: dict[str, list[Check]], profile: Profile, settings:
     return "\n".join(lines)
 
 
-def render_from_dicts(parts: dict[str, dict]) -> str:
+def render_from_dicts(parts: dict[str, dict], grain_size: Sequence[dict] = ()) -> str:
     """:func:`render_markdown` from the JSON documents ``grains validate-bed`` stores per
     material (``{"profile", "settings", "checks": [...]}``)."""
     results: dict[str, list[Check]] = {}
@@ -543,7 +651,7 @@ def render_from_dicts(parts: dict[str, dict]) -> str:
             )
             for c in doc["checks"]
         ]
-    return render_markdown(results, Profile(" + ".join(profile_names) or "none"), settings)
+    return render_markdown(results, Profile(" + ".join(profile_names) or "none"), settings, grain_size)
 
 
 def _describe(m: Material) -> str:
@@ -561,13 +669,23 @@ def _describe(m: Material) -> str:
 
 
 def engine_settings() -> dict[str, float]:
-    keys = ("dt_s", "substeps", "contact_hz", "static_contact_hz", "contact_damping_ratio", "max_corrective_velocity_m_s")
+    keys = (
+        "dt_s",
+        "substeps",
+        "contact_hz",
+        "static_contact_hz",
+        "contact_damping_ratio",
+        "max_corrective_velocity_m_s",
+    )
     return {k: float(_C[k]) for k in keys}
 
 
 def as_dicts(checks: Sequence[Check]) -> list[dict]:
     return [
-        {**{k: v for k, v in dataclasses.asdict(c).items() if k != "band"}, "band": [c.band.lo, c.band.hi], "passed": c.passed}
+        {
+            **{k: v for k, v in dataclasses.asdict(c).items() if k != "band"},
+            "band": [c.band.lo, c.band.hi],
+            "passed": c.passed,
+        }
         for c in checks
     ]
-

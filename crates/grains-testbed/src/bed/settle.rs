@@ -8,9 +8,13 @@ use crate::material::ClumpShape;
 use crate::rng::SplitMix64;
 use crate::TestbedError;
 
-/// Solid fraction of a settled random packing of frictional grains, used to choose how many
-/// grains reach the fill height (random loose packing ≈ 0.55–0.60).
+/// Solid fraction of a random loose packing of frictional grains (≈ 0.55–0.60): what a
+/// burial's tests expect an object to displace.
 pub(super) const PACKING_FRACTION: f64 = 0.58;
+/// Solid fraction the pour is sized for: above what any preset settles to (0.58–0.70 over a
+/// whole box, walls included), so the settled grains stand above the fill height and the
+/// strike-off levels them at it.
+pub(super) const POUR_PACKING_FRACTION: f64 = 0.76;
 /// Contact prediction distance while settling, in grain diameters (Rapier's default).
 pub(super) const SETTLE_PREDICTION_DISTANCE: f64 = 0.02;
 
@@ -72,11 +76,12 @@ impl SettledBed {
         })
     }
 
-    /// Pours the grains by random sequential insertion (no lattice, no overlaps: see
-    /// [`pour`]), then lets them fall and settle
+    /// Pours more grains than the fill needs by random sequential insertion (no lattice, no
+    /// overlaps: see [`pour`]), lets them fall and settle
     /// under gravity with every grain dynamic, quenching their velocities every
     /// `sim.quench_every` steps once landed, until 99.5 % are slower than
-    /// `sim.settle_speed_m_s` or `sim.max_settle_steps` ran out. Deterministic for a spec.
+    /// `sim.settle_speed_m_s` or `sim.max_settle_steps` ran out, and strikes off the grains
+    /// whose centres lie above the fill height. Deterministic for a spec.
     pub fn settle(spec: &BedSpec) -> Result<SettledBed, TestbedError> {
         Self::settle_with(spec, |_, _| true)
     }
@@ -109,7 +114,8 @@ impl SettledBed {
             })
             .sum();
         let mean_v = m.grain_volume(d0) * (1.0 + m.diameter_spread.powi(2)); // E[d^3] ≈ d0^3 (1 + s^2)
-        let n_target = ((PACKING_FRACTION * (lx * ly * spec.fill_height_m - objects_volume)) / mean_v).round() as usize;
+        let n_target =
+            ((POUR_PACKING_FRACTION * (lx * ly * spec.fill_height_m - objects_volume)) / mean_v).round() as usize;
         let grains = pour(spec, &shapes, &provisional, n_target, &mut rng)?;
 
         // Settle with everything dynamic.
@@ -124,7 +130,14 @@ impl SettledBed {
         let min_steps = ((2.0 * (lz.min(2.0 * spec.fill_height_m)) / 9.81).sqrt() / spec.sim.settle_dt_s) as usize + 10;
         let (steps, vmax) =
             settle_loop(&mut world, &handles, spec, min_steps, spec.sim.max_settle_steps, &mut keep_going)?;
-        let settled: Vec<Grain> = handles.iter().zip(&grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g)).collect();
+        // Strike-off, as a laboratory levels a bed: the grains whose centres settled above the
+        // fill height are taken away.
+        let settled: Vec<Grain> = handles
+            .iter()
+            .zip(&grains)
+            .map(|(h, g)| grain_of(&world.w.bodies[*h], g))
+            .filter(|g| (g.position[2] as f64) <= spec.fill_height_m)
+            .collect();
         let surface = surface_height(&settled, spec.size_m, d0);
         Ok(SettledBed {
             spec: spec.clone(),

@@ -100,29 +100,25 @@ impl World {
         out
     }
 
-    /// The collider of a grain of size `d` and shape `shape`: one ball, or a compound of balls
-    /// whose density is scaled so that the clump weighs its solid volume (the union of the
-    /// balls) times the material's density, not the sum of the overlapping balls.
-    fn grain_collider(&self, material: &Material, d: f32, shape: u16) -> ColliderBuilder {
+    /// The colliders of a grain of size `d` and shape `shape`: one ball per sphere of the clump,
+    /// each attached to the grain's body (Rapier's ball–ball contacts are its fastest; a compound
+    /// shape costs a tree walk per pair), with the density scaled so that the clump weighs its
+    /// solid volume (the union of the balls) times the material's density, not the sum of the
+    /// overlapping balls.
+    fn grain_colliders(&self, material: &Material, d: f32, shape: u16) -> Vec<ColliderBuilder> {
         let c = &self.shapes[(shape as usize).min(self.shapes.len() - 1)];
-        let col = if c.balls.len() == 1 {
-            ColliderBuilder::ball(c.balls[0].1 as Real * d)
-        } else {
-            let parts = c
-                .balls
-                .iter()
-                .map(|(p, r)| {
-                    (
-                        Pose::from_translation(v3(p[0] * d as f64, p[1] * d as f64, p[2] * d as f64)),
-                        SharedShape::ball(*r as Real * d),
-                    )
-                })
-                .collect();
-            ColliderBuilder::compound(parts)
-        };
         let balls: f64 = c.balls.iter().map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
         let density = material.density_kg_m3 * c.volume / balls;
-        col.density(density as Real).friction(material.friction as Real).restitution(material.restitution as Real)
+        c.balls
+            .iter()
+            .map(|(p, r)| {
+                ColliderBuilder::ball(*r as Real * d)
+                    .translation(v3(p[0] * d as f64, p[1] * d as f64, p[2] * d as f64))
+                    .density(density as Real)
+                    .friction(material.friction as Real)
+                    .restitution(material.restitution as Real)
+            })
+            .collect()
     }
 
     pub(super) fn add_grain(&mut self, material: &Material, g: &Grain, dynamic: bool) -> RigidBodyHandle {
@@ -131,8 +127,10 @@ impl World {
         let rb = if dynamic { RigidBodyBuilder::dynamic() } else { RigidBodyBuilder::fixed() }
             .pose(pose)
             .angular_damping(material.angular_damping as Real);
-        let col = self.grain_collider(material, g.diameter, g.shape);
-        let (h, _) = self.w.insert(rb, col);
+        let h = self.w.insert_body(rb);
+        for col in self.grain_colliders(material, g.diameter, g.shape) {
+            self.w.insert_collider(col, Some(h));
+        }
         h
     }
 }

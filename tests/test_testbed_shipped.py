@@ -1,0 +1,62 @@
+"""The settled beds shipped with the package (issue 11, the first run of a new user).
+
+The default bed of each preset is stored in ``python/grains/testbed/beds/`` under its cache
+key, so the Quick start's first run loads it instead of settling for minutes. These tests say
+when the files no longer match the settling code (re-make them with ``./dev ship-beds``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+testbed = pytest.importorskip(
+    "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
+)
+
+from grains import _grains  # noqa: E402
+from grains.testbed import MATERIALS, GranularBed  # noqa: E402
+from grains.testbed._bed import SHIPPED_BEDS_DIR  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
+
+
+@pytest.mark.parametrize("material", list(MATERIALS))
+def test_each_presets_default_bed_is_shipped_for_the_current_physics(material):
+    bed = GranularBed(material=material)
+    path = SHIPPED_BEDS_DIR / bed._cache_file_name()
+    assert path.exists(), f"no shipped bed for {material} under the current settings: run ./dev ship-beds"
+    # No stale file stays behind.
+    names = {GranularBed(material=m)._cache_file_name() for m in MATERIALS}
+    assert {p.name for p in SHIPPED_BEDS_DIR.glob("bed-*.npz")} == names
+    loaded = bed._read_bed_file(path)
+    assert loaded is not None and loaded.n_grains > 1000
+    # Compact: float32 grains, compressed.
+    assert path.stat().st_size < 40 * loaded.n_grains
+
+
+def test_a_shipped_bed_loads_without_settling(tmp_path):
+    import time
+
+    t0 = time.monotonic()
+    bed = GranularBed(material="soybean").settle()
+    assert time.monotonic() - t0 < 5.0  # settling it takes minutes
+    assert bed.n_grains_ > 1000
+
+
+def test_a_damaged_shipped_file_is_not_used(tmp_path):
+    bad = tmp_path / "bed.npz"
+    bad.write_bytes(b"PK\x03\x04 not a zip")
+    assert GranularBed(material="soybean")._read_bed_file(bad) is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("material", list(MATERIALS))
+def test_the_shipped_bed_is_the_settling_codes_bit_for_bit(material):
+    bed = GranularBed(material=material, cache=False)
+    shipped = bed._read_bed_file(SHIPPED_BEDS_DIR / bed._cache_file_name())
+    fresh = _grains.SettledBed.settle(**bed._spec_kwargs())
+    for a, b in zip(shipped.grains(), fresh.grains(), strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(shipped.shapes(), fresh.shapes())
+    assert shipped.settle_steps == fresh.settle_steps

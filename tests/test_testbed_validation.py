@@ -1,0 +1,124 @@
+"""The validation suite's measurements (issue 11): the estimators on known geometry, the page
+and its --check, and short runs on the real bed (the full ones are ``grains validate-bed``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+testbed = pytest.importorskip(
+    "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
+)
+
+from grains.cli import main  # noqa: E402
+from grains.testbed import GranularBed  # noqa: E402
+from grains.testbed import validation as V  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
+
+
+def _fcc(n: int) -> np.ndarray:
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    return np.array([b + [i, j, k] for i in range(n) for j in range(n) for k in range(n) for b in base], float)
+
+
+def test_q6_tells_a_crystal_from_a_random_packing():
+    pts = _fcc(6)
+    inner = np.all((pts > 1.5) & (pts < 4.5), axis=1)
+    q = V.q6_values(pts, 0.75)  # the 12 neighbours at 0.707
+    assert np.median(q[inner]) == pytest.approx(0.5745, abs=0.002)  # FCC: 0.575
+    # The same lattice jittered by ±25 % of its spacing is no crystal any more.
+    rng = np.random.default_rng(0)
+    jittered = pts + rng.uniform(-0.25, 0.25, pts.shape) * 0.707
+    assert np.median(V.q6_values(jittered, 0.9)[inner]) < 0.45
+    # A point without neighbours has no q6.
+    assert np.isnan(V.q6_values(np.array([[0.0, 0, 0], [10.0, 0, 0]]), 1.0)).all()
+
+
+@pytest.mark.parametrize("angle", [20.0, 30.0, 38.0])
+def test_repose_angle_of_a_known_slope(angle):
+    # A heap of 2 mm "grains": a plateau against the back wall, then a straight slope.
+    d, width = 0.002, 0.04
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 0.15, 40000)
+    y = rng.uniform(0, width, x.size)
+    h = np.clip(0.05 - np.tan(np.radians(angle)) * (x - 0.03), 0, 0.05)
+    z = rng.uniform(0, 1, x.size) * h - d / 2
+    keep = h > 0
+    got = V.repose_angle_deg(np.c_[x[keep], y[keep], z[keep]], d, width)
+    assert got == pytest.approx(angle, abs=1.5)
+
+
+def test_bands_hold_inside_only():
+    b = V.Band(30, 35, "x")
+    assert b.holds(30) and b.holds(34.9) and not b.holds(29.9) and not b.holds(float("nan"))
+    assert V.Band(None, 0.05, "x").holds(0.01) and not V.Band(None, 0.05, "x").holds(0.06)
+    assert V.Band(1.2, None, "x").text("") == "≥ 1.2"
+    # Every check has a band for every preset.
+    assert all(set(per) == set(testbed.MATERIALS) for per in V.BANDS.values())
+
+
+def _part(material: str, value: float) -> dict:
+    check = V.Check("repose_angle", material, value, V.BANDS["repose_angle"][material], "°", "angle of repose", "d")
+    return {"profile": "quick", "material": material, "settings": V.engine_settings(), "checks": V.as_dicts([check])}
+
+
+def test_the_page_is_made_from_its_json_and_checked(tmp_path, capsys):
+    out = tmp_path / "testbed-validation.md"
+    folder = tmp_path / "testbed-validation"
+    folder.mkdir()
+    (folder / "sand.json").write_text(json.dumps(_part("sand", 31.0)))
+    (folder / "soybean.json").write_text(json.dumps(_part("soybean", 20.0)))
+    # Both materials are measured already: the command only writes the page.
+    assert main(["validate-bed", "--material", "sand", "--out", str(out), "--quiet"]) == 0
+    text = out.read_text()
+    assert "## sand" in text and "## soybean" in text
+    assert "| angle of repose | 31.0° | 30–35° | pass |" in text
+    assert "| angle of repose | 20.0° | 23–29° | **fail** |" in text
+    assert "1 of 1 checks within their band" in text and "0 of 1 checks" in text
+    assert main(["validate-bed", "--check", "--out", str(out)]) == 0
+    (folder / "soybean.json").write_text(json.dumps(_part("soybean", 24.0)))
+    assert main(["validate-bed", "--check", "--out", str(out)]) == 2
+    assert "out of date" in capsys.readouterr().err
+    (folder / "soybean.json").write_text("{not json")
+    assert main(["validate-bed", "--check", "--out", str(out)]) == 2
+    assert main(["validate-bed", "--material", "gravel", "--out", str(out)]) == 2
+
+
+def test_the_shipped_page_matches_its_figures():
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "testbed-validation.md"
+    assert main(["validate-bed", "--check", "--out", str(page)]) == 0
+
+
+# -- the real bed, short ----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def sand_bed():
+    return GranularBed(material="sand", size_m=(0.12, 0.10, 0.07), fill_height_m=0.05).settle()
+
+
+def test_the_settled_bed_is_a_random_packing_not_a_crystal(sand_bed):
+    q6 = V.q6_median(sand_bed)
+    phi = V.packing_fraction(sand_bed)
+    mean, worst, n = sand_bed._settled.overlap_stats()
+    print(
+        f"\nsand: q6 median {q6:.3f}, packing fraction {phi:.3f}, overlap {100 * mean:.2f} % (max {100 * worst:.1f} %)"
+    )
+    assert q6 < 0.45  # the old soybean bed: 0.52
+    assert 0.55 <= phi <= 0.75
+    # The surface is levelled at the fill height (strike-off).
+    assert abs(sand_bed.surface_height_m_ - 0.05) < sand_bed.material.grain_diameter_m
+
+
+def test_angular_sand_stands_steeper_than_round_soybeans():
+    prof = V.QUICK
+    sand = V.check_repose(testbed.MATERIALS["sand"], prof)
+    soy = V.check_repose(testbed.MATERIALS["soybean"], prof)
+    print(f"\nrepose: sand {sand.value:.1f}°, soybean {soy.value:.1f}°")
+    assert sand.value > soy.value + 1.0
+    assert sand.value > 25.0  # spheres slumped to 18–20°

@@ -306,3 +306,22 @@ def test_bury_digs_an_object_into_a_settled_packing():
         bed.bury(BuriedCylinder(center_xy_m=(0.075, 0.03), radius_m=0.012, top_depth_m=0.008))
     with pytest.raises(InvalidInputError, match="objects\\[0\\]"):
         bed.bury("cylinder")
+
+
+def test_sham_bury_digs_and_refills_the_same_hole_without_the_object():
+    bed = GranularBed(material="sand", seed=4, **SMALL).settle()
+    p0, _, _ = bed.grains_()
+    cyl = BuriedCylinder(center_xy_m=(0.05, 0.03), radius_m=0.012, top_depth_m=0.008)
+    sham = bed.sham_bury(cyl)
+    # Every grain is back, there is no object, and the hole holds grains again.
+    assert sham.objects == () and sham.sham_buried_ == (cyl,) and sham.n_grains_ == len(p0)
+    p1, _, _ = sham.grains_()
+    top = bed.fill_height_m - cyl.top_depth_m
+    inside = lambda p: ((np.hypot(p[:, 0] - 0.05, p[:, 1] - 0.03) < cyl.radius_m) & (p[:, 2] < top)).sum()  # noqa: E731
+    assert inside(p1) > 0.6 * inside(p0)
+    assert not np.array_equal(np.sort(p0, axis=0), np.sort(p1, axis=0))  # the hole was dug
+    # A probe feels no object in it.
+    log = sham.run_probe([(0.02 + 0.0004 * k, 0.03) for k in range(20)], depth_m=0.02, progress=False)
+    assert np.isinf(log.gap_m).all() and not log.collided
+    with pytest.raises(InvalidInputError, match="objects\\[0\\]"):
+        bed.sham_bury("cylinder")

@@ -332,6 +332,21 @@ impl PySettledBed {
         Ok(PySettledBed { inner: bed })
     }
 
+    /// This bed dug for `objects` (dicts) and filled again with its own grains, without them:
+    /// the control of a burial (releases the GIL).
+    fn sham_bury(&self, py: Python<'_>, objects: &Bound<'_, PyList>) -> PyResult<Self> {
+        let mut objs = Vec::new();
+        for o in objects.iter() {
+            let d = o.cast::<PyDict>().map_err(|_| invalid(py, "each object must be a dict"))?;
+            objs.push(object_from_dict(d)?);
+        }
+        let bed = py
+            .detach(|| catch(|| self.inner.sham_bury(&objs)))
+            .map_err(internal_error)?
+            .map_err(|e| to_pyerr(py, e))?;
+        Ok(PySettledBed { inner: bed })
+    }
+
     /// (positions (N, 3), rotations (N, 4), diameters (N,)) as float64 arrays.
     #[allow(clippy::type_complexity)]
     fn grains<'py>(

@@ -256,6 +256,8 @@ class GranularBed:
         #: The objects :meth:`bury` put into an already settled bed (empty for a bed settled
         #: around its objects).
         self.buried_: tuple[BuriedObject, ...] = ()
+        #: The objects :meth:`sham_bury` dug for (and did not bury).
+        self.sham_buried_: tuple[BuriedObject, ...] = ()
 
     def _spec_kwargs(self) -> dict[str, Any]:
         return {
@@ -326,6 +328,30 @@ class GranularBed:
         self.settle()
         new._settled = self._settled.bury([o._spec() for o in objects])
         new.buried_ = self.buried_ + tuple(objects)
+        return new
+
+    def sham_bury(self, *objects: BuriedObject) -> GranularBed:
+        """The control of :meth:`bury`: this bed dug as for ``objects`` and filled again with the
+        grains taken out, without the objects (they are dropped back into the hole at random, then
+        the grains within 4 grain diameters settle as in a burial). Compared with a burial it
+        differs only by the object, so it is the empty run that matches a trial. The new bed has
+        this one's objects; ``sham_buried_`` lists the objects it was dug for."""
+        for i, o in enumerate(objects):
+            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
+                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
+        new = GranularBed(
+            material=self.material,
+            size_m=self.size_m,
+            fill_height_m=self.fill_height_m,
+            seed=self.seed,
+            objects=self.objects,
+            sim=self.sim,
+            cache=self.cache,
+        )
+        self.settle()
+        new._settled = self._settled.sham_bury([o._spec() for o in objects])
+        new.buried_ = self.buried_
+        new.sham_buried_ = self.sham_buried_ + tuple(objects)
         return new
 
     def _load_or_settle(self, path: Path) -> Any:

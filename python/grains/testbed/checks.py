@@ -49,11 +49,12 @@ def wedge_reach_m(
     y: float,
     active_radius_m: float | None = None,
 ) -> tuple[float, int, float]:
-    """Front of the grains displaced by more than a tenth of a diameter during a straight drag,
-    ahead of the probe's final axis, within ±1 cm of the drag line. The reference positions
-    are those after insertion, so the heave of pushing the probe in does not count.
-    ``active_radius_m`` widens the simulated region (default: the bed's own rule) so that the
-    front is not cut off by it. Returns (reach m, grains displaced, reach of the simulated
+    """Reach of the failure front ahead of the probe's axis at the end of a straight drag along
+    +x: the farthest grain, within ±1 cm of the drag line, that has failed, i.e. moved more than
+    half a grain since the probe went in (so the heave of the insertion does not count) or moves
+    faster than a tenth of the probe's speed (creep of a few hundredths of a grain does not
+    count). ``active_radius_m`` widens the simulated region (default: the bed's own rule) so
+    that the front is not cut off by it. Returns (reach m, grains failed, reach of the simulated
     region m)."""
     path = straight_path(x0, x0 + length_m, y, speed_m_s)
     run = bed.start_run(path[0], depth_m=depth_m, active_radius_m=active_radius_m)
@@ -62,10 +63,10 @@ def wedge_reach_m(
         run.advance(x, yy)
     p1 = run.grain_positions()
     d = bed.material.grain_diameter_m
-    moved = np.linalg.norm(p1 - p0, axis=1) > d / 10
-    near = moved & (np.abs(p1[:, 1] - y) < 0.01)
+    failed = (np.linalg.norm(p1 - p0, axis=1) > d / 2) | (run.grain_speeds() > 0.1 * speed_m_s)
+    near = failed & (np.abs(p1[:, 1] - y) < 0.01)
     ahead = p1[near, 0] - path[-1, 0]
-    return float(ahead.max()), int(moved.sum()), run.active_radius_m
+    return (float(ahead.max()) if len(ahead) else 0.0), int(failed.sum()), run.active_radius_m
 
 
 def autocorrelation_peak(force_xy_n: np.ndarray, period: float, smooth_samples: int | None = None) -> int:

@@ -22,7 +22,7 @@ import numpy as np
 
 from grains.testbed._bed import _C, PROBE_RADIUS_M, GranularBed
 from grains.testbed._objects import MATERIALS, BuriedCylinder, Material
-from grains.testbed.checks import V_MAX_M_S, straight_path
+from grains.testbed.checks import V_MAX_M_S, straight_path, wedge_reach_m
 
 __all__ = [
     "BANDS",
@@ -395,9 +395,23 @@ def run(
             )
         )
         if "convergence_stiffness" in names:
+            # Stiffer contacts change how deep the grains sink into each other under their
+            # weight, so the stiff bed is settled anew (a packing of its own) with the
+            # substeps to keep ω·h as it is at 2N.
             f_hz = float(_C["contact_hz"])
-            s2 = n2.with_sim(contact_hz=2 * f_hz, static_contact_hz=2 * f_hz)
-            f3 = _drag(s2, h, profile.drag_length_m, v_slow, y)
+            stiff = GranularBed(
+                material=mat,
+                size_m=profile.bed_size_m,
+                fill_height_m=profile.fill_height_m,
+                seed=0,
+                sim={
+                    "substeps": 2 * int(_C["substeps"]),
+                    "settle_substeps": 2 * int(_C["settle_substeps"]),
+                    "contact_hz": 2 * f_hz,
+                    "static_contact_hz": 2 * f_hz,
+                },
+            ).settle()
+            f3 = _drag(stiff, h, profile.drag_length_m, v_slow, y)
             out.append(
                 Check(
                     "convergence_stiffness",
@@ -406,7 +420,8 @@ def run(
                     BANDS["convergence_stiffness"][mat.name],
                     "",
                     "convergence: contact frequency f vs 2f (at 2N)",
-                    f"F = {f2.mean():.3f} N at {f_hz:g} Hz, {f3.mean():.3f} N at {2 * f_hz:g} Hz",
+                    f"F = {f2.mean():.3f} N at {f_hz:g} Hz, {f3.mean():.3f} N at {2 * f_hz:g} Hz "
+                    "(settled at 2f: another packing)",
                 )
             )
         say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")
@@ -417,7 +432,8 @@ def run(
         if "repose_angle" in names:
             out.append(repose)
     if "wedge_reach" in names and repose is not None:
-        reach = wedge_reach_m(bed, h, profile.drag_length_m, v_slow, y)
+        # The dynamic region reaches 2.5 depths ahead, so the front is not cut off by it.
+        reach, _, _ = wedge_reach_m(bed, h, profile.drag_length_m, v_slow, 0.04, y, 2.5 * h + 2 * mat.grain_diameter_m)
         theory = h * math.tan(math.radians(45 + repose.value / 2))
         out.append(
             Check(
@@ -448,7 +464,7 @@ def run(
                 float(np.mean(ratios)),
                 BANDS["cylinder_ratio"][mat.name],
                 "× empty",
-                "force at a 2–4 cm gap to a buried cylinder over the empty bed's",
+                "force at a 2–4 cm gap to a buried cylinder over a sham burial's",
                 f"{len(ratios)} packing(s): " + ", ".join(f"{r:.2f}" for r in ratios),
             )
         )
@@ -456,36 +472,19 @@ def run(
     return out
 
 
-def wedge_reach_m(bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, y: float) -> float:
-    """Reach of the failure front ahead of the probe's axis at the end of a straight drag: the
-    farthest grain, within ±1 cm of the drag line, that moved more than half a grain since the
-    probe went in or moves faster than a tenth of the probe's speed. The dynamic region reaches
-    2.5 depths ahead, so the front is not cut off by it."""
-    path = straight_path(0.04, 0.04 + length_m, y, speed_m_s)
-    run_ = bed.start_run(path[0], depth_m=depth_m, active_radius_m=2.5 * depth_m + 2 * bed.material.grain_diameter_m)
-    p0 = run_.grain_positions()
-    for x, yy in path:
-        run_.advance(x, yy)
-    p1 = run_.grain_positions()
-    v = run_.grain_speeds()
-    d = bed.material.grain_diameter_m
-    failed = (np.linalg.norm(p1 - p0, axis=1) > d / 2) | (v > 0.1 * speed_m_s)
-    near = failed & (np.abs(p1[:, 1] - y) < 0.01)
-    ahead = p1[near, 0] - path[-1, 0]
-    return float(ahead.max()) if len(ahead) else 0.0
-
-
 def cylinder_ratio(bed: GranularBed, y: float, radius_m: float = 0.015) -> float:
     """Mean |f| where the gap to a cylinder buried in ``bed`` (at the far end of a straight
-    drag at 0.04 m/s) is 2–4 cm, over the mean |f| of the same path in the same packing
-    without it."""
+    drag at 0.04 m/s) is 2–4 cm, over the mean |f| of the same path in the same packing dug
+    and filled again without it (:meth:`GranularBed.sham_bury`): the two differ only by the
+    object."""
     xc = bed.size_m[0] - 0.035
     cyl = BuriedCylinder(center_xy_m=(xc, y), radius_m=radius_m, top_depth_m=0.01)
     withc = bed.bury(cyl)
+    sham = bed.sham_bury(cyl)
     x1 = xc - radius_m - PROBE_RADIUS_M - 0.005
     path = straight_path(0.03, x1, y, 0.04)
     a = withc.run_probe(path, depth_m=0.04, progress=False)
-    b = bed.run_probe(path[: len(a)], depth_m=0.04, progress=False)
+    b = sham.run_probe(path[: len(a)], depth_m=0.04, progress=False)
     sel = (a.gap_m >= 0.02) & (a.gap_m <= 0.04)
     return float(a.force_magnitude_n[sel].mean() / b.force_magnitude_n[sel].mean())
 
@@ -502,8 +501,8 @@ def grain_size_run(size_m: float, seed: int) -> dict:
     """One packing of the grain-size study: sand with grains of ``size_m`` in a 13 × 7 cm bed
     filled to 5.5 cm, a rod 4 cm deep dragged at 0.03 m/s along the middle towards a buried
     cylinder (radius 2 cm, top 1 cm deep) from a 5.5 cm gap to 0.4 cm, and the same path in the
-    same packing without it. Returns the force ratio per gap bin (:data:`GAP_BINS_M`), the
-    empty drag's sd/mean at 62.5 Hz, and the run's size."""
+    same packing dug and filled again without it (a sham burial). Returns the force ratio per
+    gap bin (:data:`GAP_BINS_M`), the empty drag's sd/mean at 62.5 Hz, and the run's size."""
     mat = dataclasses.replace(MATERIALS["sand"], grain_diameter_m=float(size_m))
     size = (0.13, 0.07, 0.08)
     y = size[1] / 2
@@ -511,11 +510,12 @@ def grain_size_run(size_m: float, seed: int) -> dict:
     bed = GranularBed(material=mat, size_m=size, fill_height_m=0.055, seed=seed).settle()
     t_settle = time.monotonic() - t0
     r, xc = 0.02, 0.105
-    withc = bed.bury(BuriedCylinder(center_xy_m=(xc, y), radius_m=r, top_depth_m=0.01))
+    cyl = BuriedCylinder(center_xy_m=(xc, y), radius_m=r, top_depth_m=0.01)
+    withc, sham = bed.bury(cyl), bed.sham_bury(cyl)
     x0, x1 = 0.025, xc - r - PROBE_RADIUS_M - 0.004
     path = straight_path(x0, x1, y, 0.03)
     a = withc.run_probe(path, depth_m=0.04, progress=False)
-    b = bed.run_probe(path[: len(a)], depth_m=0.04, progress=False)
+    b = sham.run_probe(path[: len(a)], depth_m=0.04, progress=False)
     fa, fb, gap = a.force_magnitude_n, b.force_magnitude_n, a.gap_m
     ratios = []
     for lo, hi in zip(GAP_BINS_M[:-1], GAP_BINS_M[1:], strict=True):
@@ -545,7 +545,7 @@ def render_grain_size(runs: Sequence[dict]) -> list[str]:
         "",
         "Sand's grains (shape, friction, contacts) at several sizes in a 13 × 7 cm bed: a rod 4 cm "
         "deep dragged at 0.03 m/s towards a buried cylinder (radius 2 cm, top 1 cm deep), and the same "
-        "path in the same packing without it. Force with the cylinder over the force without it, per "
+        "path in the same packing after a sham burial. Force with the cylinder over the force without it, per "
         "gap (cm), averaged over the packings; and the empty drag's sd/mean at 62.5 Hz.",
         "",
         "| grain size | packings | " + " | ".join(bins) + " | sd/mean | grains |",

@@ -29,6 +29,24 @@ impl SettledBed {
     pub fn bury_with(
         &self,
         objects: &[ObjectSpec],
+        keep_going: impl FnMut(usize, usize) -> bool,
+    ) -> Result<SettledBed, TestbedError> {
+        self.dig(objects, false, keep_going)
+    }
+
+    /// A sham burial: the bed dug as [`SettledBed::bury`] digs it for `objects`, and filled
+    /// again with the grains taken out instead of the objects (they are dropped back at random
+    /// into the hole, no two overlapping), then the grains within 4 grain diameters settle as
+    /// in a burial. The control of a trial: the same disturbance of the packing, no object. The
+    /// bed's objects stay those it had.
+    pub fn sham_bury(&self, objects: &[ObjectSpec]) -> Result<SettledBed, TestbedError> {
+        self.dig(objects, true, |_, _| true)
+    }
+
+    fn dig(
+        &self,
+        objects: &[ObjectSpec],
+        sham: bool,
         mut keep_going: impl FnMut(usize, usize) -> bool,
     ) -> Result<SettledBed, TestbedError> {
         let mut spec = self.spec.clone();
@@ -49,13 +67,19 @@ impl SettledBed {
                 o.horizontal_distance(p, c, lo, hi).is_some_and(|d| d < r + extra)
             })
         };
-        let kept: Vec<Grain> = self.grains.iter().filter(|g| !overlap_or_reach(g, 0.0)).copied().collect();
+        let mut kept: Vec<Grain> = self.grains.iter().filter(|g| !overlap_or_reach(g, 0.0)).copied().collect();
+        if sham {
+            // Fill the hole again with the grains dug out.
+            let out: Vec<Grain> = self.grains.iter().filter(|g| overlap_or_reach(g, 0.0)).copied().collect();
+            refill(&spec, placed, &mut kept, &out)?;
+        }
         let reach = BURY_REACH_DIAMETERS * m.grain_diameter_m;
         let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
         world.add_box(&spec, spec.size_m[2]);
         // The objects hold still while the grains settle around them (a heavy object would
         // sink into the gap under it, and the bed records objects at their placed poses).
-        let held: Vec<PlacedObject> = all_placed
+        let in_world: &[PlacedObject] = if sham { &all_placed[..self.spec.objects.len()] } else { &all_placed };
+        let held: Vec<PlacedObject> = in_world
             .iter()
             .map(|o| {
                 let mut o = o.clone();
@@ -87,15 +111,93 @@ impl SettledBed {
             .map(|((h, dynamic), g)| if *dynamic { grain_of(&world.w.bodies[*h], g) } else { *g })
             .collect();
         let surface = surface_height(&grains, spec.size_m, m.grain_diameter_m);
+        let objects = if sham { all_placed[..self.spec.objects.len()].to_vec() } else { all_placed.clone() };
         Ok(SettledBed {
             grains,
             surface_height_m: surface,
-            objects: all_placed,
+            objects,
             settle_steps: self.settle_steps + steps,
             final_max_speed_m_s: vmax.max(self.final_max_speed_m_s),
-            spec,
+            spec: if sham { self.spec.clone() } else { spec },
         })
     }
+}
+
+/// Drops the grains `out` (their sizes, shapes and orientations) back into the space of the
+/// objects `holes`, at random places where none of their spheres overlaps a grain of `kept` or
+/// one dropped before, rising above the surface when the hole is full (they then settle into
+/// it). Appends them to `kept`.
+fn refill(
+    spec: &super::BedSpec,
+    holes: &[PlacedObject],
+    kept: &mut Vec<Grain>,
+    out: &[Grain],
+) -> Result<(), TestbedError> {
+    use super::settle::balls_of;
+    use crate::rng::SplitMix64;
+    let m = &spec.material;
+    let shapes = m.shapes();
+    let mut rng = SplitMix64::new(spec.seed, 5);
+    let d0 = m.grain_diameter_m;
+    let overlaps = |g: &Grain, others: &[Grain]| {
+        let mine: Vec<([f64; 3], f64)> = balls_of(&shapes, g).collect();
+        let reach = m.grain_length(d0 * (1.0 + m.diameter_spread));
+        others.iter().any(|o| {
+            let dx = (o.position[0] - g.position[0]) as f64;
+            let dy = (o.position[1] - g.position[1]) as f64;
+            let dz = (o.position[2] - g.position[2]) as f64;
+            dx * dx + dy * dy + dz * dz < reach * reach
+                && balls_of(&shapes, o).any(|(c2, r2)| {
+                    mine.iter().any(|(c1, r1)| {
+                        (c1[0] - c2[0]).powi(2) + (c1[1] - c2[1]).powi(2) + (c1[2] - c2[2]).powi(2)
+                            <= (r1 + r2 + 0.01 * d0).powi(2)
+                    })
+                })
+        })
+    };
+    // Only the grains near the holes can collide with a dropped one.
+    let near_holes = |g: &Grain| {
+        holes.iter().any(|o| {
+            let c = o.spec.shape.center_xy();
+            o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, f64::NEG_INFINITY, f64::INFINITY)
+                .is_some_and(|dist| dist < 2.0 * d0)
+        })
+    };
+    let mut local: Vec<Grain> = kept.iter().filter(|g| near_holes(g)).copied().collect();
+    let [lx, ly, lz] = spec.size_m;
+    for (k, g0) in out.iter().enumerate() {
+        let o = &holes[k % holes.len()];
+        let c = o.spec.shape.center_xy();
+        let half = m.grain_length(g0.diameter as f64) / 2.0;
+        let mut z_top = spec.fill_height_m;
+        let mut placed = false;
+        while !placed {
+            if z_top > 2.0 * lz {
+                return Err(TestbedError::InvalidBed { what: "a sham burial could not drop its grains back".into() });
+            }
+            for _ in 0..200 {
+                // A random point of the object's bounding box in plan, inside its section.
+                let [w, h] = o.spec.shape.half_extent_xy();
+                let p = [c[0] + rng.range(-w, w), c[1] + rng.range(-h, h), rng.range(o.z_bottom_m.max(half), z_top)];
+                if p[0] < half || p[1] < half || p[0] > lx - half || p[1] > ly - half {
+                    continue;
+                }
+                let inside = o.horizontal_distance([p[0], p[1]], c, p[2], p[2]).is_none_or(|dist| dist < 0.0);
+                if !inside {
+                    continue;
+                }
+                let g = Grain { position: p.map(|v| v as f32), ..*g0 };
+                if !overlaps(&g, &local) {
+                    local.push(g);
+                    kept.push(g);
+                    placed = true;
+                    break;
+                }
+            }
+            z_top += d0;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -162,5 +264,45 @@ mod tests {
         out.shape =
             ObjectShape::Cylinder { center_xy_m: [0.095, 0.025], radius_m: 0.008, top_depth_m: 0.005, height_m: None };
         assert!(matches!(bed.bury(&[out]), Err(TestbedError::InvalidObject { .. })));
+    }
+
+    #[test]
+    fn a_sham_burial_digs_and_refills_without_the_object() {
+        let bed = SettledBed::settle(&BedSpec { size_m: [0.10, 0.05, 0.05], ..tiny(3) }).unwrap();
+        let cyl = ObjectSpec {
+            shape: ObjectShape::Cylinder {
+                center_xy_m: [0.05, 0.025],
+                radius_m: 0.008,
+                top_depth_m: 0.005,
+                height_m: None,
+            },
+            density_kg_m3: None,
+        };
+        let sham = bed.sham_bury(std::slice::from_ref(&cyl)).unwrap();
+        let real = bed.bury(std::slice::from_ref(&cyl)).unwrap();
+        // No object, every grain back, and the hole is full again.
+        assert!(sham.objects.is_empty() && sham.spec.objects.is_empty());
+        assert_eq!(sham.grains.len(), bed.grains.len());
+        assert!(real.grains.len() < bed.grains.len());
+        let o = &real.objects[0];
+        let c = o.spec.shape.center_xy();
+        let in_hole = |g: &&Grain| {
+            let z = g.position[2] as f64;
+            o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, z, z).is_some_and(|d| d < 0.0)
+        };
+        let n_before = bed.grains.iter().filter(in_hole).count();
+        let n_after = sham.grains.iter().filter(in_hole).count();
+        assert!(n_after as f64 > 0.6 * n_before as f64, "{n_after} grains in the hole, {n_before} before");
+        assert!((sham.surface_height_m - bed.surface_height_m).abs() < bed.spec.material.grain_diameter_m);
+        // Far from the hole the packing is the old one.
+        let reach = (BURY_REACH_DIAMETERS + 1.0) * bed.spec.material.grain_diameter_m;
+        let far = |g: &&Grain| {
+            o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, f64::NEG_INFINITY, f64::INFINITY)
+                .is_some_and(|d| d > reach)
+        };
+        assert!(sham.grains.iter().filter(far).all(|g| bed.grains.contains(g)));
+        let (mean, _, _) = sham.overlap_stats();
+        let (mean0, _, _) = bed.overlap_stats();
+        assert!(mean < 2.0 * mean0 + 0.01, "overlap {mean} vs {mean0}");
     }
 }

@@ -10,6 +10,7 @@ use crate::TestbedError;
 
 /// Solid fraction of a random loose packing of frictional grains (≈ 0.55–0.60): what a
 /// burial's tests expect an object to displace.
+#[cfg(test)]
 pub(super) const PACKING_FRACTION: f64 = 0.58;
 /// Solid fraction the pour is sized for: above what any preset settles to (0.58–0.70 over a
 /// whole box, walls included), so the settled grains stand above the fill height and the

@@ -93,10 +93,10 @@ fn hash_run(run: &ProbeRun) -> u64 {
 
 /// The recorded hashes: (name, value).
 const GOLDEN: [(&str, u64); 4] = [
-    ("settled bed", 0x556f_6538_45f6_71be),
-    ("buried bed", 0x283b_8bdc_ed1a_bcea),
-    ("probe samples", 0x11c2_91ec_c2f5_c27e),
-    ("probe run state", 0x6790_01d3_8dba_0717),
+    ("settled bed", 0xa66e_2495_f5b2_a101),
+    ("buried bed", 0x5a2a_9ed8_ed8d_66ac),
+    ("probe samples", 0xc938_0304_ff57_0a56),
+    ("probe run state", 0xf307_fe5c_a0cb_c42a),
 ];
 
 #[test]

@@ -618,9 +618,8 @@ def render_markdown(
             "|---|---|---|---|---|",
         ]
         for c in checks:
-            lines.append(
-                f"| {c.what} | {_fmt(c)} | {_band_text(c)} | {'pass' if c.passed else '**fail**'} | {c.detail} |"
-            )
+            cells = (c.what, _fmt(c), _band_text(c), "pass" if c.passed else "**fail**", c.detail)
+            lines.append("| " + " | ".join(v.replace("|", "\\|") for v in cells) + " |")
         lines.append("")
     lines += render_grain_size(grain_size)
     lines += ["## Sources of the bands", ""]

@@ -57,7 +57,10 @@ pub struct SimSettings {
     pub contact_damping_ratio: f64,
     /// Largest speed at which the solver pushes overlapping grains apart, m/s: above the
     /// probe's top speed (0.063 m/s at MV 0.7), so the probe cannot drive grains into each
-    /// other faster than the solver separates them.
+    /// other faster than the solver separates them, and low enough not to shoot grains apart.
+    /// At 0.5 m/s the drag in sand moved 14 % from 1000 to 2000 substeps per second (0.9 % at
+    /// 0.1 m/s), and stiffer contacts (250 Hz) fluidized the grains around the probe (soybean:
+    /// 0.11 N of drag against 0.81 N at 0.1 m/s).
     pub max_corrective_velocity_m_s: f64,
     /// Most settling steps; settling stops earlier once 99.5 % of the grains are slower than
     /// `settle_speed_m_s`.
@@ -80,7 +83,7 @@ impl Default for SimSettings {
             contact_hz: 125.0,
             static_contact_hz: 125.0,
             contact_damping_ratio: 1.0,
-            max_corrective_velocity_m_s: 0.5,
+            max_corrective_velocity_m_s: 0.1,
             max_settle_steps: 600,
             settle_speed_m_s: 0.002,
             quench_every: 25,

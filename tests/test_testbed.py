@@ -60,7 +60,7 @@ class _AlarmAt:
 
 def test_materials_presets():
     assert list(MATERIALS) == ["sand", "cat_litter", "cassia_seed", "soybean"]
-    assert MATERIALS["sand"].coarse_grain_factor == 5.0
+    assert MATERIALS["sand"].coarse_grain_factor == 4.5
     assert MATERIALS["soybean"].coarse_grain_factor == 1.0
     # Angular sand and cat litter, elongated cassia seeds, near-spherical soybeans.
     assert [MATERIALS[m].shape for m in MATERIALS] == ["angular", "angular", "clump", "clump"]

@@ -9,6 +9,7 @@ import math
 import os
 import sys
 import time
+import zipfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -385,7 +386,7 @@ class GranularBed:
                     final_max_speed_m_s=float(z["final_max_speed_m_s"]),
                     shapes=z["shapes"].astype(np.int64),
                 )
-        except (OSError, ValueError, KeyError, EOFError):
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return None
 
     def _cache_file_name(self) -> str:

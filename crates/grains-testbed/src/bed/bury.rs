@@ -160,11 +160,14 @@ fn refill(
         holes.iter().any(|o| {
             let c = o.spec.shape.center_xy();
             o.horizontal_distance([g.position[0] as f64, g.position[1] as f64], c, f64::NEG_INFINITY, f64::INFINITY)
-                .is_some_and(|dist| dist < 2.0 * d0)
+                .is_some_and(|dist| dist < 5.0 * d0)
         })
     };
     let mut local: Vec<Grain> = kept.iter().filter(|g| near_holes(g)).copied().collect();
     let [lx, ly, lz] = spec.size_m;
+    // Above the surface the grains may land anywhere within 3 grains of the hole (they then
+    // settle into it: the burial's resettling reaches 4 grains around it).
+    let spread = 3.0 * d0;
     for (k, g0) in out.iter().enumerate() {
         let o = &holes[k % holes.len()];
         let c = o.spec.shape.center_xy();
@@ -172,17 +175,24 @@ fn refill(
         let mut z_top = spec.fill_height_m;
         let mut placed = false;
         while !placed {
-            if z_top > 2.0 * lz {
+            if z_top > 4.0 * lz {
                 return Err(TestbedError::InvalidBed { what: "a sham burial could not drop its grains back".into() });
             }
             for _ in 0..200 {
-                // A random point of the object's bounding box in plan, inside its section.
+                // A random point of the object's plan bounding box (widened above the surface),
+                // inside its section below the surface.
+                let above = z_top > spec.fill_height_m;
                 let [w, h] = o.spec.shape.half_extent_xy();
-                let p = [c[0] + rng.range(-w, w), c[1] + rng.range(-h, h), rng.range(o.z_bottom_m.max(half), z_top)];
+                let (w, h) = if above { (w + spread, h + spread) } else { (w, h) };
+                let z_lo = if above { spec.fill_height_m } else { o.z_bottom_m.max(half) };
+                let p = [c[0] + rng.range(-w, w), c[1] + rng.range(-h, h), rng.range(z_lo, z_top.max(z_lo + half))];
                 if p[0] < half || p[1] < half || p[0] > lx - half || p[1] > ly - half {
                     continue;
                 }
-                let inside = o.horizontal_distance([p[0], p[1]], c, p[2], p[2]).is_none_or(|dist| dist < 0.0);
+                let inside = o.horizontal_distance([p[0], p[1]], c, p[2], p[2]).is_none_or(|dist| dist < 0.0)
+                    || (above
+                        && o.horizontal_distance([p[0], p[1]], c, f64::NEG_INFINITY, f64::INFINITY)
+                            .is_none_or(|dist| dist < spread));
                 if !inside {
                     continue;
                 }

@@ -178,7 +178,7 @@ impl BedSpec {
             return bad("contact_damping_ratio and max_corrective_velocity_m_s must be finite and > 0".into());
         }
         let worst = s.omega_h();
-        if !(worst <= MAX_OMEGA_H) {
+        if worst.is_nan() || worst > MAX_OMEGA_H {
             return bad(format!(
                 "contacts too stiff for the substep: 2π f h = {worst:.3} > {MAX_OMEGA_H} (f = max(contact_hz, \
                  static_contact_hz), h = dt / substeps); raise the substeps or lower the contact frequency"
@@ -255,6 +255,19 @@ impl SettledBed {
     }
 }
 
+/// A small sand bed for the unit tests: 6 x 5 cm, filled to 3 cm.
+#[cfg(test)]
+fn tiny(seed: u64) -> BedSpec {
+    BedSpec {
+        material: Material::preset("sand").unwrap(),
+        size_m: [0.06, 0.05, 0.05],
+        fill_height_m: 0.03,
+        seed,
+        objects: vec![],
+        sim: SimSettings::default(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -278,18 +291,5 @@ mod tests {
         assert!(BedSpec { sim: sim.clone(), ..tiny(0) }.validate().is_ok());
         let only_probe = SimSettings { settle_substeps: 4, ..sim };
         assert!(BedSpec { sim: only_probe, ..tiny(0) }.validate().is_err());
-    }
-}
-
-/// A small sand bed for the unit tests: 6 x 5 cm, filled to 3 cm.
-#[cfg(test)]
-fn tiny(seed: u64) -> BedSpec {
-    BedSpec {
-        material: Material::preset("sand").unwrap(),
-        size_m: [0.06, 0.05, 0.05],
-        fill_height_m: 0.03,
-        seed,
-        objects: vec![],
-        sim: SimSettings::default(),
     }
 }

@@ -532,12 +532,13 @@ mod tests {
         for k in 1..=200 {
             run.advance([0.02 + 0.0004 * k as f64, 0.025]).unwrap();
         }
-        // 8 cm of drag through a region reaching 3.25 cm ahead and 1.4 cm behind: most grains
-        // it made dynamic on the way are frozen again behind it.
+        // 8 cm of drag through a region reaching 3.45 cm ahead and 1.6 cm behind (6 mm sand):
+        // most grains it made dynamic on the way are frozen again behind it, and the region,
+        // as wide as this 5 cm bed, holds well under half of it.
         let (now, _) = run.dynamic_grains();
         let made_dynamic = (run.switches() as usize + now) / 2;
         assert!(now * 2 < made_dynamic, "{now} dynamic now of {made_dynamic} made dynamic");
-        assert!(now < bed.grains.len() / 3, "{now} of {}", bed.grains.len());
+        assert!(now < bed.grains.len() * 45 / 100, "{now} of {}", bed.grains.len());
     }
 
     #[test]
@@ -551,7 +552,7 @@ mod tests {
         let mut spec = tiny(0);
         spec.objects = vec![ObjectSpec { shape: shape(0.0), density_kg_m3: Some(3000.0) }];
         let bed = SettledBed::settle(&spec).unwrap();
-        let opts = RunOptions { depth_m: 0.024, start_xy_m: [0.016, 0.025], ..RunOptions::default() };
+        let opts = RunOptions { depth_m: 0.023, start_xy_m: [0.016, 0.025], ..RunOptions::default() };
         let mut run = ProbeRun::new(&bed, opts).unwrap();
         // The gap of the same box, fixed, at the body's current centre and a given yaw.
         let expected = |run: &ProbeRun, yaw: f64| {

@@ -247,9 +247,7 @@ class GranularBed:
             raise InvalidInputError(f"seed must be an integer >= 0, got {seed!r}")
         self.seed = int(seed)
         self.objects = tuple(objects)
-        for i, o in enumerate(self.objects):
-            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
-                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
+        self._check_objects(self.objects)
         self.sim = dict(sim or {})
         self.cache = bool(cache)
         _grains.testbed_validate(**self._spec_kwargs())
@@ -314,22 +312,31 @@ class GranularBed:
         below the nominal fill height) and join any already in the bed.
 
         Raises InvalidInputError for an object outside the bed or below the floor."""
-        for i, o in enumerate(objects):
-            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
-                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
-        new = GranularBed(
-            material=self.material,
-            size_m=self.size_m,
-            fill_height_m=self.fill_height_m,
-            seed=self.seed,
-            objects=self.objects + tuple(objects),
-            sim=self.sim,
-            cache=self.cache,
-        )
+        self._check_objects(objects)
+        new = self._sibling(self.objects + tuple(objects), self.sim, self.cache)
         self.settle()
         new._settled = self._settled.bury([o._spec() for o in objects])
         new.buried_ = self.buried_ + tuple(objects)
         return new
+
+    @staticmethod
+    def _check_objects(objects: Sequence[Any]) -> None:
+        for i, o in enumerate(objects):
+            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
+                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
+
+    def _sibling(self, objects: tuple[BuriedObject, ...], sim: dict[str, Any], cache: bool) -> GranularBed:
+        """A bed of this one's material, box, fill and seed with ``objects`` and ``sim``, not yet
+        settled: the new bed of :meth:`bury`, :meth:`sham_bury` and :meth:`with_sim`."""
+        return GranularBed(
+            material=self.material,
+            size_m=self.size_m,
+            fill_height_m=self.fill_height_m,
+            seed=self.seed,
+            objects=objects,
+            sim=sim,
+            cache=cache,
+        )
 
     def sham_bury(self, *objects: BuriedObject) -> GranularBed:
         """The control of :meth:`bury`: this bed dug as for ``objects`` and filled again with the
@@ -337,18 +344,8 @@ class GranularBed:
         the grains within 4 grain diameters settle as in a burial). Compared with a burial it
         differs only by the object, so it is the empty run that matches a trial. The new bed has
         this one's objects; ``sham_buried_`` lists the objects it was dug for."""
-        for i, o in enumerate(objects):
-            if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
-                raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
-        new = GranularBed(
-            material=self.material,
-            size_m=self.size_m,
-            fill_height_m=self.fill_height_m,
-            seed=self.seed,
-            objects=self.objects,
-            sim=self.sim,
-            cache=self.cache,
-        )
+        self._check_objects(objects)
+        new = self._sibling(self.objects, self.sim, self.cache)
         self.settle()
         new._settled = self._settled.sham_bury([o._spec() for o in objects])
         new.buried_ = self.buried_
@@ -429,15 +426,7 @@ class GranularBed:
         convergence checks on one packing; the settling settings it reports no longer say how
         the grains were settled."""
         self.settle()
-        new = GranularBed(
-            material=self.material,
-            size_m=self.size_m,
-            fill_height_m=self.fill_height_m,
-            seed=self.seed,
-            objects=self.objects,
-            sim={**self.sim, **sim},
-            cache=False,
-        )
+        new = self._sibling(self.objects, {**self.sim, **sim}, cache=False)
         new._settled = self._settled.with_sim({**self.sim, **sim})
         new.buried_ = self.buried_
         return new

@@ -218,8 +218,8 @@ mod tests {
     use super::*;
     use crate::object::ObjectShape;
 
-    #[test]
-    fn burying_removes_the_grains_in_the_way_and_keeps_the_rest() {
+    /// A 10 x 5 cm sand bed and a cylinder to dig into its middle.
+    fn dug_bed() -> (SettledBed, ObjectSpec) {
         let bed = SettledBed::settle(&BedSpec { size_m: [0.10, 0.05, 0.05], ..tiny(3) }).unwrap();
         let cyl = ObjectSpec {
             shape: ObjectShape::Cylinder {
@@ -230,6 +230,12 @@ mod tests {
             },
             density_kg_m3: None,
         };
+        (bed, cyl)
+    }
+
+    #[test]
+    fn burying_removes_the_grains_in_the_way_and_keeps_the_rest() {
+        let (bed, cyl) = dug_bed();
         let buried = bed.bury(std::slice::from_ref(&cyl)).unwrap();
         assert_eq!(buried.spec.objects, vec![cyl.clone()]);
         assert_eq!(buried.objects.len(), 1);
@@ -278,16 +284,7 @@ mod tests {
 
     #[test]
     fn a_sham_burial_digs_and_refills_without_the_object() {
-        let bed = SettledBed::settle(&BedSpec { size_m: [0.10, 0.05, 0.05], ..tiny(3) }).unwrap();
-        let cyl = ObjectSpec {
-            shape: ObjectShape::Cylinder {
-                center_xy_m: [0.05, 0.025],
-                radius_m: 0.008,
-                top_depth_m: 0.005,
-                height_m: None,
-            },
-            density_kg_m3: None,
-        };
+        let (bed, cyl) = dug_bed();
         let sham = bed.sham_bury(std::slice::from_ref(&cyl)).unwrap();
         let real = bed.bury(std::slice::from_ref(&cyl)).unwrap();
         // No object, every grain back, and the hole is full again.

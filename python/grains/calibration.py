@@ -188,6 +188,11 @@ def score_stream(
         optimize=optimize,
         max_gap_s=None,
         force_limit_n=None,
+        # Scoring a recorded stream, not guarding a robot: its start-up ramp (the wedge forming
+        # as the probe starts to move) is part of the data, not a fault to stop on.
+        dead_samples=None,
+        stuck_spread_n=None,
+        unstable_window_mads=None,
     )
     t = np.arange(len(f)) / float(sample_rate_hz)
     res = det.run(t, np.ascontiguousarray(fx), np.ascontiguousarray(fy))

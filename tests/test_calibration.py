@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -240,6 +242,54 @@ def test_shipped_calibrations_load_for_every_preset():
         c.check_compatible(c.trajectory(), sample_rate_hz=62.5, material=name)
 
 
+#: Shipped calibrations still made on an earlier test-bed model, to be made again on this one
+#: (``grains calibrate --material NAME --jobs 2``, about an hour each on two cores).
+_NOT_YET_REMADE = {"cat_litter", "cassia_seed", "soybean"}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="made on an earlier bed model"))
+        if n in _NOT_YET_REMADE
+        else n
+        for n in ("sand", "cat_litter", "cassia_seed", "soybean")
+    ],
+)
+def test_shipped_calibration_was_made_on_this_bed_model(name):
+    from grains.testbed import BED_MODEL
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", grains.CalibrationWarning)
+        c = Calibration.for_material(name)
+    assert c.source == f"testbed {name} seed 0, bed model {BED_MODEL}"
+
+
+def test_a_shipped_calibration_of_another_bed_model_warns(tmp_path, monkeypatch, cal):
+    from grains import calibration as module
+    from grains.testbed import BED_MODEL
+
+    monkeypatch.setattr(module, "_SHIPPED", tmp_path)
+    for source, warns in (
+        (f"testbed sand seed 0, bed model {BED_MODEL - 1}", True),
+        ("testbed sand seed 0", True),  # made before the model was recorded
+        (f"testbed sand seed 0, bed model {BED_MODEL}", False),
+        ("recorded streams", False),  # a real rig's: no bed model to compare
+    ):
+        dataclasses.replace(cal, source=source).save(tmp_path / "sand.toml")
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            Calibration.for_material("sand")
+        got = [w for w in seen if issubclass(w.category, grains.CalibrationWarning)]
+        assert bool(got) == warns, source
+        if warns:
+            assert "grains calibrate --material sand" in str(got[0].message)
+        # a folder the caller names is the caller's: no warning
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", grains.CalibrationWarning)
+            Calibration.for_material("sand", folder=tmp_path)
+
+
 def test_unknown_or_unshipped_material_is_a_clear_error():
     with pytest.raises(CalibrationError, match="no shipped calibration for material 'gravel'; shipped: cassia_seed"):
         Calibration.for_material("gravel")
@@ -293,23 +343,45 @@ def test_detector_takes_the_fitted_kernel_as_its_gp_template(cal):
 # -- on the test bed ---------------------------------------------------------------------------
 
 
+def _planned(bed, advance_m, circle_radius_m=0.02):
+    x0 = 0.5 * (bed.size_m[0] - advance_m - 2 * circle_radius_m)
+    return (x0, 0.5 * bed.size_m[1]), (x0 + advance_m, 0.5 * bed.size_m[1])
+
+
 @pytest.mark.usefixtures("isolated_bed_cache")
 def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
     testbed = pytest.importorskip("grains.testbed", exc_type=ImportError)
     bed = testbed.GranularBed(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
-    rep = calibrate(
-        bed, speed_fractions=(0.6, 0.7), advance_total_m=0.03, pattern_loops=1, depth_m=0.03, progress=False
-    )
+    kw = {"speed_fractions": (0.6, 0.7), "advance_total_m": 0.03, "pattern_loops": 1, "depth_m": 0.03}
+    # two worker processes, each spiral kept in the work folder as it finishes
+    rep = calibrate(bed, progress=False, jobs=2, work_dir=tmp_path / "parts", **kw)
+    assert sorted(f.name for f in (tmp_path / "parts").glob("*.npz")) == ["mv-0.6.npz", "mv-0.7.npz"]
     assert [r.speed_fraction for r in rep.rows] == [0.6, 0.7]
     for r in rep.rows:
         assert r.n_scored >= 2 * r.pattern_samples and np.isfinite(r.rmse) and r.max_z > 0
     cal = rep.calibration
-    assert cal.material == "sand" and cal.source == "testbed sand seed 3"
+    assert cal.material == "sand" and cal.source == f"testbed sand seed 3, bed model {testbed.BED_MODEL}"
     # the force streams are the bed's, one per speed, three loops each
     for mv, f in rep.streams.items():
         assert abs(len(f) - 3 * _traj(mv).period_samples) <= 2 and np.abs(f).max() > 0.05
     back = Calibration.load(cal.save(tmp_path / "sand.toml"), material="sand")
     assert back == cal
+
+    # a worker's stream is the one the bed gives in this process
+    path = np.asarray(_traj(0.7).sample_positions(*_planned(bed, 0.03)))
+    assert np.array_equal(rep.streams[0.7], bed.run_probe(path, depth_m=0.03, progress=False).force_xy_n)
+
+    # run again with the folder: resumed from it, nothing probed
+    class NoProbing(testbed.GranularBed):
+        def run_probe(self, *a, **k):
+            raise AssertionError("probed again")
+
+    again = NoProbing(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
+    resumed = calibrate(again, progress=False, jobs=2, work_dir=tmp_path / "parts", **kw)
+    assert resumed.rows == rep.rows
+    # another depth is another stream: not taken from the folder
+    with pytest.raises(AssertionError, match="probed again"):
+        calibrate(again, progress=False, work_dir=tmp_path / "parts", **{**kw, "depth_m": 0.025})
     with pytest.raises(InvalidInputError, match="empty container"):
         calibrate(
             testbed.GranularBed(

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from grains._errors import (
     CalibrationError,
+    CalibrationWarning,
     GrainsError,
     InvalidInputError,
     NotFittedError,
@@ -56,6 +57,7 @@ __all__ = [
     "Calibration",
     "CalibrationError",
     "CalibrationReport",
+    "CalibrationWarning",
     "Decision",
     "ForcePipeline",
     "ForceThresholdDetector",

@@ -9,6 +9,7 @@ __all__ = [
     "NumericalError",
     "NotFittedError",
     "CalibrationError",
+    "CalibrationWarning",
 ]
 
 
@@ -35,3 +36,8 @@ class NotFittedError(GrainsError, AttributeError):
 class CalibrationError(InvalidInputError):
     """A calibration file that is corrupt, of another schema or version, fails its checksum, or
     was made for another trajectory, sample rate or material than the one it is used with."""
+
+
+class CalibrationWarning(UserWarning):
+    """A calibration that loads but may not fit its use: a shipped test-bed calibration made on
+    another model of the test bed (``grains.testbed.BED_MODEL``) than the installed one."""

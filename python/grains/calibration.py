@@ -45,6 +45,9 @@ import math
 import os
 import re
 import sys
+import time
+import warnings
+import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from grains import _grains
-from grains._errors import CalibrationError, GrainsError, InvalidInputError
+from grains._errors import CalibrationError, CalibrationWarning, GrainsError, InvalidInputError
 from grains._version import __version__
 from grains.gp import GaussianProcess
 
@@ -657,12 +660,38 @@ class Calibration:
                 have = ", ".join(cls.shipped_materials())
                 raise CalibrationError(f"no shipped calibration for material {name!r}; shipped: {have}")
             raise CalibrationError(f"no calibration for material {name!r} in {base}")
-        return cls.load(path, material=name, key=key)
+        cal = cls.load(path, material=name, key=key)
+        if folder is None:
+            _warn_if_other_bed_model(cal)
+        return cal
 
     @classmethod
     def shipped_materials(cls) -> list[str]:
         """Materials with a shipped calibration."""
         return sorted(p.stem for p in _SHIPPED.glob("*.toml"))
+
+
+def _warn_if_other_bed_model(cal: Calibration) -> None:
+    """Warns (:class:`CalibrationWarning`) when a shipped calibration made on the test bed
+    names another bed model than the installed test bed's (or none: made before models were
+    recorded)."""
+    if not cal.source.startswith("testbed "):
+        return
+    try:
+        from grains.testbed import BED_MODEL
+    except ImportError:  # built without the test bed: nothing to compare with
+        return
+    m = re.search(r"bed model (\d+)", cal.source)
+    made = int(m.group(1)) if m else None
+    if made != BED_MODEL:
+        warnings.warn(
+            f"the shipped calibration of {cal.material} was made on "
+            f"{'an earlier test bed' if made is None else f'test bed model {made}'}, not on the installed "
+            f"model {BED_MODEL}: its z̄ and MV* are not this bed's; make one with "
+            f"`grains calibrate --material {cal.material}`",
+            CalibrationWarning,
+            stacklevel=3,
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -738,6 +767,160 @@ def _recorded_stream(value: Any, mv: float) -> np.ndarray:
     return arr
 
 
+def _bed_worker_main() -> None:
+    """Entry point of a worker process of :func:`_probe_bed_spirals` (``python -c``): argv[1]
+    is a JSON job written by the parent (the bed's recipe, the depth, the stream's key and the
+    files to read the path from and write the stream to). Probes one spiral and writes it."""
+    from grains.testbed import GranularBed, Material
+
+    with open(sys.argv[1], encoding="utf-8") as f:
+        job = json.load(f)
+    recipe = dict(job["recipe"])
+    recipe["material"] = Material(**recipe["material"])
+    path = np.load(job["path"], allow_pickle=False)
+    force = GranularBed(**recipe).run_probe(path, depth_m=float(job["depth_m"]), progress=False).force_xy_n
+    _keep_stream(Path(job["out"]), force, job["key"])
+
+
+def _keep_stream(f: Path, force: np.ndarray, key: str) -> None:
+    """Writes one probed stream with its key, atomically (a cut-off write leaves no file)."""
+    tmp = f.with_name(f".{f.name}.{os.getpid()}.tmp.npz")
+    np.savez(tmp, force=force, key=np.array(key))
+    os.replace(tmp, f)
+
+
+def _kept_stream(f: Path, key: str, n: int) -> np.ndarray | None:
+    """The stream kept in ``f`` if it has ``key`` and ``n`` samples, else None."""
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            if str(z["key"]) == key and z["force"].shape == (n, 2):
+                return np.array(z["force"], dtype=np.float64)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        pass  # absent, damaged or another run's: probed again
+    return None
+
+
+def _run_workers(jobs: list[tuple[float, Path]], n_parallel: int, on_done: Callable[[float], None]) -> None:
+    """Runs the worker jobs (speed fraction, job file), ``n_parallel`` at once, each in a fresh
+    interpreter (a user's script is never re-imported, unlike multiprocessing's spawn); calls
+    ``on_done(mv)`` as each finishes. A failed worker stops the rest and raises."""
+    import subprocess
+
+    cmd = [sys.executable, "-c", "from grains.calibration import _bed_worker_main; _bed_worker_main()"]
+    pending = list(jobs)
+    running: dict[float, tuple[subprocess.Popen[bytes], Any]] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < n_parallel:
+                mv, job = pending.pop(0)
+                err = open(job.with_suffix(".err"), "w+b")  # noqa: SIM115 - closed when the worker ends
+                running[mv] = (subprocess.Popen([*cmd, str(job)], stdout=subprocess.DEVNULL, stderr=err), err)
+            for mv, (proc, err) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                del running[mv]
+                err.seek(0)
+                tail = err.read()[-2000:].decode("utf-8", "replace").strip()
+                err.close()
+                if proc.returncode != 0:
+                    raise CalibrationError(f"the test-bed worker for MV {mv:g} failed (exit {proc.returncode}): {tail}")
+                on_done(mv)
+            time.sleep(0.2)
+    finally:
+        for proc, err in running.values():
+            proc.kill()
+            proc.wait()
+            err.close()
+
+
+def _probe_bed_spirals(
+    bed: Any, paths: dict[float, np.ndarray], *, depth_m: float, jobs: int, work_dir: Path | None, progress: bool
+) -> dict[float, np.ndarray]:
+    """The force stream of each spiral in ``paths`` on the settled test bed ``bed``: from
+    ``work_dir`` where a stream of the same bed, path and depth is kept there, else probed
+    (``jobs`` at once in worker processes) and kept there as each finishes."""
+    from grains.testbed import GranularBed
+
+    digest = {}
+    for mv, path in paths.items():
+        h = hashlib.sha256(np.ascontiguousarray(path, dtype=np.float64).tobytes())
+        context = {
+            "bed": repr(bed),
+            "key": getattr(bed, "_key", lambda: "")(),
+            "sim": getattr(bed, "sim", {}),
+            "depth": depth_m,
+            "version": __version__,
+        }
+        h.update(json.dumps(context, sort_keys=True, default=str).encode())
+        digest[mv] = h.hexdigest()
+    out: dict[float, np.ndarray] = {}
+    if work_dir is not None:
+        try:
+            work_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InvalidInputError(f"work_dir {str(work_dir)!r}: {exc.strerror or exc}") from None
+        for mv in paths:
+            kept = _kept_stream(work_dir / f"mv-{mv:g}.npz", digest[mv], len(paths[mv]))
+            if kept is not None:
+                out[mv] = kept
+        if progress and out:
+            print(f"      resuming: MV {', '.join(f'{m:g}' for m in sorted(out))} kept in {work_dir}", file=sys.stderr)
+    todo = [mv for mv in paths if mv not in out]
+    rebuildable = type(bed) is GranularBed and not bed.buried_ and not bed.sham_buried_
+    if jobs > 1 and len(todo) > 1 and rebuildable:
+        import tempfile
+
+        recipe = {
+            "material": bed.material._spec(),
+            "size_m": list(bed.size_m),
+            "fill_height_m": bed.fill_height_m,
+            "seed": bed.seed,
+            "sim": bed.sim,
+            "cache": bed.cache,
+        }
+        # Longest spirals first, so the last ones to finish are short.
+        todo.sort(key=lambda mv: -len(paths[mv]))
+        with tempfile.TemporaryDirectory(prefix="grains-calibrate-") as tmp:
+            where = work_dir if work_dir is not None else Path(tmp)
+            jobs_list = []
+            for mv in todo:
+                job = Path(tmp) / f"mv-{mv:g}.json"
+                np.save(Path(tmp) / f"mv-{mv:g}.npy", paths[mv])
+                spec = {
+                    "recipe": recipe,
+                    "depth_m": depth_m,
+                    "key": digest[mv],
+                    "path": str(Path(tmp) / f"mv-{mv:g}.npy"),
+                    "out": str(where / f"mv-{mv:g}.npz"),
+                }
+                job.write_text(json.dumps(spec), encoding="utf-8")
+                jobs_list.append((mv, job))
+                if progress:
+                    print(f"      MV {mv:g}: {len(paths[mv])} samples to probe", file=sys.stderr)
+
+            def done(mv: float) -> None:
+                kept = _kept_stream(where / f"mv-{mv:g}.npz", digest[mv], len(paths[mv]))
+                if kept is None:
+                    raise CalibrationError(f"the test-bed worker for MV {mv:g} wrote no stream")
+                out[mv] = kept
+                if progress:
+                    print(f"      MV {mv:g}: probed", file=sys.stderr)
+
+            _run_workers(jobs_list, jobs, done)
+    else:
+        for mv in todo:
+            if progress:
+                print(f"      MV {mv:g}: probing {len(paths[mv])} samples", file=sys.stderr)
+            force = bed.run_probe(paths[mv], depth_m=depth_m, progress=progress).force_xy_n
+            out[mv] = force
+            if work_dir is not None:
+                try:
+                    _keep_stream(work_dir / f"mv-{mv:g}.npz", force, digest[mv])
+                except OSError as exc:
+                    print(f"      could not keep MV {mv:g} in {work_dir}: {exc}", file=sys.stderr)
+    return out
+
+
 def calibrate(
     source: Any,
     *,
@@ -752,6 +935,8 @@ def calibrate(
     material: str | None = None,
     optimize: bool = True,
     progress: bool | None = None,
+    jobs: int = 1,
+    work_dir: str | os.PathLike[str] | None = None,
 ) -> CalibrationReport:
     """Calibrates D = {MV*, T*, z̄} for one material (see the module's docs for the method).
 
@@ -787,6 +972,15 @@ def calibrate(
         Tune the kernel at each fit (warm-started), as the detector does.
     progress : bool, optional
         Progress on stderr. Default: when stderr is a terminal.
+    jobs : int, default 1
+        Test-bed spirals probed at once, each in its own process (a test bed only; the MV_i
+        are independent runs on the same settled bed, so ``jobs=2`` halves the time on two
+        cores and gives the same streams).
+    work_dir : path, optional
+        Folder where each test-bed spiral's force stream is kept as it finishes
+        (``mv-0.2.npz``, ...): a calibration that was cut off resumes from the finished
+        spirals when it is run again with the same folder. A stream made with another bed,
+        trajectory or depth is probed again, never reused.
 
     Returns
     -------
@@ -805,6 +999,8 @@ def calibrate(
             raise InvalidInputError(f"{name} must be > 0 m, got {v!r}")
     if not (isinstance(pattern_loops, int | float) and math.isfinite(pattern_loops) and pattern_loops > 0):
         raise InvalidInputError(f"pattern_loops must be > 0, got {pattern_loops!r}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or not 1 <= jobs <= 64:
+        raise InvalidInputError(f"jobs must be an integer in [1, 64], got {jobs!r}")
     if progress is None:
         progress = sys.stderr.isatty()
     traj_kw: dict[str, Any] = {"circle_radius_m": float(circle_radius_m), "advance_m": float(advance_m)}
@@ -845,6 +1041,9 @@ def calibrate(
                 raise InvalidInputError("calibration needs an empty container: the bed has buried objects")
             material = material or bed.material.name
             source_name = f"testbed {bed.material.name} seed {bed.seed}"
+            model = getattr(sys.modules.get(type(bed).__module__), "BED_MODEL", None)
+            if model is not None:
+                source_name += f", bed model {model}"
             # The spiral starts on its first circle and covers advance + 2 CR along x: centred.
             sx, sy = bed.size_m[0], bed.size_m[1]
             x0 = 0.5 * (sx - advance_total_m - 2 * circle_radius_m)
@@ -855,10 +1054,17 @@ def calibrate(
                     f"{circle_radius_m} m and 2 cm to the end walls"
                 )
             bed.settle()
+            probed = _probe_bed_spirals(
+                bed,
+                {mv: np.asarray(trajs[mv].sample_positions(planned_start, planned_end)) for mv in mvs},
+                depth_m=float(depth_m),
+                jobs=int(jobs),
+                work_dir=None if work_dir is None else Path(work_dir),
+                progress=bool(progress),
+            )
 
             def probe(mv: float, path: np.ndarray) -> np.ndarray:
-                log = bed.run_probe(path, depth_m=depth_m, progress=progress)
-                return log.force_xy_n
+                return probed[mv]
 
         elif callable(source):
             source_name = getattr(source, "__name__", type(source).__name__)

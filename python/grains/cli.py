@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -81,6 +82,12 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         source = GranularBed(material=args.material or "sand", seed=args.seed)
         fractions = args.speed_fractions or list(grains.calibration.DEFAULT_SPEED_FRACTIONS)
         material = None
+    name = (args.material or "unknown") if args.log else source.material.name
+    out = Path(args.out or f"calibration_{name}.toml")
+    work_dir = None
+    if not args.log:
+        work_dir = Path(args.work_dir) if args.work_dir else out.with_name(out.name + ".parts")
+    jobs = args.jobs if args.jobs is not None else max(1, min(6, os.cpu_count() or 1))
     report = calibrate(
         source,
         speed_fractions=fractions,
@@ -91,12 +98,14 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         depth_m=args.depth_cm / 100,
         material=material,
         progress=_progress(args),
+        jobs=jobs,
+        work_dir=work_dir,
     )
     print(report.table())
-    name = report.calibration.material
-    out = Path(args.out or f"calibration_{name}.toml")
     out.parent.mkdir(parents=True, exist_ok=True)
     report.calibration.save(out)
+    if work_dir is not None and not args.work_dir:
+        shutil.rmtree(work_dir, ignore_errors=True)
     csv_path = Path(args.csv) if args.csv else out.with_suffix(".csv")
     report.to_csv(csv_path)
     print(f"wrote {out} and {csv_path}")
@@ -415,6 +424,16 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--advance-cm", type=float, default=1.0, help="spiral advance per loop AV, cm (default 1)")
     c.add_argument("--depth-cm", type=float, default=4.0, help="probe depth in the test bed, cm (default 4)")
     c.add_argument("--seed", type=int, default=0, help="test-bed seed (default 0)")
+    c.add_argument(
+        "--jobs",
+        type=int,
+        help="test-bed spirals probed at once, one process each (default: the number of cores, at most 6)",
+    )
+    c.add_argument(
+        "--work-dir",
+        help="folder keeping each finished spiral's stream, so that a cut-off calibration resumes "
+        "(default: the --out path with .parts; removed when the calibration is written)",
+    )
     c.add_argument("--out", help="calibration file to write (default calibration_MATERIAL.toml)")
     c.add_argument("--csv", help="table to write as CSV (default: the --out path with .csv)")
     c.add_argument("--quiet", action="store_true", help="no progress output")

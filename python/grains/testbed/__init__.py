@@ -33,6 +33,7 @@ if not hasattr(_grains, "SettledBed"):  # pragma: no cover
 
 from grains.probelog import ProbeLog  # noqa: E402
 from grains.testbed._bed import (  # noqa: E402
+    BED_MODEL,
     DEFAULT_FILL_HEIGHT_M,
     DEFAULT_SIZE_M,
     PROBE_RADIUS_M,
@@ -49,6 +50,7 @@ from grains.testbed._objects import (  # noqa: E402
 )
 
 __all__ = [
+    "BED_MODEL",
     "BuriedBox",
     "BuriedCylinder",
     "BuriedSphere",

@@ -43,8 +43,13 @@ DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 #: Default fill height, m: the probe's 4 cm plus 2.5 cm of grains below the tip.
 DEFAULT_FILL_HEIGHT_M = 0.065
 
-# Bump when the settling or the grain model changes: old cached beds are then ignored.
-_CACHE_VERSION = 3
+#: The test bed's physics version: bumped when the grain model, the settling or the contact
+#: settings change. Cached beds of another model are ignored, and a calibration made on the
+#: test bed records it (``source = "testbed sand seed 0, bed model 3"``), so a calibration
+#: made on another model is told apart (:meth:`grains.Calibration.for_material` warns).
+#: Model 3: angular clumps, soft-regime contacts, random sequential insertion (issue 11).
+BED_MODEL = 3
+_CACHE_VERSION = BED_MODEL
 #: The engine settings a settled bed depends on (the probing step does not change it).
 _SETTLE_KEYS = (
     "settle_dt_s",

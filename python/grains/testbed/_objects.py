@@ -130,11 +130,12 @@ class Material:
         Coulomb friction coefficient.
     restitution : float
     angular_damping : float
-        1/s; stands in for rolling resistance, which Rapier lacks.
+        1/s, a light drag on spinning (Rapier has no rolling resistance: the grains' shapes
+        give it, as the corners of real grains do).
     clump_aspect : float or None
         A number: two-sphere clumps of that length/width (cassia seeds, soybeans).
     coarse_grain_factor : float
-        Simulated size over real size (sand: 5; 1 = true size).
+        Simulated size over real size (sand: 4.5; 1 = true size).
     angular_spheres : (int, int) or None
         Angular grains: rigid clumps of between these many overlapping spheres (2–6), drawn
         once per material from a fixed seed (sand, cat litter). Takes precedence over
@@ -174,10 +175,12 @@ class Material:
         return asdict(self)
 
 
-#: The presets for the paper's four granules, by name: ``"sand"`` (coarse-grained ×5: 5 mm
-#: grains for real 0.5–1.6 mm silica), ``"cat_litter"`` (×1.6: 5.5 mm), ``"cassia_seed"``
-#: (×1.6: two-sphere clumps 4 mm wide, 5.6 mm long; smooth), ``"soybean"`` (true size
-#: 6.5 mm; smooth). The values are those of ``crates/grains-testbed/src/material.rs``.
+#: The presets for the paper's four granules, by name: ``"sand"`` (angular clumps of 2–3
+#: spheres, 6 mm, coarse-grained ×4.5 from real 0.5–1.6 mm silica), ``"cat_litter"`` (angular
+#: clumps of 3–4 spheres, 5.5 mm, ×1.1), ``"cassia_seed"`` (two-sphere clumps 4 mm wide, aspect
+#: 1.6, ×1.6; smooth), ``"soybean"`` (two-sphere clumps of aspect 1.25, 6 mm, true size; smooth).
+#: The values, and the real granule beside each, are those of
+#: ``crates/grains-testbed/src/material.rs``.
 MATERIALS: Mapping[str, Material] = MappingProxyType(
     {name: Material(**_grains.testbed_material(name)) for name in _grains.testbed_material_names()}
 )

@@ -338,6 +338,9 @@ def test_detector_takes_the_fitted_kernel_as_its_gp_template(cal):
         cal.horizon,
         cal.threshold,
     )
+    # the start-up ramp is kept out of the first window: a tenth of T*
+    assert det.lead_in == cal.lead_in == math.ceil(cal.period_samples / 10)
+    assert cal.detector(lead_in=0).lead_in == 0
 
 
 # -- on the test bed ---------------------------------------------------------------------------

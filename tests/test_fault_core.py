@@ -105,6 +105,26 @@ def test_sensor_faults_are_latched_stops(edit, reason, at):
     assert all(x.alarm_reason != reason for x in push_all(off, t, fx, fy))
 
 
+def test_a_lead_in_keeps_a_start_up_ramp_out_of_the_first_window():
+    # A smooth drag (as in the test bed's sand) from a probe starting at rest: 0 N to the
+    # pattern in 6 samples. Learnt, the ramp is an outlier to the stationarity check.
+    t, _, _ = stream(900)
+    i = np.arange(900)
+    phase = 2 * np.pi * i / 80
+    noise = 0.03 * np.random.default_rng(4).standard_normal(900)
+    mag = (1.5 + 0.06 * np.sin(phase) + noise) * np.minimum(i / 6, 1.0)
+    fx, fy = mag * np.cos(phase), mag * np.sin(phase)
+    r = detector().run(t, fx, fy)
+    assert (r.stop_index, r.stop_reason) == (399, "unstable_window")
+    d = detector(lead_in=16)
+    assert d.lead_in == 16
+    out = push_all(d, t, fx, fy)
+    assert all(x.state == "warming_up" and np.isnan(x.z) for x in out[:416])
+    assert all(x.state == "clear" for x in out[416:])
+    with pytest.raises(grains.InvalidInputError, match="lead_in"):
+        detector(lead_in=-1)
+
+
 def test_a_saturated_sensor_is_the_force_limit():
     t, fx, fy = stream(600)
     fx = np.where(np.arange(600) >= 450, 300.0 + 1e-3 * np.arange(600), fx)

@@ -365,16 +365,27 @@ class Calibration:
             noise_level=self.kernel["noise_level"],
         )
 
+    @property
+    def lead_in(self) -> int:
+        """Start-up samples the calibrated detector keeps out of its first window: a tenth of
+        T*, 1.3 cm of the spiral's 12.6 cm loop of 2 cm radius. The drag of a probe that starts
+        from rest ramps up over about 6 mm of travel, a probe diameter (in the test bed's sand
+        at MV 0.7: from 0.02 N to 90 % of the steady drag in 6 samples, T/21); learnt, that
+        ramp reads as an outlier to the first window's stationarity check. Twice it is kept
+        out."""
+        return max(1, math.ceil(self.period_samples / 10))
+
     def detector(self, **overrides: Any) -> Any:
         """A :class:`grains.ProximityDetector` with z̄, T*, M and M* of this calibration (and the
-        fitted kernel as its starting point, :meth:`gp`); keyword arguments override any of its
-        options."""
+        fitted kernel as its starting point, :meth:`gp`) and its :attr:`lead_in`; keyword
+        arguments override any of its options."""
         kw: dict[str, Any] = {
             "threshold": self.threshold,
             "period_samples": self.period_samples,
             "window": self.window,
             "horizon": self.horizon,
             "gp": self.gp(),
+            "lead_in": self.lead_in,
         }
         kw.update(overrides)
         return _grains.ProximityDetector(**kw)

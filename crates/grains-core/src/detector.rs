@@ -283,6 +283,9 @@ pub(crate) struct Front {
     two_sided: bool,
     force_limit_n: Option<f64>,
     health: Health,
+    /// Start-up samples to keep out of the window, and those kept out so far.
+    lead_in: usize,
+    led_in: usize,
 }
 
 impl Front {
@@ -295,12 +298,15 @@ impl Front {
             two_sided: cfg.two_sided,
             force_limit_n: cfg.force_limit_n,
             health: Health::new(cfg),
+            lead_in: cfg.lead_in,
+            led_in: 0,
         })
     }
 
     pub(crate) fn reset(&mut self) {
         self.check = StreamCheck { max_gap_s: self.check.max_gap_s, last_t: None, index: 0 };
         self.health.reset();
+        self.led_in = 0;
         if let Some(p) = &mut self.pre {
             crate::filter::Stage::reset(p);
         }
@@ -334,7 +340,7 @@ impl Front {
     }
 
     /// Applies the hard force limit (to the raw force) and the preprocessing. `None`: a sample
-    /// of the still period, already accepted; [`Front::still`] is its decision.
+    /// of the still period or the lead-in, already accepted; [`Front::still`] is its decision.
     pub(crate) fn admit(&mut self, t_s: f64, fx: f64, fy: f64, index: usize, raw: f64) -> Result<Option<f64>> {
         if self.alarm.is_none() && self.force_limit_n.is_some_and(|lim| raw >= lim) {
             self.alarm = Some((index, AlarmReason::ForceLimit));
@@ -347,7 +353,12 @@ impl Front {
             Some(p) => p.push_xy(fx, fy)?,
         };
         match processed {
-            Some((px, py)) => Ok(Some(force_pattern(px, py))),
+            Some((px, py)) if self.led_in >= self.lead_in => Ok(Some(force_pattern(px, py))),
+            Some(_) => {
+                self.led_in += 1;
+                self.check.accept(t_s);
+                Ok(None)
+            }
             None => {
                 self.check.accept(t_s);
                 Ok(None)
@@ -429,6 +440,13 @@ pub struct DetectorConfig {
     /// ([`crate::refit::window_instability`]) exceeds this many robust standard deviations
     /// (None: off).
     pub unstable_window_mads: Option<f64>,
+    /// Start-up samples kept out of the window: the first `lead_in` samples (after the
+    /// preprocessing's still period, if any) are checked like every sample (gap, force limit,
+    /// sensor health) and answered [`State::WarmingUp`], but the first window begins after
+    /// them. A probe that starts to move from rest drags a wedge that is still forming, a ramp
+    /// the pattern never shows again; learnt, it reads as an outlier to the first window's
+    /// stationarity check. 0: the paper's detector, which learns from the first sample.
+    pub lead_in: usize,
     /// Stop on z ≤ −z̄ as well ([`AlarmReason::ForceDrop`]).
     pub two_sided: bool,
     /// Wall-time budget of one tuned refit, s (None: none); over it the refit fails and the
@@ -500,6 +518,7 @@ impl DetectorConfig {
             stuck_spread_n: Some(DEFAULT_STUCK_SPREAD_N),
             stuck_samples: DEFAULT_STUCK_SAMPLES,
             unstable_window_mads: Some(DEFAULT_UNSTABLE_WINDOW_MADS),
+            lead_in: 0,
             two_sided: false,
             refit_budget_s: Some(DEFAULT_REFIT_BUDGET_S),
         })
@@ -563,6 +582,7 @@ impl DetectorConfig {
         if let Some(k) = self.unstable_window_mads {
             check_positive("unstable_window_mads", k)?;
         }
+        check_count("lead_in", self.lead_in, 0)?;
         if let Some(b) = self.refit_budget_s {
             check_positive("refit_budget_s", b)?;
         }
@@ -1157,6 +1177,59 @@ pub(crate) mod tests {
         let f: Vec<f64> = fx.iter().zip(&fy).map(|(x, y)| force_pattern(*x, *y)).collect();
         let s = crate::refit::window_instability(&f, 80.0);
         assert!(s < DEFAULT_UNSTABLE_WINDOW_MADS / 2.0, "{s}");
+    }
+
+    #[test]
+    fn a_lead_in_keeps_the_start_up_ramp_out_of_the_first_window() {
+        // A smooth drag (1.5 N, a pattern of ±0.06 N and 0.03 N of noise, as in the test bed's
+        // sand) from a probe starting from rest: from 0 N to the pattern over 6 samples.
+        let ramp = |i: usize, x: f64, y: f64| {
+            let k = (i as f64 / 6.0).min(1.0);
+            (k * x, k * y)
+        };
+        let mut rng = Rng::new(11);
+        let (mut t, mut fx, mut fy) = (vec![], vec![], vec![]);
+        for i in 0..900 {
+            let phase = 2.0 * PI * i as f64 / 80.0;
+            let mag = 1.5 + 0.06 * phase.sin() + 0.03 * rng.normal();
+            t.push(i as f64 / 62.5);
+            fx.push(mag * phase.cos());
+            fy.push(mag * phase.sin());
+        }
+        let run = |lead_in: usize| {
+            let mut c = cfg(true);
+            c.lead_in = lead_in;
+            let mut d = ProximityDetector::new(c).unwrap();
+            let decisions: Vec<Decision> = (0..t.len())
+                .map(|i| {
+                    let (x, y) = ramp(i, fx[i], fy[i]);
+                    d.push(t[i], x, y).unwrap()
+                })
+                .collect();
+            (d, decisions)
+        };
+        // Learnt, the ramp is an outlier to the stationarity check: the detector does not arm.
+        let (d, _) = run(0);
+        assert_eq!(d.alarm(), Some((399, AlarmReason::UnstableWindow)));
+        // Kept out, the first window is the pattern: it arms 16 samples later and stays clear.
+        let (d, decisions) = run(16);
+        assert_eq!(d.alarm(), None);
+        // (the schedule counts the 884 samples after the lead-in: fits at 400, 600 and 800)
+        assert_eq!((d.refits(), d.last_fit().map(|f| f.at_sample)), (3, Some(800)));
+        assert!(decisions[..416].iter().all(|d| d.state == State::WarmingUp && d.z.is_nan()));
+        assert!(decisions[416..].iter().all(|d| d.state == State::Clear));
+        // The lead-in still checks every sample: a force at the limit inside it stops.
+        let mut c = cfg(true);
+        c.lead_in = 16;
+        let mut d = ProximityDetector::new(c).unwrap();
+        d.push(0.0, 1.0, 0.0).unwrap();
+        assert_eq!(d.push(0.016, 400.0, 0.0).unwrap().alarm, Some((1, AlarmReason::ForceLimit)));
+        // and reset starts it again
+        d.reset();
+        assert_eq!(d.push(0.0, 1.0, 0.0).unwrap().state, State::WarmingUp);
+        let mut c = cfg(true);
+        c.lead_in = MAX_WINDOW + 1;
+        assert!(ProximityDetector::new(c).is_err());
     }
 
     #[test]

@@ -200,7 +200,11 @@ fn run_any<D: Detector + Send>(
 /// samples is ``"stuck_sensor"``; a first window whose instability (a step or an outlier: the
 /// deviation from a running median over one period, in robust standard deviations) exceeds
 /// ``unstable_window_mads`` (default 10) is ``"unstable_window"`` and the detector does not arm
-/// on it. None turns a check off. ``two_sided=True`` stops on z ≤ −z̄ as well
+/// on it. None turns a check off. ``lead_in`` (default 0, the paper's detector) keeps that many
+/// start-up samples (after a preprocessing's still period) out of the window: they are checked
+/// and ``"warming_up"``, and the first window begins after them, so the ramp of a probe starting
+/// from rest is not learnt as the pattern (:meth:`Calibration.detector` sets a tenth of T).
+/// ``two_sided=True`` stops on z ≤ −z̄ as well
 /// (``"force_drop"``). A tuned refit has ``refit_budget_s`` (default 10 s, far above a normal refit)
 /// of wall time: over it the refit fails, the previous model stays and its horizon decides.
 #[pyclass(name = "ProximityDetector", module = "grains._grains")]
@@ -220,10 +224,10 @@ impl PyProximityDetector {
         max_gap_s = Some(Float(detector::DEFAULT_MAX_GAP_S)), force_limit_n = Some(Float(detector::DEFAULT_FORCE_LIMIT_N)),
         preprocess = None, dead_samples = Some(Int(125)), stuck_spread_n = Some(Float(detector::DEFAULT_STUCK_SPREAD_N)),
         stuck_samples = Int(125), unstable_window_mads = Some(Float(detector::DEFAULT_UNSTABLE_WINDOW_MADS)),
-        two_sided = false, refit_budget_s = Some(Float(detector::DEFAULT_REFIT_BUDGET_S)),
+        lead_in = Int(0), two_sided = false, refit_budget_s = Some(Float(detector::DEFAULT_REFIT_BUDGET_S)),
     ), text_signature = "(*, threshold, period_samples, window=2000, horizon=1000, stride=None, optimize=True, \
         gp=None, max_gap_s=..., force_limit_n=..., preprocess=None, dead_samples=125, stuck_spread_n=..., \
-        stuck_samples=125, unstable_window_mads=..., two_sided=False, refit_budget_s=...)")]
+        stuck_samples=125, unstable_window_mads=..., lead_in=0, two_sided=False, refit_budget_s=...)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         threshold: Float,
@@ -240,6 +244,7 @@ impl PyProximityDetector {
         stuck_spread_n: Option<Float>,
         stuck_samples: Int,
         unstable_window_mads: Option<Float>,
+        lead_in: Int,
         two_sided: bool,
         refit_budget_s: Option<Float>,
     ) -> PyResult<Self> {
@@ -262,6 +267,7 @@ impl PyProximityDetector {
         let stuck_samples = stuck_samples.count("stuck_samples")?;
         let (stuck_spread_n, unstable_window_mads) = (stuck_spread_n.map(|v| v.0), unstable_window_mads.map(|v| v.0));
         let refit_budget_s = refit_budget_s.map(|v| v.0);
+        let lead_in = lead_in.count("lead_in")?;
         let cfg = DetectorConfig {
             threshold,
             window,
@@ -275,6 +281,7 @@ impl PyProximityDetector {
             stuck_spread_n,
             stuck_samples,
             unstable_window_mads,
+            lead_in,
             two_sided,
             refit_budget_s,
         };
@@ -325,6 +332,11 @@ impl PyProximityDetector {
     #[getter]
     fn window(&self) -> usize {
         self.inner.read(|d| d.config().window)
+    }
+    /// Start-up samples kept out of the first window.
+    #[getter]
+    fn lead_in(&self) -> usize {
+        self.inner.read(|d| d.config().lead_in)
     }
     /// M*, the prediction horizon, samples.
     #[getter]
@@ -466,6 +478,11 @@ impl PyLiveDetector {
     #[getter]
     fn window(&self) -> usize {
         self.inner.read(|d| d.config().window)
+    }
+    /// Start-up samples kept out of the first window.
+    #[getter]
+    fn lead_in(&self) -> usize {
+        self.inner.read(|d| d.config().lead_in)
     }
     /// M*, the prediction horizon, samples.
     #[getter]

@@ -202,7 +202,10 @@ def test_two_threads_pushing_one_detector_serialize():
     assert sorted(x.index for x in decisions) == list(range(len(decisions)))
     assert d.samples_seen == len(decisions)
     if errors:
-        assert decisions[-1].state == "proximity" and decisions[-1].fault
+        # the race's rejected sample latched the stop (the order in which the threads appended
+        # their decisions is not the detector's, so the next push is what tells)
+        after = d.push(float(t[-1]) + 1.0 / 62.5, float(fx[0]), float(fy[0]))
+        assert after.state == "proximity" and after.fault
 
 
 def test_live_detector_latches_a_gap():

@@ -57,7 +57,7 @@ import numpy as np
 
 from grains import _grains
 from grains._errors import CalibrationError, CalibrationWarning, GrainsError, InvalidInputError
-from grains._version import __version__
+from grains._version import TESTBED_MODEL, __version__
 from grains.gp import GaussianProcess
 
 __all__ = [
@@ -688,17 +688,13 @@ def _warn_if_other_bed_model(cal: Calibration) -> None:
     recorded)."""
     if not cal.source.startswith("testbed "):
         return
-    try:
-        from grains.testbed import BED_MODEL
-    except ImportError:  # built without the test bed: nothing to compare with
-        return
     m = re.search(r"bed model (\d+)", cal.source)
     made = int(m.group(1)) if m else None
-    if made != BED_MODEL:
+    if made != TESTBED_MODEL:
         warnings.warn(
             f"the shipped calibration of {cal.material} was made on "
             f"{'an earlier test bed' if made is None else f'test bed model {made}'}, not on the installed "
-            f"model {BED_MODEL}: its z̄ and MV* are not this bed's; make one with "
+            f"model {TESTBED_MODEL}: its z̄ and MV* are not this bed's; make one with "
             f"`grains calibrate --material {cal.material}`",
             CalibrationWarning,
             stacklevel=3,
@@ -778,21 +774,6 @@ def _recorded_stream(value: Any, mv: float) -> np.ndarray:
     return arr
 
 
-def _bed_worker_main() -> None:
-    """Entry point of a worker process of :func:`_probe_bed_spirals` (``python -c``): argv[1]
-    is a JSON job written by the parent (the bed's recipe, the depth, the stream's key and the
-    files to read the path from and write the stream to). Probes one spiral and writes it."""
-    from grains.testbed import GranularBed, Material
-
-    with open(sys.argv[1], encoding="utf-8") as f:
-        job = json.load(f)
-    recipe = dict(job["recipe"])
-    recipe["material"] = Material(**recipe["material"])
-    path = np.load(job["path"], allow_pickle=False)
-    force = GranularBed(**recipe).run_probe(path, depth_m=float(job["depth_m"]), progress=False).force_xy_n
-    _keep_stream(Path(job["out"]), force, job["key"])
-
-
 def _keep_stream(f: Path, force: np.ndarray, key: str) -> None:
     """Writes one probed stream with its key, atomically (a cut-off write leaves no file)."""
     tmp = f.with_name(f".{f.name}.{os.getpid()}.tmp.npz")
@@ -811,13 +792,15 @@ def _kept_stream(f: Path, key: str, n: int) -> np.ndarray | None:
     return None
 
 
-def _run_workers(jobs: list[tuple[float, Path]], n_parallel: int, on_done: Callable[[float], None]) -> None:
-    """Runs the worker jobs (speed fraction, job file), ``n_parallel`` at once, each in a fresh
-    interpreter (a user's script is never re-imported, unlike multiprocessing's spawn); calls
-    ``on_done(mv)`` as each finishes. A failed worker stops the rest and raises."""
+def _run_workers(
+    cmd: list[str], jobs: list[tuple[float, Path]], n_parallel: int, on_done: Callable[[float], None]
+) -> None:
+    """Runs ``cmd JOB_FILE`` for the worker jobs (speed fraction, job file), ``n_parallel`` at
+    once, each in a fresh interpreter (a user's script is never re-imported, unlike
+    multiprocessing's spawn); calls ``on_done(mv)`` as each finishes. A failed worker stops the
+    rest and raises."""
     import subprocess
 
-    cmd = [sys.executable, "-c", "from grains.calibration import _bed_worker_main; _bed_worker_main()"]
     pending = list(jobs)
     running: dict[float, tuple[subprocess.Popen[bytes], Any]] = {}
     try:
@@ -850,8 +833,6 @@ def _probe_bed_spirals(
     """The force stream of each spiral in ``paths`` on the settled test bed ``bed``: from
     ``work_dir`` where a stream of the same bed, path and depth is kept there, else probed
     (``jobs`` at once in worker processes) and kept there as each finishes."""
-    from grains.testbed import GranularBed
-
     digest = {}
     for mv, path in paths.items():
         h = hashlib.sha256(np.ascontiguousarray(path, dtype=np.float64).tobytes())
@@ -877,18 +858,12 @@ def _probe_bed_spirals(
         if progress and out:
             print(f"      resuming: MV {', '.join(f'{m:g}' for m in sorted(out))} kept in {work_dir}", file=sys.stderr)
     todo = [mv for mv in paths if mv not in out]
-    rebuildable = type(bed) is GranularBed and not bed.buried_ and not bed.sham_buried_
-    if jobs > 1 and len(todo) > 1 and rebuildable:
+    # A bed that can be rebuilt in another process says how (grains.testbed.GranularBed).
+    worker = getattr(bed, "_probe_worker", lambda: None)()
+    if jobs > 1 and len(todo) > 1 and worker is not None:
         import tempfile
 
-        recipe = {
-            "material": bed.material._spec(),
-            "size_m": list(bed.size_m),
-            "fill_height_m": bed.fill_height_m,
-            "seed": bed.seed,
-            "sim": bed.sim,
-            "cache": bed.cache,
-        }
+        command, recipe = worker
         # Longest spirals first, so the last ones to finish are short.
         todo.sort(key=lambda mv: -len(paths[mv]))
         with tempfile.TemporaryDirectory(prefix="grains-calibrate-") as tmp:
@@ -917,7 +892,7 @@ def _probe_bed_spirals(
                 if progress:
                     print(f"      MV {mv:g}: probed", file=sys.stderr)
 
-            _run_workers(jobs_list, jobs, done)
+            _run_workers(command, jobs_list, jobs, done)
     else:
         for mv in todo:
             if progress:
@@ -1052,9 +1027,8 @@ def calibrate(
                 raise InvalidInputError("calibration needs an empty container: the bed has buried objects")
             material = material or bed.material.name
             source_name = f"testbed {bed.material.name} seed {bed.seed}"
-            model = getattr(sys.modules.get(type(bed).__module__), "BED_MODEL", None)
-            if model is not None:
-                source_name += f", bed model {model}"
+            if getattr(bed, "bed_model", None) is not None:
+                source_name += f", bed model {bed.bed_model}"
             # The spiral starts on its first circle and covers advance + 2 CR along x: centred.
             sx, sy = bed.size_m[0], bed.size_m[1]
             x0 = 0.5 * (sx - advance_total_m - 2 * circle_radius_m)

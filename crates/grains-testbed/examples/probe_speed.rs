@@ -1,7 +1,7 @@
 //! Wall time of probing on the pure-Rust test bed, for comparing engine builds (e.g. with
 //! Rapier's `parallel` feature: `cargo run --release --example probe_speed --features parallel`).
 //!
-//!     cargo run --release -p grains-testbed --example probe_speed [material] [samples]
+//!     cargo run --release -p grains-testbed --example probe_speed [material] [samples] [reach_m]
 //!
 //! Settles a 16 x 12 cm bed filled to 6.5 cm (seed 0), drags the probe 4 cm deep along x at
 //! 0.0179 m/s (MV 0.2) and prints the settling time, the dynamic grains and the milliseconds per
@@ -26,7 +26,9 @@ fn main() {
     let t0 = Instant::now();
     let bed = SettledBed::settle(&spec).expect("settles");
     let settle_s = t0.elapsed().as_secs_f64();
-    let opts = RunOptions { depth_m: 0.04, start_xy_m: [0.04, 0.06], ..RunOptions::default() };
+    // Optional third argument: the dynamic region's reach ahead of the probe, m.
+    let reach: Option<f64> = args.get(3).and_then(|s| s.parse().ok());
+    let opts = RunOptions { depth_m: 0.04, start_xy_m: [0.04, 0.06], active_radius_m: reach, ..RunOptions::default() };
     let mut run = ProbeRun::new(&bed, opts).expect("inserts");
     let t1 = Instant::now();
     let mut dynamic = 0;

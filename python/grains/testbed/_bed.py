@@ -18,6 +18,7 @@ import numpy as np
 
 from grains import _grains
 from grains._errors import InvalidInputError, NotFittedError
+from grains._version import TESTBED_MODEL
 from grains.probelog import ProbeLog
 from grains.testbed._objects import (
     MATERIALS,
@@ -43,12 +44,13 @@ DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 #: Default fill height, m: the probe's 4 cm plus 2.5 cm of grains below the tip.
 DEFAULT_FILL_HEIGHT_M = 0.065
 
-#: The test bed's physics version: bumped when the grain model, the settling or the contact
-#: settings change. Cached beds of another model are ignored, and a calibration made on the
-#: test bed records it (``source = "testbed sand seed 0, bed model 3"``), so a calibration
-#: made on another model is told apart (:meth:`grains.Calibration.for_material` warns).
-#: Model 3: angular clumps, soft-regime contacts, random sequential insertion (issue 11).
-BED_MODEL = 3
+#: The test bed's physics version: bumped (in ``grains._version``) when the grain model, the
+#: settling or the contact settings change. Cached beds of another model are ignored, and a
+#: calibration made on the test bed records it (``source = "testbed sand seed 0, bed model
+#: 3"``), so a calibration made on another model is told apart
+#: (:meth:`grains.Calibration.for_material` warns). Model 3: angular clumps, soft-regime
+#: contacts, random sequential insertion.
+BED_MODEL = TESTBED_MODEL
 _CACHE_VERSION = BED_MODEL
 #: The engine settings a settled bed depends on (the probing step does not change it).
 _SETTLE_KEYS = (
@@ -272,6 +274,32 @@ class GranularBed:
             "objects": [o._spec() for o in self.objects],
             "sim": self.sim,
         }
+
+    @property
+    def bed_model(self) -> int:
+        """The test bed's physics version (:data:`BED_MODEL`), which a calibration made on this
+        bed records."""
+        return BED_MODEL
+
+    def _probe_worker(self) -> tuple[list[str], dict[str, Any]] | None:
+        """How another process rebuilds this bed to probe it (``grains.calibrate(jobs=N)``):
+        the command to run with a job file, and the bed's recipe; None for a bed that cannot
+        be rebuilt from its settings (one an object was dug into or a sham burial dug)."""
+        if type(self) is not GranularBed or self.buried_ or self.sham_buried_:
+            return None
+        recipe = {
+            "material": self.material._spec(),
+            "size_m": list(self.size_m),
+            "fill_height_m": self.fill_height_m,
+            "seed": self.seed,
+            "sim": self.sim,
+            "cache": self.cache,
+        }
+        return [
+            sys.executable,
+            "-c",
+            "from grains.testbed._bed import _probe_worker_main; _probe_worker_main()",
+        ], recipe
 
     def _key(self) -> str:
         settle = {k: self.sim.get(k, _C[k]) for k in _SETTLE_KEYS}
@@ -509,9 +537,9 @@ class GranularBed:
         noise_std_n, zero_offset_n, noise_seed
             Gaussian sensor noise (σ per axis, N), a constant offset (N), and its seed.
         active_radius_m, active_behind_m : float, optional
-            Reach of the simulated region ahead of / behind the probe (defaults: 1.5·depth +
-            2 grains, depth/4 + 2 grains). Grains outside are frozen (fixed bodies) once at
-            rest; grains inside are dynamic.
+            Reach of the simulated region ahead of / behind the probe (defaults: 2.5·depth,
+            beyond every preset's failure front, and depth/4 + 2 grains). Grains outside are
+            frozen (fixed bodies) once at rest; grains inside are dynamic.
         progress : bool, optional
             Progress on stderr (tqdm if installed). Default: when stderr is a terminal.
 
@@ -642,3 +670,19 @@ def spiral_towards(
     if duration_s is not None:
         p = p[: max(1, int(math.ceil(duration_s * SAMPLE_RATE_HZ)))]
     return p
+
+
+def _probe_worker_main() -> None:
+    """A worker process of ``grains.calibrate(jobs=N)`` (``python -c``): argv[1] is the JSON job
+    the calibration wrote (the bed's recipe from :meth:`GranularBed._probe_worker`, the depth,
+    the stream's key, the files to read the path from and to write the stream to). Settles (or
+    loads) the bed, probes one spiral and keeps its stream."""
+    from grains.calibration import _keep_stream
+
+    with open(sys.argv[1], encoding="utf-8") as f:
+        job = json.load(f)
+    recipe = dict(job["recipe"])
+    recipe["material"] = Material(**recipe["material"])
+    path = np.load(job["path"], allow_pickle=False)
+    force = GranularBed(**recipe).run_probe(path, depth_m=float(job["depth_m"]), progress=False).force_xy_n
+    _keep_stream(Path(job["out"]), force, job["key"])

@@ -24,10 +24,12 @@ pub struct RunOptions {
     pub zero_offset_n: [f64; 2],
     /// Seed of the sensor noise.
     pub noise_seed: u64,
-    /// Reach of the dynamic region ahead of the probe, m. `None`: 1.5 x depth + 2 grains
-    /// (7 cm at 4 cm deep in sand), beyond the failure wedge's measured reach (1.56 depths
-    /// in sand, 6.2 cm); the mean drag is the same within 3 % for reaches of 7 to 13 cm, and
-    /// a 7 cm region costs 0.82 of an 8 cm one.
+    /// Reach of the dynamic region ahead of the probe, m. `None`: 2.5 x depth (10 cm at 4 cm
+    /// deep), beyond the failure fronts of the validation drags at 4 cm (grains moved over half
+    /// a diameter or faster than a tenth of the probe: 1.28 depths in sand, 1.85 in cassia seed,
+    /// 2.05 in soybean, 2.2 in cat litter) and room for a jam against an object, which reaches
+    /// farther than the free wedge. In the 16 x 12 cm bed of `examples/probe_speed.rs` it holds
+    /// 6 500 dynamic grains against 4 400 for 1.5 depths + 2 grains, at 1.2 x the time.
     pub active_radius_m: Option<f64>,
     /// Reach of the dynamic region behind the probe and to its sides at the probe, m.
     /// `None`: depth / 4 + 2 grains (2 cm at 4 cm deep in sand: the wake the grains flow
@@ -142,7 +144,7 @@ impl ProbeRun {
         {
             return Err(TestbedError::InvalidOption { what: "insert_speed_m_s must be > 0 and rest_s >= 0".into() });
         }
-        let active_radius = opts.active_radius_m.unwrap_or((1.5 * opts.depth_m + 2.0 * d).max(r_p + 3.0 * d));
+        let active_radius = opts.active_radius_m.unwrap_or((2.5 * opts.depth_m).max(r_p + 3.0 * d));
         if !(active_radius.is_finite() && active_radius >= r_p + 2.0 * d) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
@@ -532,7 +534,7 @@ mod tests {
         for k in 1..=200 {
             run.advance([0.02 + 0.0004 * k as f64, 0.025]).unwrap();
         }
-        // 8 cm of drag through a region reaching 3.45 cm ahead and 1.6 cm behind (6 mm sand):
+        // 8 cm of drag through a region reaching 3.75 cm ahead and 1.6 cm behind (6 mm sand):
         // most grains it made dynamic on the way are frozen again behind it, and the region,
         // as wide as this 5 cm bed, holds well under half of it.
         let (now, _) = run.dynamic_grains();

@@ -370,9 +370,10 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
     back = Calibration.load(cal.save(tmp_path / "sand.toml"), material="sand")
     assert back == cal
 
-    # a worker's stream is the one the bed gives in this process
-    path = np.asarray(_traj(0.7).sample_positions(*_planned(bed, 0.03)))
-    assert np.array_equal(rep.streams[0.7], bed.run_probe(path, depth_m=0.03, progress=False).force_xy_n)
+    # a worker's stream is the one the bed gives in this process (the physics is causal: the
+    # first 120 samples of a run are those of a run along the path's first 120 points)
+    path = np.asarray(_traj(0.7).sample_positions(*_planned(bed, 0.03)))[:120]
+    assert np.array_equal(rep.streams[0.7][:120], bed.run_probe(path, depth_m=0.03, progress=False).force_xy_n)
 
     # run again with the folder: resumed from it, nothing probed
     class NoProbing(testbed.GranularBed):

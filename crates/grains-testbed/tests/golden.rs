@@ -95,8 +95,8 @@ fn hash_run(run: &ProbeRun) -> u64 {
 const GOLDEN: [(&str, u64); 4] = [
     ("settled bed", 0xa66e_2495_f5b2_a101),
     ("buried bed", 0x5a2a_9ed8_ed8d_66ac),
-    ("probe samples", 0xc938_0304_ff57_0a56),
-    ("probe run state", 0xf307_fe5c_a0cb_c42a),
+    ("probe samples", 0x5d38_2b6c_efed_f287),
+    ("probe run state", 0x8a5b_4956_7e75_f0b2),
 ];
 
 #[test]

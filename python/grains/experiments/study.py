@@ -173,7 +173,7 @@ class Profile:
     """How big a study is. ``full``: the paper's 20 trials per material on 10 packings (two
     cylinder positions each), 5 empty runs per material, 10 trials of cat litter at the
     non-optimal MV 0.5, a 10 cm approach. ``quick``: a smoke run for CI (one trial and one
-    empty run in sand, 6 cm approach)."""
+    empty run in sand, 3 cm approach)."""
 
     trials: int
     start_gap_m: float
@@ -185,7 +185,7 @@ class Profile:
     @classmethod
     def named(cls, quick: bool) -> Profile:
         if quick:
-            return cls(trials=1, start_gap_m=0.06, materials=("sand",), packings=1, empty_runs=1, off_optimal_trials=1)
+            return cls(trials=1, start_gap_m=0.03, materials=("sand",), packings=1, empty_runs=1, off_optimal_trials=1)
         return cls(
             trials=20,
             start_gap_m=0.10,

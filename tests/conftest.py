@@ -5,6 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+#: Test files that run a loop against the clock (fake devices feeding samples at 62.5 Hz over
+#: loopback sockets and pseudo-terminals, silence and missed-period bounds of tens of ms). They
+#: are marked ``realtime``: ``./dev test`` runs them on their own after the others, because on a
+#: machine whose cores are all busy with physics their feeder threads miss the deadlines they
+#: measure.
+REALTIME_FILES = {"test_rig_devices.py", "test_rig_ur.py", "test_rig_loop.py", "test_rig_cli.py", "test_live.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in REALTIME_FILES:
+            item.add_marker(pytest.mark.realtime)
+
 
 def periodic_force(
     m: int, period: float, noise: float, seed: int, offset: float = 3.0

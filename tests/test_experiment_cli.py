@@ -16,6 +16,9 @@ from conftest import line_labelled  # noqa: E402
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 
 
+# Two trials of about 500 samples on the default bed (several minutes of both cores): the study's
+# process pool, resuming and summary are tested in CI by test_experiments.py on the small bed.
+@pytest.mark.slow
 def test_quick_experiment_end_to_end_through_the_cli(tmp_path, capsys, saved_figures):
     from grains.cli import EXIT_OK, main
 

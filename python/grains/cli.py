@@ -527,7 +527,7 @@ def _parser() -> argparse.ArgumentParser:
         "as it finishes (OUT/trials/*.json); finished trials are skipped when run again. Writes "
         "OUT/summary.json, OUT/zeta_boxplot.png and the detection figures.",
     )
-    e.add_argument("--quick", action="store_true", help="a short profile: 1 trial + 1 empty run in sand, 6 cm approach")
+    e.add_argument("--quick", action="store_true", help="a short profile: 1 trial + 1 empty run in sand, 3 cm approach")
     e.add_argument("--trials", type=int, help="trials per material (default 20; --quick 1)")
     e.add_argument(
         "--materials", type=lambda s: [m for m in s.split(",") if m], help="comma-separated presets (default: all four)"

@@ -3,6 +3,6 @@
 __version__ = "0.1.0"
 
 #: The test bed's physics version (``grains.testbed.BED_MODEL``): bumped when the grain model,
-#: the settling or the contact settings change. Kept here, below every layer, so that a
+#: the settling, the contact settings or the probing change. Kept here, below every layer, so that a
 #: calibration can name and compare it without importing the test bed.
-TESTBED_MODEL = 3
+TESTBED_MODEL = 4

@@ -840,6 +840,7 @@ def _probe_bed_spirals(
             "bed": repr(bed),
             "key": getattr(bed, "_key", lambda: "")(),
             "sim": getattr(bed, "sim", {}),
+            "bed_model": getattr(bed, "bed_model", None),
             "depth": depth_m,
             "version": __version__,
         }

@@ -45,13 +45,16 @@ DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 DEFAULT_FILL_HEIGHT_M = 0.065
 
 #: The test bed's physics version: bumped (in ``grains._version``) when the grain model, the
-#: settling or the contact settings change. Cached beds of another model are ignored, and a
-#: calibration made on the test bed records it (``source = "testbed sand seed 0, bed model
-#: 3"``), so a calibration made on another model is told apart
-#: (:meth:`grains.Calibration.for_material` warns). Model 3: angular clumps, soft-regime
-#: contacts, random sequential insertion.
+#: settling, the contact settings or the probing (the simulated region) change. A calibration
+#: made on the test bed records it (``source = "testbed sand seed 0, bed model 4"``), so a
+#: calibration made on another model is told apart (:meth:`grains.Calibration.for_material`
+#: warns), and a calibration's kept spirals of another model are probed again. Model 3: angular
+#: clumps, soft-regime contacts, random sequential insertion; model 4: the same beds, probed
+#: with a dynamic region of 2.5 depths ahead (1.5 depths + 2 grains before).
 BED_MODEL = TESTBED_MODEL
-_CACHE_VERSION = BED_MODEL
+#: Version of the settled beds (the cache and the shipped files): bumped when the grain model or
+#: the settling change, not the probing. Model 4 probes the beds of model 3.
+_CACHE_VERSION = 3
 #: The engine settings a settled bed depends on (the probing step does not change it).
 _SETTLE_KEYS = (
     "settle_dt_s",

@@ -29,7 +29,8 @@ pub struct RunOptions {
     /// a diameter or faster than a tenth of the probe: 1.28 depths in sand, 1.85 in cassia seed,
     /// 2.05 in soybean, 2.2 in cat litter) and room for a jam against an object, which reaches
     /// farther than the free wedge. In the 16 x 12 cm bed of `examples/probe_speed.rs` it holds
-    /// 6 500 dynamic grains against 4 400 for 1.5 depths + 2 grains, at 1.2 x the time.
+    /// 6 710 dynamic grains against 4 574 for 1.5 depths + 2 grains, at 1.5 x the time (231
+    /// against 152 ms per sample in sand).
     pub active_radius_m: Option<f64>,
     /// Reach of the dynamic region behind the probe and to its sides at the probe, m.
     /// `None`: depth / 4 + 2 grains (2 cm at 4 cm deep in sand: the wake the grains flow

@@ -1000,6 +1000,14 @@ def calibrate(
 
     probe: Callable[[float, np.ndarray], np.ndarray]
     planned_start = planned_end = None
+    paths: dict[float, np.ndarray] = {}
+
+    def planned_paths() -> dict[float, np.ndarray]:
+        """Each MV_i's planned spiral from planned_start to planned_end, computed once."""
+        if not paths:
+            paths.update({mv: np.asarray(trajs[mv].sample_positions(planned_start, planned_end)) for mv in mvs})
+        return paths
+
     if isinstance(source, Mapping):
         recorded = {}
         for k, v in source.items():
@@ -1042,7 +1050,7 @@ def calibrate(
             bed.settle()
             probed = _probe_bed_spirals(
                 bed,
-                {mv: np.asarray(trajs[mv].sample_positions(planned_start, planned_end)) for mv in mvs},
+                planned_paths(),
                 depth_m=float(depth_m),
                 jobs=int(jobs),
                 work_dir=None if work_dir is None else Path(work_dir),
@@ -1074,9 +1082,7 @@ def calibrate(
     streams: dict[float, np.ndarray] = {}
     for i, mv in enumerate(mvs):
         traj = trajs[mv]
-        path = np.empty((0, 2))
-        if planned_start is not None:
-            path = np.asarray(traj.sample_positions(planned_start, planned_end))
+        path = planned_paths()[mv] if planned_start is not None else np.empty((0, 2))
         if progress:
             print(
                 f"[{i + 1}/{len(mvs)}] MV {mv:g}: T = {traj.period_samples:.1f} samples, "

@@ -65,13 +65,7 @@ impl SettledBed {
             ([len / 2.0, -t, top / 2.0], [len / 2.0 + 2.0 * t, t, top / 2.0]),
             ([len / 2.0, ly + t, top / 2.0], [len / 2.0 + 2.0 * t, t, top / 2.0]),
         ];
-        let body = world.w.insert_body(RigidBodyBuilder::fixed());
-        for (c, h) in parts {
-            let col = ColliderBuilder::cuboid(h[0] as Real, h[1] as Real, h[2] as Real)
-                .translation(v3(c[0], c[1], c[2]))
-                .friction(fr);
-            world.w.insert_collider(col, Some(body));
-        }
+        let body = world.add_fixed_boxes(&parts, fr);
         // The rough run-out floor.
         let mut rng = SplitMix64::new(spec.seed, 4);
         let (nx, ny) = ((run_out_m / d).floor() as usize, (ly / d).floor() as usize);

@@ -55,13 +55,19 @@ impl World {
             ([lx / 2.0, -t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
             ([lx / 2.0, ly + t, lz / 2.0], [lx / 2.0 + 2.0 * t, t, lz / 2.0]),
         ];
+        self.add_fixed_boxes(&parts, fr);
+    }
+
+    /// One fixed body of boxes (centre, half-extents), all of friction `friction`; returns it.
+    pub(super) fn add_fixed_boxes(&mut self, parts: &[([f64; 3], [f64; 3])], friction: Real) -> RigidBodyHandle {
         let body = self.w.insert_body(RigidBodyBuilder::fixed());
         for (c, h) in parts {
             let col = ColliderBuilder::cuboid(h[0] as Real, h[1] as Real, h[2] as Real)
                 .translation(v3(c[0], c[1], c[2]))
-                .friction(fr);
+                .friction(friction);
             self.w.insert_collider(col, Some(body));
         }
+        body
     }
 
     /// The buried objects; returns their bodies (in order).

@@ -70,7 +70,13 @@ def test_score_stream_bad_input():
 
 def test_sweep_picks_the_smallest_rmse_and_its_max_z():
     mvs = (0.4, 0.5, 0.7)
-    rep = calibrate(_recorded(mvs, bursty=(0.4, 0.7)), speed_fractions=mvs, material="generated", progress=False)
+    rep = calibrate(
+        _recorded(mvs, bursty=(0.4, 0.7)),
+        speed_fractions=mvs,
+        material="generated",
+        progress=False,
+        threshold_rule="paper_max",
+    )
     rmse = {r.speed_fraction: r.rmse for r in rep.rows}
     assert min(rmse, key=rmse.get) == 0.5
     cal = rep.calibration
@@ -96,7 +102,7 @@ def test_callable_source_gets_the_planned_spiral(tmp_path):
         T = _traj(0.7).period_samples if len(seen) == 2 else _traj(0.6).period_samples
         return _stream(n, T, 0.05, seed=len(seen))
 
-    rep = calibrate(robot, speed_fractions=(0.6, 0.7), advance_total_m=0.06, progress=False)
+    rep = calibrate(robot, speed_fractions=(0.6, 0.7), advance_total_m=0.06, progress=False, threshold_rule="paper_max")
     assert len(seen) == 2
     for path, mv in zip(seen, (0.6, 0.7), strict=True):
         # 6 loops of the spiral at MV: 6 periods of samples (the end may round by a sample)
@@ -130,7 +136,9 @@ def test_bad_sources_and_options():
 @pytest.fixture(scope="module")
 def cal() -> Calibration:
     mvs = (0.5, 0.7)
-    return calibrate(_recorded(mvs), speed_fractions=mvs, material="sand", progress=False).calibration
+    return calibrate(
+        _recorded(mvs), speed_fractions=mvs, material="sand", progress=False, threshold_rule="paper_max"
+    ).calibration
 
 
 def test_round_trip(tmp_path, cal):
@@ -312,7 +320,9 @@ def test_operating_point_is_the_smallest_rmse_and_z_bar_its_max_z():
         for mv, rmse, mz in ((0.2, 1.3, 5.0), (0.3, 0.9, 3.1), (0.4, 1.1, 2.0))
     ]
     assert operating_point(rows) == 1
-    rep = calibrate(_recorded((0.3, 0.5)), speed_fractions=(0.3, 0.5), material="x", progress=False)
+    rep = calibrate(
+        _recorded((0.3, 0.5)), speed_fractions=(0.3, 0.5), material="x", progress=False, threshold_rule="paper_max"
+    )
     k = operating_point(rep.rows)
     assert rep.rows[k].best and rep.calibration.speed_fraction == rep.rows[k].speed_fraction
     assert rep.calibration.threshold == rep.rows[k].max_z
@@ -355,7 +365,13 @@ def _planned(bed, advance_m, circle_radius_m=0.02):
 def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
     testbed = pytest.importorskip("grains.testbed", exc_type=ImportError)
     bed = testbed.GranularBed(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
-    kw = {"speed_fractions": (0.6, 0.7), "advance_total_m": 0.03, "pattern_loops": 1, "depth_m": 0.03}
+    kw = {
+        "speed_fractions": (0.6, 0.7),
+        "advance_total_m": 0.03,
+        "pattern_loops": 1,
+        "depth_m": 0.03,
+        "threshold_rule": "paper_max",
+    }
     # two worker processes, each spiral kept in the work folder as it finishes
     rep = calibrate(bed, progress=False, jobs=2, work_dir=tmp_path / "parts", **kw)
     assert sorted(f.name for f in (tmp_path / "parts").glob("*.npz")) == ["mv-0.6.npz", "mv-0.7.npz"]

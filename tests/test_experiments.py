@@ -46,7 +46,15 @@ def cal() -> grains.Calibration:
     the first high z after it arms). One-loop patterns are no shorter way: a GP fitted on one
     loop of this smooth drag predicts the next with a tiny noise level, and z̄ comes out at 50."""
     bed = testbed.GranularBed(material="sand", size_m=SMALL["bed_size_m"], fill_height_m=SMALL["fill_height_m"])
-    rep = calibrate(bed, speed_fractions=(0.7,), advance_total_m=0.04, pattern_loops=2, depth_m=0.03, progress=False)
+    rep = calibrate(
+        bed,
+        speed_fractions=(0.7,),
+        advance_total_m=0.04,
+        pattern_loops=2,
+        depth_m=0.03,
+        progress=False,
+        threshold_rule="paper_max",
+    )
     return rep.calibration
 
 
@@ -263,8 +271,36 @@ def test_outcomes_baselines_and_sweep_from_records():
     # a threshold given twice is one group, counted once
     assert summarize([a], force_thresholds=(15.0, 15.0, 15))["sand@force15N"]["trials"] == 1
     md = groups_markdown(g)
-    assert "| sand | z̄ = 4.00 | 1 | 3.5 cm (3.5–3.5) | 0 | 0 |" in md
-    assert "| sand force20N | 20 N | 1 | – | 1 |" in md
+    # 0 collisions in 1 trial: 0–98 % (Clopper–Pearson); 1 false alarm in 12 s of scored probing
+    assert "| sand | z̄ = 4.00 | 1 | 3.5 cm (3.5–3.5) | 0 (0–98) % | 0 / 0 / 0 / 0 | 0 |" in md
+    assert "| sand force20N | 20 N | 1 | – | 1 (3–100) % | 1 / 1 / 1 / 1 |" in md
+    assert g["sand"]["false_alarms_per_hour"] == pytest.approx([300.0, 7.6, 1671.5], rel=1e-3)
+    assert g["sand"]["false_alarm_run_rate"] == pytest.approx([1.0, 0.025, 1.0], abs=1e-3)
+
+
+def test_a_stop_that_takes_time_can_still_collide():
+    """After the alarm the arm goes on for the latency, then brakes from MV · Vmax over v²/2a:
+    trial ``a`` alarms at z̄ = 8 at sample 900, 60 samples (0.96 s) before contact at 960."""
+    from grains.experiments.summary import DEFAULT_STOP_LATENCY_S, collided_after_stop
+
+    a = _result(
+        "a", empty=False, z_records=[[250, 1.0, 0.08], [900, 8.0, 0.01]], force_records=[[0, 2.0, 0.1]], contact=960
+    )
+    late = outcome_at(a, 8.0)
+    assert late.stop_index == 900 and not late.collided
+    assert not collided_after_stop(a, late) and DEFAULT_STOP_LATENCY_S == 0.05
+    assert not collided_after_stop(a, late, latency_s=0.5)
+    assert collided_after_stop(a, late, latency_s=1.0)  # 62.5 samples go by before it brakes
+    # braking at 0.01 m/s² from 0.0628 m/s takes 0.20 m: 196 samples of the path
+    assert collided_after_stop(a, late, latency_s=0.0, deceleration_m_s2=0.01)
+    assert not collided_after_stop(a, late, latency_s=0.0, deceleration_m_s2=0.1)  # 19.6 samples
+    assert collided_after_stop(a, outcome_at(a, 9.0))  # no stop at all
+    e = _result("e", empty=True, z_records=[[250, 4.2, 0.1]], force_records=[[0, 1.5, 0.1]], contact=None)
+    assert not collided_after_stop(e, latency_s=0.5)
+    with pytest.raises(InvalidInputError, match="latency_s"):
+        collided_after_stop(a, latency_s=-1)
+    with pytest.raises(InvalidInputError, match="deceleration"):
+        collided_after_stop(a, deceleration_m_s2=0)
 
 
 def test_stored_results_of_the_study_read_back_and_summarize_as_stored():

@@ -111,10 +111,19 @@ def test_cli_calibrate_from_recorded_logs(tmp_path, capsys):
         streams[mv] = (f, period)
         args += ["--log", f"{mv}={write_force_csv(tmp_path / f'mv{mv}.csv', t, f)}"]
     out = tmp_path / "cal.toml"
-    assert main([*args, "--out", str(out), "--quiet"]) == EXIT_OK
+    # without further empty runs the default (rate) rule cannot choose z̄: a user error
+    assert main([*args, "--out", str(out), "--quiet"]) == EXIT_USER_ERROR
+    assert "null_streams" in capsys.readouterr().err
+    # five more empty runs at MV* (another packing each), for 60 false alarms an hour
+    period = streams[0.7][1]
+    for k in range(5):
+        t, f = _stream(int(12 * period), period, 100 + k)
+        args += ["--null-log", str(write_force_csv(tmp_path / f"null{k}.csv", t, f))]
+    assert main([*args, "--false-alarms-per-hour", "60", "--out", str(out), "--quiet"]) == EXIT_OK
     text = capsys.readouterr().out
-    assert "D = {MV*" in text and "*" in text
+    assert "D = {MV*" in text and "*" in text and "60 false alarm(s) per hour" in text
     cal = Calibration.load(out, material="generated")
+    assert cal.threshold_rule == "gumbel_block_maxima" and cal.threshold_fit["n_packings"] == 5
     # The table written beside the file: one row per MV, each RMSE the one score_stream gives
     # for that log on its own, and MV* the argmin of the RMSE: 0.7 (RMSE 1.044 against 1.064
     # at MV 0.6, for these two seeded logs).

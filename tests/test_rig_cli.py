@@ -147,7 +147,20 @@ def test_calibrate_json(tmp_path, capsys):
         write_force_csv(p, k / 62.5, np.column_stack([mag * np.cos(2 * np.pi * k / period), mag * 0]))
         paths += ["--log", f"{mv}={p}"]
     out = tmp_path / "cal.toml"
-    code = cli.main(["calibrate", *paths, "--material", "gravel", "--out", str(out), "--json", "--quiet"])
+    code = cli.main(
+        [
+            "calibrate",
+            *paths,
+            "--material",
+            "gravel",
+            "--threshold-rule",
+            "paper_max",
+            "--out",
+            str(out),
+            "--json",
+            "--quiet",
+        ]
+    )
     res = capsys.readouterr()
     assert code == 0, res.err
     doc = json.loads(res.out)

@@ -249,6 +249,7 @@ def test_calibrate_through_the_loop_on_a_rig():
         speed_fractions=(0.6, 0.7),
         advance_total_m=0.06,
         material="fake",
+        threshold_rule="paper_max",
     )
     assert report.calibration.material == "fake" and report.calibration.sample_rate_hz == 62.5
     assert all(r.n_scored > 0 for r in report.rows)

@@ -243,7 +243,13 @@ def calibration_doc(report: Any, out: Path, csv_path: Path) -> dict[str, Any]:
         "window": c.window,
         "horizon": c.horizon,
         "sample_rate_hz": c.sample_rate_hz,
-        "rows": [r.as_dict() for r in report.rows],
+        "threshold_rule": c.threshold_rule,
+        "threshold_fit": dict(c.threshold_fit),
+        "selection": report.selection,
+        "rows": [
+            {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.as_dict().items()}
+            for r in report.rows
+        ],
         "files": {"calibration": str(out), "csv": str(csv_path)},
     }
 

@@ -36,6 +36,7 @@ folders you name, or sign them: ``save(path, key=KEY)`` adds an HMAC-SHA256 sign
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as _dt
 import hashlib
 import hmac
@@ -69,6 +70,12 @@ __all__ = [
     "pattern_samples",
     "operating_point",
     "DEFAULT_SPEED_FRACTIONS",
+    "DEFAULT_THRESHOLD_RULE",
+    "DEFAULT_FALSE_ALARMS_PER_HOUR",
+    "DEFAULT_NULL_PACKINGS",
+    "THRESHOLD_RULES",
+    "score_operating",
+    "selection_test",
     "SCHEMA",
     "SCHEMA_VERSION",
     "MATERIAL_NAME",
@@ -79,7 +86,20 @@ __all__ = [
 DEFAULT_SPEED_FRACTIONS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 #: Written into every calibration file; :meth:`Calibration.load` refuses other schemas.
 SCHEMA = "grains.Calibration"
-SCHEMA_VERSION = 1
+#: Version 2 adds the ``[threshold]`` table (the rule z̄ was chosen by and the fit it rests on);
+#: version 1 files load, their z̄ read as the paper's rule.
+SCHEMA_VERSION = 2
+_READS_SCHEMA_VERSIONS = (1, 2)
+#: How z̄ is chosen (:func:`calibrate`'s ``threshold_rule``). The first four choose it for a stated
+#: false-alarm rate λ* from the detector's own z-scores on empty packings
+#: (:mod:`grains.threshold`); ``"paper_max"`` is the paper's rule, the largest z-score of the
+#: calibration's pattern-to-pattern scores at MV*, which states no rate.
+THRESHOLD_RULES = ("gumbel_block_maxima", "gev_block_maxima", "gpd_pot", "exponential_pot", "paper_max")
+DEFAULT_THRESHOLD_RULE = "gumbel_block_maxima"
+#: λ*, false alarms per hour of probing, that :func:`calibrate` chooses z̄ for by default.
+DEFAULT_FALSE_ALARMS_PER_HOUR = 1.0
+#: Empty packings whose z-scores a rate rule's fit rests on, by default (issue 14: K >= 5).
+DEFAULT_NULL_PACKINGS = 5
 _KERNEL_NAMES = ("variance", "length_scale", "periodicity", "noise_level")
 _SHIPPED = Path(__file__).with_name("calibrations")
 # Relative tolerance when comparing a file's trajectory and sample rate with the caller's.
@@ -127,6 +147,18 @@ class SweepRow:
     n_samples: int
     hyperparameters: dict[str, float]
     best: bool = False
+    #: The spread of the RMSE over the scored patterns: the standard deviation of the
+    #: patterns' own RMSEs (None with fewer than two patterns, or in files made before it was kept).
+    rmse_sd: float | None = None
+    #: The scored patterns (0 in files made before it was kept).
+    n_patterns: int = 0
+
+    @property
+    def rmse_se(self) -> float:
+        """The standard error of :attr:`rmse` over the patterns: ``rmse_sd / sqrt(n_patterns)``."""
+        if self.rmse_sd is None or self.n_patterns < 2:
+            return float("nan")
+        return self.rmse_sd / math.sqrt(self.n_patterns)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -138,6 +170,8 @@ class SweepRow:
             "n_scored": self.n_scored,
             "n_samples": self.n_samples,
             "best": self.best,
+            "rmse_sd": self.rmse_sd,
+            "n_patterns": self.n_patterns,
             **{f"kernel_{k}": v for k, v in self.hyperparameters.items()},
         }
 
@@ -199,10 +233,14 @@ def score_stream(
     )
     t = np.arange(len(f)) / float(sample_rate_hz)
     res = det.run(t, np.ascontiguousarray(fx), np.ascontiguousarray(fy))
-    z = np.asarray(res.z, dtype=np.float64)
-    z = z[np.isfinite(z)]
+    z_all = np.asarray(res.z, dtype=np.float64)
+    scored = np.isfinite(z_all)
+    z = z_all[scored]
     if len(z) == 0:
         raise GrainsError("no sample was scored: every refit failed (see last_refit_error)")
+    # The RMSE of each scored pattern (pattern k + 1 against the fit on pattern k).
+    which = np.flatnonzero(scored) // p
+    per_pattern = np.array([np.sqrt(np.mean(z[which == k] ** 2)) for k in np.unique(which)])
     fit = det.last_fit or {}
     hyper = {k: float(fit[k]) for k in _KERNEL_NAMES if k in fit}
     return SweepRow(
@@ -214,7 +252,96 @@ def score_stream(
         n_scored=int(len(z)),
         n_samples=int(len(f)),
         hyperparameters=hyper,
+        rmse_sd=float(np.std(per_pattern, ddof=1)) if len(per_pattern) >= 2 else None,
+        n_patterns=int(len(per_pattern)),
     )
+
+
+def score_operating(calibration: Calibration, streams: Sequence[Any]) -> list[np.ndarray]:
+    """The calibrated detector's own z-scores on empty-container streams, one array per stream.
+
+    Each stream ((N, 2) fx, fy, or a ProbeLog, recorded along ``calibration``'s trajectory at
+    MV* in an empty container) is replayed through ``calibration.detector()`` — its window M,
+    horizon M*, stride, lead-in and health checks — with no z threshold, and the z of every
+    scored sample is kept (the warm-up is not scored, so the arrays hold armed time only).
+    These, not the calibration's pattern-to-pattern scores, are what a threshold is exceeded
+    by in operation. Raises :class:`CalibrationError` if the detector stops on a fault in an
+    empty stream: that stop would be a false alarm of its own.
+    """
+    if isinstance(streams, np.ndarray) or not isinstance(streams, Sequence):
+        raise InvalidInputError("streams must be a list of recorded streams, one per empty packing")
+    out = []
+    fs = float(calibration.sample_rate_hz)
+    for i, value in enumerate(streams):
+        f = _recorded_stream(value, calibration.speed_fraction)
+        if not np.isfinite(f).all():
+            raise InvalidInputError(f"empty stream {i} holds NaN or Inf")
+        det = calibration.detector(threshold=1e12)
+        t = np.arange(len(f)) / fs
+        res = det.run(t, np.ascontiguousarray(f[:, 0]), np.ascontiguousarray(f[:, 1]))
+        if res.stop_reason is not None:
+            raise CalibrationError(
+                f"the calibrated detector stops on a fault ({res.stop_reason}) at sample {res.stop_index} of "
+                f"empty stream {i}: that is a false stop of its own; fix the stream or the detector's settings"
+            )
+        z = np.asarray(res.z, dtype=np.float64)
+        z = z[np.isfinite(z)]
+        if z.size == 0:
+            raise InvalidInputError(
+                f"empty stream {i} has {len(f)} samples: too short for the detector to score any "
+                f"(its window is {calibration.window} samples)"
+            )
+        out.append(z)
+    return out
+
+
+def _fit_record(fit: Any) -> dict[str, Any]:
+    """A :class:`grains.threshold.ThresholdFit` as the scalars of a calibration's
+    ``[threshold]`` table (non-finite values left out: TOML and the checksum hold none)."""
+    d = fit.as_dict()
+    rec: dict[str, Any] = {
+        "target_rate_per_hour": d["target_rate_per_hour"],
+        "confidence": d["confidence"],
+        "z_point": d["z_point"],
+        "z_interval_low": d["z_interval"][0],
+        "z_interval_high": d["z_interval"][1],
+        "n_packings": int(d["n_packings"]),
+        "probing_hours": d["probing_hours"],
+        "n_extremes": int(d["n_extremes"]),
+        "block_samples": int(d["block_samples"]),
+        "gof_test": d["gof_test"],
+        "gof_pvalue": d["gof_pvalue"],
+        "n_bootstrap": int(d["n_bootstrap"]),
+        "domain": d["domain"],
+        **{f"fit_{k}": float(v) for k, v in d["fit_params"].items()},
+    }
+    return {k: v for k, v in rec.items() if not (isinstance(v, float) and not math.isfinite(v))}
+
+
+def selection_test(rows: Sequence[SweepRow]) -> dict[str, Any] | None:
+    """Whether the sweep resolves MV*: Welch's t-test between the per-pattern RMSEs of the best
+    two speeds (their means, spreads and pattern counts, :attr:`SweepRow.rmse_sd`). Returns
+    ``{"best", "runner_up", "difference", "pvalue", "resolved"}`` — ``resolved`` is p < 0.05;
+    if not, the two are within the patterns' spread and the choice between them is noise —
+    or None when there are fewer than two rows with a spread."""
+    have = [r for r in rows if r.n_patterns >= 2 and r.rmse_sd is not None and math.isfinite(r.rmse_sd)]
+    if len(have) < 2:
+        return None
+    a, b = sorted(have, key=lambda r: r.rmse)[:2]
+    assert a.rmse_sd is not None and b.rmse_sd is not None
+    from scipy import stats as _st
+
+    res = _st.ttest_ind_from_stats(
+        a.rmse, max(a.rmse_sd, 1e-300), a.n_patterns, b.rmse, max(b.rmse_sd, 1e-300), b.n_patterns, equal_var=False
+    )
+    p = float(res.pvalue)
+    return {
+        "best": a.speed_fraction,
+        "runner_up": b.speed_fraction,
+        "difference": b.rmse - a.rmse,
+        "pvalue": p,
+        "resolved": bool(p < 0.05),
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -266,7 +393,9 @@ def _to_toml(content: Mapping[str, Any], checksum: str, signature: str | None = 
     out.write(f"checksum = {_toml_value(checksum)}\n")
     if signature is not None:
         out.write(f"signature = {_toml_value(signature)}\n")
-    for table in ("calibration", "trajectory", "detector", "kernel", "context"):
+    for table in ("calibration", "trajectory", "detector", "kernel", "context", "threshold"):
+        if table not in content:
+            continue
         out.write(f"\n[{table}]\n")
         for k, v in content[table].items():
             out.write(f"{k} = {_toml_value(v)}\n")
@@ -296,6 +425,30 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= _MATCH_RTOL * max(abs(a), abs(b), 1e-300)
 
 
+def _threshold_table(d: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``threshold_rule`` and ``threshold_fit`` from a file's ``[threshold]`` table (a version 1
+    file has none: its z̄ is the paper's rule)."""
+    table = d.get("threshold")
+    if table is None:
+        return {"threshold_rule": "paper_max", "threshold_fit": {}}
+    rule = _get(d, "threshold", "rule", str, where)
+    fit: dict[str, Any] = {}
+    for k, v in table.items():
+        if k == "rule":
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float | str):
+            raise CalibrationError(f"{where}: threshold.{k} has the wrong type ({v!r})")
+        if isinstance(v, str) and len(v) > 1000:
+            raise CalibrationError(f"{where}: threshold.{k} is too long")
+        fit[k] = float(v) if isinstance(v, int) and k not in _THRESHOLD_INTS else v
+        if k in _THRESHOLD_INTS and not isinstance(v, int):
+            raise CalibrationError(f"{where}: threshold.{k} must be an integer ({v!r})")
+    return {"threshold_rule": rule, "threshold_fit": fit}
+
+
+_THRESHOLD_INTS = ("n_packings", "n_extremes", "block_samples", "n_bootstrap")
+
+
 @dataclass(frozen=True)
 class Calibration:
     """D = {MV*, T*, z̄} with its context, as calibrated for one material and spiral.
@@ -307,7 +460,10 @@ class Calibration:
     period_samples : float
         T* = T(MV*) of eq:T_equation, samples: the detector's initial period.
     threshold : float
-        z̄, the largest z-score seen at MV* in the empty container.
+        z̄. With a rate rule (``threshold_rule`` other than ``"paper_max"``), the level the
+        detector's own z-scores on empty packings exceed at :attr:`false_alarms_per_hour` (the
+        upper confidence bound of an extreme-value fit, :attr:`threshold_fit`); with
+        ``"paper_max"``, the largest z-score seen at MV* in the calibration's patterns.
     material : str
         The granular material it was calibrated in.
     circle_radius_m, advance_m, max_speed_m_s, sample_rate_hz : float
@@ -322,6 +478,16 @@ class Calibration:
         The table: RMSE and max z per MV_i.
     source, software_version, created_utc : str
         Where the streams came from, the GRAINS version, and when.
+    threshold_rule : str
+        How z̄ was chosen, one of :data:`THRESHOLD_RULES` (``"paper_max"`` for files made before
+        the rule was kept).
+    threshold_fit : dict
+        What a rate rule's z̄ rests on (empty for ``"paper_max"`` without null packings):
+        ``target_rate_per_hour`` (λ*), ``confidence``, ``z_point`` and ``z_interval_low/high``
+        (the fitted level and its bootstrap interval), ``n_packings``, ``probing_hours`` (of
+        armed detection: the scored samples), ``n_extremes``, ``block_samples``, ``gof_test``
+        and ``gof_pvalue``, ``n_bootstrap``, ``domain``, ``packings`` (which packings) and the
+        law's parameters as ``fit_*`` (scipy's names).
     """
 
     speed_fraction: float
@@ -340,6 +506,73 @@ class Calibration:
     source: str = ""
     software_version: str = ""
     created_utc: str = ""
+    threshold_rule: str = "paper_max"
+    threshold_fit: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def false_alarms_per_hour(self) -> float | None:
+        """λ*, the false-alarm rate per hour of probing z̄ was chosen for (at most, with the fit's
+        confidence); None for the paper's rule, which states none."""
+        if self.threshold_rule == "paper_max":
+            return None
+        return float(self.threshold_fit["target_rate_per_hour"])
+
+    def with_threshold(
+        self,
+        null_streams: Sequence[Any],
+        *,
+        rule: str = DEFAULT_THRESHOLD_RULE,
+        false_alarms_per_hour: float = DEFAULT_FALSE_ALARMS_PER_HOUR,
+        confidence: float = 0.95,
+        n_bootstrap: int = 200,
+        seed: int = 0,
+        packings: str = "",
+        min_packings: int | None = None,
+    ) -> tuple[Calibration, Any]:
+        """This calibration with z̄ chosen by ``rule`` from empty-container streams recorded
+        with its trajectory at MV* (one per packing, at least 5: (N, 2) fx, fy or a ProbeLog).
+
+        The detector of :meth:`detector` scores each stream (:func:`score_operating`: its own
+        window, horizon, stride and lead-in), and :mod:`grains.threshold` fits the scores' tail:
+        ``"gumbel_block_maxima"`` (the default: maxima of one spiral loop, Gumbel law),
+        ``"gev_block_maxima"``, ``"gpd_pot"`` or ``"exponential_pot"`` (declustered peaks over a
+        threshold), or ``"paper_max"`` (the largest score: no rate). z̄ is the fit's upper
+        ``confidence`` bound (a bootstrap over the packings), so the detector raises at most
+        ``false_alarms_per_hour`` false alarms per hour of probing with that confidence.
+
+        Returns the new calibration and the :class:`grains.threshold.ThresholdFit`. Raises
+        :class:`grains.threshold.InsufficientDataError` when the streams are too few or too
+        short for the rate (the return period may be at most 20 times the probing time),
+        :class:`grains.threshold.PoorFitError` when the law does not fit, and
+        :class:`CalibrationError` when the detector stops on a fault in an empty stream.
+        """
+        from grains import threshold as _th
+
+        if rule not in THRESHOLD_RULES:
+            raise InvalidInputError(f"threshold rule {rule!r} is not one of {', '.join(THRESHOLD_RULES)}")
+        if not isinstance(packings, str):
+            raise InvalidInputError(f"packings must be a str, got {type(packings).__name__}")
+        zs = score_operating(self, null_streams)
+        fs = self.sample_rate_hz
+        kw: dict[str, Any] = {"sample_rate_hz": fs}
+        if min_packings is not None:
+            kw["min_packings"] = int(min_packings)
+        if rule == "paper_max":
+            fit = _th.paper_max(zs, sample_rate_hz=fs)
+        else:
+            kw.update(confidence=confidence, n_bootstrap=n_bootstrap, seed=seed)
+            if rule in ("gumbel_block_maxima", "gev_block_maxima"):
+                law = "gumbel_r" if rule == "gumbel_block_maxima" else "genextreme"
+                block = max(1, int(round(self.period_samples)))  # one loop of the spiral
+                fit = _th.block_maxima(zs, false_alarms_per_hour, block_samples=block, law=law, **kw)
+            else:
+                fit = _th.peaks_over_threshold(zs, false_alarms_per_hour, free_shape=rule == "gpd_pot", **kw)
+        record = _fit_record(fit)
+        if packings:
+            record["packings"] = packings
+        new = dataclasses.replace(self, threshold=float(fit.z_threshold), threshold_rule=rule, threshold_fit=record)
+        new._validate("the new threshold")
+        return new, fit
 
     # -- use ----------------------------------------------------------------------------------
 
@@ -450,7 +683,15 @@ class Calibration:
                 "software_version": str(self.software_version),
                 "created_utc": str(self.created_utc),
             },
-            "sweep": [r.as_dict() for r in self.sweep],
+            "threshold": {"rule": str(self.threshold_rule), **self.threshold_fit},
+            "sweep": [
+                {
+                    k: v
+                    for k, v in r.as_dict().items()
+                    if v is not None and not (isinstance(v, float) and not math.isfinite(v))
+                }
+                for r in self.sweep
+            ],
         }
 
     def to_toml(self, *, key: bytes | None = None) -> str:
@@ -492,9 +733,10 @@ class Calibration:
         if schema != SCHEMA:
             raise CalibrationError(f"{where}: not a GRAINS calibration (schema {schema!r}, expected {SCHEMA!r})")
         version = d.get("schema_version")
-        if version != SCHEMA_VERSION:
+        if isinstance(version, bool) or version not in _READS_SCHEMA_VERSIONS:
             raise CalibrationError(
-                f"{where}: calibration schema version {version!r}; this GRAINS reads version {SCHEMA_VERSION}"
+                f"{where}: calibration schema version {version!r}; this GRAINS reads versions "
+                f"{', '.join(map(str, _READS_SCHEMA_VERSIONS))}"
             )
         stored = _get(d, "", "checksum", str, where)
         content = {k: v for k, v in d.items() if k not in ("checksum", "signature")}
@@ -517,7 +759,7 @@ class Calibration:
             if not hmac.compare_digest(signature, _signature(content, key)):
                 raise CalibrationError(f"{where}: the signature does not verify: tampered with, or another key")
         f, i, s = float, int, str
-        for table in ("calibration", "trajectory", "detector", "kernel", "context"):
+        for table in ("calibration", "trajectory", "detector", "kernel", "context", "threshold"):
             if table in d and not isinstance(d[table], dict):
                 raise CalibrationError(f"{where}: [{table}] must be a table, got {d[table]!r}")
         if not isinstance(content["sweep"], list) or not all(isinstance(r, dict) for r in content["sweep"]):
@@ -538,6 +780,8 @@ class Calibration:
                     n_samples=int(r["n_samples"]),
                     best=bool(r["best"]),
                     hyperparameters={k: float(r[f"kernel_{k}"]) for k in _KERNEL_NAMES if f"kernel_{k}" in r},
+                    rmse_sd=float(r["rmse_sd"]) if "rmse_sd" in r else None,
+                    n_patterns=int(r.get("n_patterns", 0)),
                 )
                 for r in content["sweep"]
             )
@@ -560,6 +804,7 @@ class Calibration:
             created_utc=_get(d, "context", "created_utc", s, where),
             kernel=kernel,
             sweep=sweep,
+            **_threshold_table(d, where),
         )
         cal._validate(where)
         return cal
@@ -589,6 +834,17 @@ class Calibration:
         for k, v in self.kernel.items():
             if not (math.isfinite(v) and v > 0):
                 bad.append(f"kernel {k} {v} is not > 0 and finite")
+        if self.threshold_rule not in THRESHOLD_RULES:
+            bad.append(f"threshold rule {str(self.threshold_rule)[:80]!r} is not one of {', '.join(THRESHOLD_RULES)}")
+        elif self.threshold_rule != "paper_max":
+            fit = self.threshold_fit
+            rate, n, hours = (fit.get(k) for k in ("target_rate_per_hour", "n_packings", "probing_hours"))
+            if not (isinstance(rate, float) and math.isfinite(rate) and rate > 0):
+                bad.append(f"threshold target_rate_per_hour {rate!r} is not > 0")
+            if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+                bad.append(f"threshold n_packings {n!r} is not an integer >= 1")
+            if not (isinstance(hours, float) and math.isfinite(hours) and hours > 0):
+                bad.append(f"threshold probing_hours {hours!r} is not > 0")
         if not MATERIAL_NAME.fullmatch(self.material) or len(self.material) > _MATERIAL_NAME_MAX:
             bad.append(f"material {self.material[:80]!r} is not a name (letters, digits, _)")
         if not bad:
@@ -713,22 +969,46 @@ class CalibrationReport:
     rows: list[SweepRow]
     calibration: Calibration
     streams: dict[float, np.ndarray] = field(default_factory=dict, repr=False)
+    #: The rate rule's fit (a :class:`grains.threshold.ThresholdFit`), None for the paper's rule.
+    threshold_fit: Any = None
+    #: The empty packings' streams at MV* the threshold's fit rests on.
+    null_streams: list[Any] = field(default_factory=list, repr=False)
+    #: :func:`selection_test` of the sweep: whether MV* is resolved from the runner-up.
+    selection: dict[str, Any] | None = None
 
     def table(self) -> str:
         """The table as text, like the paper's Table 1 (the winner marked with *)."""
-        head = f"{'MV':>5} {'T (samples)':>12} {'pattern':>8} {'RMSE':>8} {'max z':>7} {'scored':>7}"
+        head = f"{'MV':>5} {'T (samples)':>12} {'pattern':>8} {'RMSE':>8} {'± sd':>7} {'max z':>7} {'scored':>7}"
         lines = [f"calibration in {self.calibration.material} (source: {self.calibration.source})", head]
         for r in self.rows:
             mark = " *" if r.best else ""
             lines.append(
                 f"{r.speed_fraction:>5.2f} {r.period_samples:>12.1f} {r.pattern_samples:>8d} "
-                f"{r.rmse:>8.4f} {r.max_z:>7.2f} {r.n_scored:>7d}{mark}"
+                f"{r.rmse:>8.4f} {'-' if r.rmse_sd is None else format(r.rmse_sd, '.3f'):>7} {r.max_z:>7.2f} "
+                f"{r.n_scored:>7d}{mark}"
+            )
+        sel = self.selection
+        if sel is not None:
+            verdict = "resolved" if sel["resolved"] else "NOT resolved: the best two are within the patterns' spread"
+            lines.append(
+                f"MV* {sel['best']:g} against MV {sel['runner_up']:g}: RMSE {sel['difference']:+.4f}, "
+                f"Welch p = {sel['pvalue']:.2g} ({verdict})"
             )
         c = self.calibration
         lines.append(
             f"D = {{MV*: {c.speed_fraction:g}, T*: {c.period_samples:.0f}, z̄: {c.threshold:.2f}}}  "
             f"(window M = {c.window}, horizon M* = {c.horizon})"
         )
+        fit, nan = c.threshold_fit, float("nan")
+        if c.threshold_rule == "paper_max":
+            lines.append("z̄ by the paper's rule (the largest z at MV*): no stated false-alarm rate")
+        else:
+            lines.append(
+                f"z̄ by {c.threshold_rule} for {fit['target_rate_per_hour']:g} false alarm(s) per hour "
+                f"({100 * fit.get('confidence', nan):.0f} % upper bound; point {fit.get('z_point', nan):.2f}), "
+                f"from {fit['n_packings']} empty packings, {60 * fit['probing_hours']:.1f} min of armed probing, "
+                f"KS p = {fit.get('gof_pvalue', nan):.2g}"
+            )
         return "\n".join(lines)
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
@@ -792,33 +1072,31 @@ def _kept_stream(f: Path, key: str, n: int) -> np.ndarray | None:
     return None
 
 
-def _run_workers(
-    cmd: list[str], jobs: list[tuple[float, Path]], n_parallel: int, on_done: Callable[[float], None]
-) -> None:
-    """Runs ``cmd JOB_FILE`` for the worker jobs (speed fraction, job file), ``n_parallel`` at
+def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, on_done: Callable[[str], None]) -> None:
+    """Runs ``cmd JOB_FILE`` for the worker jobs (run name, job file), ``n_parallel`` at
     once, each in a fresh interpreter (a user's script is never re-imported, unlike
     multiprocessing's spawn); calls ``on_done(mv)`` as each finishes. A failed worker stops the
     rest and raises."""
     import subprocess
 
     pending = list(jobs)
-    running: dict[float, tuple[subprocess.Popen[bytes], Any]] = {}
+    running: dict[str, tuple[subprocess.Popen[bytes], Any]] = {}
     try:
         while pending or running:
             while pending and len(running) < n_parallel:
-                mv, job = pending.pop(0)
+                name, job = pending.pop(0)
                 err = open(job.with_suffix(".err"), "w+b")  # noqa: SIM115 - closed when the worker ends
-                running[mv] = (subprocess.Popen([*cmd, str(job)], stdout=subprocess.DEVNULL, stderr=err), err)
-            for mv, (proc, err) in list(running.items()):
+                running[name] = (subprocess.Popen([*cmd, str(job)], stdout=subprocess.DEVNULL, stderr=err), err)
+            for name, (proc, err) in list(running.items()):
                 if proc.poll() is None:
                     continue
-                del running[mv]
+                del running[name]
                 err.seek(0)
                 tail = err.read()[-2000:].decode("utf-8", "replace").strip()
                 err.close()
                 if proc.returncode != 0:
-                    raise CalibrationError(f"the test-bed worker for MV {mv:g} failed (exit {proc.returncode}): {tail}")
-                on_done(mv)
+                    raise CalibrationError(f"the test-bed worker for {name} failed (exit {proc.returncode}): {tail}")
+                on_done(name)
             time.sleep(0.2)
     finally:
         for proc, err in running.values():
@@ -827,14 +1105,14 @@ def _run_workers(
             err.close()
 
 
-def _probe_bed_spirals(
-    bed: Any, paths: dict[float, np.ndarray], *, depth_m: float, jobs: int, work_dir: Path | None, progress: bool
-) -> dict[float, np.ndarray]:
-    """The force stream of each spiral in ``paths`` on the settled test bed ``bed``: from
-    ``work_dir`` where a stream of the same bed, path and depth is kept there, else probed
-    (``jobs`` at once in worker processes) and kept there as each finishes."""
+def _probe_bed_runs(
+    runs: dict[str, tuple[Any, np.ndarray]], *, depth_m: float, jobs: int, work_dir: Path | None, progress: bool
+) -> dict[str, np.ndarray]:
+    """The force stream of each run ``name -> (settled-able test bed, planned path)``: from
+    ``work_dir/NAME.npz`` where a stream of the same bed, path and depth is kept there, else
+    probed (``jobs`` at once in worker processes) and kept there as each finishes."""
     digest = {}
-    for mv, path in paths.items():
+    for name, (bed, path) in runs.items():
         h = hashlib.sha256(np.ascontiguousarray(path, dtype=np.float64).tobytes())
         context = {
             "bed": repr(bed),
@@ -845,66 +1123,69 @@ def _probe_bed_spirals(
             "version": __version__,
         }
         h.update(json.dumps(context, sort_keys=True, default=str).encode())
-        digest[mv] = h.hexdigest()
-    out: dict[float, np.ndarray] = {}
+        digest[name] = h.hexdigest()
+    out: dict[str, np.ndarray] = {}
     if work_dir is not None:
         try:
             work_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InvalidInputError(f"work_dir {str(work_dir)!r}: {exc.strerror or exc}") from None
-        for mv in paths:
-            kept = _kept_stream(work_dir / f"mv-{mv:g}.npz", digest[mv], len(paths[mv]))
+        for name, (_, path) in runs.items():
+            kept = _kept_stream(work_dir / f"{name}.npz", digest[name], len(path))
             if kept is not None:
-                out[mv] = kept
+                out[name] = kept
         if progress and out:
-            print(f"      resuming: MV {', '.join(f'{m:g}' for m in sorted(out))} kept in {work_dir}", file=sys.stderr)
-    todo = [mv for mv in paths if mv not in out]
+            print(f"      resuming: {', '.join(sorted(out))} kept in {work_dir}", file=sys.stderr)
+    todo = [name for name in runs if name not in out]
     # A bed that can be rebuilt in another process says how (grains.testbed.GranularBed).
-    worker = getattr(bed, "_probe_worker", lambda: None)()
-    if jobs > 1 and len(todo) > 1 and worker is not None:
+    workers = {name: getattr(runs[name][0], "_probe_worker", lambda: None)() for name in todo}
+    if jobs > 1 and len(todo) > 1 and all(w is not None for w in workers.values()):
         import tempfile
 
-        command, recipe = worker
         # Longest spirals first, so the last ones to finish are short.
-        todo.sort(key=lambda mv: -len(paths[mv]))
+        todo.sort(key=lambda name: -len(runs[name][1]))
         with tempfile.TemporaryDirectory(prefix="grains-calibrate-") as tmp:
             where = work_dir if work_dir is not None else Path(tmp)
             jobs_list = []
-            for mv in todo:
-                job = Path(tmp) / f"mv-{mv:g}.json"
-                np.save(Path(tmp) / f"mv-{mv:g}.npy", paths[mv])
+            command = None
+            for name in todo:
+                command, recipe = workers[name]  # type: ignore[misc]
+                job = Path(tmp) / f"{name}.json"
+                np.save(Path(tmp) / f"{name}.npy", runs[name][1])
                 spec = {
                     "recipe": recipe,
                     "depth_m": depth_m,
-                    "key": digest[mv],
-                    "path": str(Path(tmp) / f"mv-{mv:g}.npy"),
-                    "out": str(where / f"mv-{mv:g}.npz"),
+                    "key": digest[name],
+                    "path": str(Path(tmp) / f"{name}.npy"),
+                    "out": str(where / f"{name}.npz"),
                 }
                 job.write_text(json.dumps(spec), encoding="utf-8")
-                jobs_list.append((mv, job))
+                jobs_list.append((name, job))
                 if progress:
-                    print(f"      MV {mv:g}: {len(paths[mv])} samples to probe", file=sys.stderr)
+                    print(f"      {name}: {len(runs[name][1])} samples to probe", file=sys.stderr)
 
-            def done(mv: float) -> None:
-                kept = _kept_stream(where / f"mv-{mv:g}.npz", digest[mv], len(paths[mv]))
+            def done(name: str) -> None:
+                kept = _kept_stream(where / f"{name}.npz", digest[name], len(runs[name][1]))
                 if kept is None:
-                    raise CalibrationError(f"the test-bed worker for MV {mv:g} wrote no stream")
-                out[mv] = kept
+                    raise CalibrationError(f"the test-bed worker for {name} wrote no stream")
+                out[name] = kept
                 if progress:
-                    print(f"      MV {mv:g}: probed", file=sys.stderr)
+                    print(f"      {name}: probed", file=sys.stderr)
 
+            assert command is not None
             _run_workers(command, jobs_list, jobs, done)
     else:
-        for mv in todo:
+        for name in todo:
+            bed, path = runs[name]
             if progress:
-                print(f"      MV {mv:g}: probing {len(paths[mv])} samples", file=sys.stderr)
-            force = bed.run_probe(paths[mv], depth_m=depth_m, progress=progress).force_xy_n
-            out[mv] = force
+                print(f"      {name}: probing {len(path)} samples", file=sys.stderr)
+            force = bed.run_probe(path, depth_m=depth_m, progress=progress).force_xy_n
+            out[name] = force
             if work_dir is not None:
                 try:
-                    _keep_stream(work_dir / f"mv-{mv:g}.npz", force, digest[mv])
+                    _keep_stream(work_dir / f"{name}.npz", force, digest[name])
                 except OSError as exc:
-                    print(f"      could not keep MV {mv:g} in {work_dir}: {exc}", file=sys.stderr)
+                    print(f"      could not keep {name} in {work_dir}: {exc}", file=sys.stderr)
     return out
 
 
@@ -924,6 +1205,11 @@ def calibrate(
     progress: bool | None = None,
     jobs: int = 1,
     work_dir: str | os.PathLike[str] | None = None,
+    threshold_rule: str = DEFAULT_THRESHOLD_RULE,
+    false_alarms_per_hour: float = DEFAULT_FALSE_ALARMS_PER_HOUR,
+    null_packings: int = DEFAULT_NULL_PACKINGS,
+    null_streams: Sequence[Any] | Mapping[float, Sequence[Any]] | None = None,
+    confidence: float = 0.95,
 ) -> CalibrationReport:
     """Calibrates D = {MV*, T*, z̄} for one material (see the module's docs for the method).
 
@@ -967,14 +1253,54 @@ def calibrate(
         Folder where each test-bed spiral's force stream is kept as it finishes
         (``mv-0.2.npz``, ...): a calibration that was cut off resumes from the finished
         spirals when it is run again with the same folder. A stream made with another bed,
-        trajectory or depth is probed again, never reused.
+        trajectory or depth is probed again, never reused. The null packings are kept there too.
+    threshold_rule : str, default "gumbel_block_maxima"
+        How z̄ is chosen, one of :data:`THRESHOLD_RULES`. A rate rule (the default) chooses it for
+        ``false_alarms_per_hour`` from the calibrated detector's own z-scores on
+        ``null_packings`` further empty packings probed along the MV* spiral
+        (:meth:`Calibration.with_threshold`); ``"paper_max"`` takes the largest z-score of the
+        sweep at MV*, the paper's rule, which states no rate (a later run as long as the
+        calibration's exceeds it about every other time).
+    false_alarms_per_hour : float, default 1
+        λ*: the detector raises at most this many false alarms per hour of probing, with
+        ``confidence``.
+    null_packings : int, default 5
+        Empty packings the rate rule's fit rests on (at least 5). On a test bed they are the
+        bed repacked with seeds ``seed + 1 ... seed + null_packings``
+        (:meth:`grains.testbed.GranularBed.repacked`); a callable source is called once more
+        per packing with the MV* spiral (re-pack the container between calls).
+    null_streams : sequence or mapping, optional
+        Recorded empty-container streams for the rate rule instead of probing: a sequence of
+        streams at MV* ((N, 2) or ProbeLog, one per packing), or ``{speed_fraction: [streams]}``
+        from which MV*'s are taken. Needed when ``source`` is a mapping of recorded streams.
+    confidence : float, default 0.95
+        The confidence of the rate rule's bound.
 
     Returns
     -------
     CalibrationReport
-        ``.rows`` (the table), ``.calibration`` (D with its context), ``.table()``, ``.to_csv()``.
+        ``.rows`` (the table), ``.calibration`` (D with its context), ``.threshold_fit``,
+        ``.selection`` (whether MV* is resolved), ``.table()``, ``.to_csv()``.
+
+    Raises
+    ------
+    grains.threshold.InsufficientDataError, grains.threshold.PoorFitError
+        The rate rule refuses: too few or too short null packings for ``false_alarms_per_hour``
+        (the target return period may be at most 20 times their probing time: 5 packings of
+        one 20 cm spiral support about 1 per hour at MV 0.7), or a law that does not fit.
     """
     mvs = _check_fractions(speed_fractions)
+    if threshold_rule not in THRESHOLD_RULES:
+        raise InvalidInputError(f"threshold_rule {threshold_rule!r} is not one of {', '.join(THRESHOLD_RULES)}")
+    if (
+        isinstance(null_packings, bool)
+        or not isinstance(null_packings, int | np.integer)
+        or not 1 <= null_packings <= 999
+    ):
+        raise InvalidInputError(f"null_packings must be an integer in [1, 999], got {null_packings!r}")
+    rate = false_alarms_per_hour
+    if isinstance(rate, bool) or not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
+        raise InvalidInputError(f"false_alarms_per_hour must be > 0, got {false_alarms_per_hour!r}")
     if material is not None:
         Calibration.check_material_name(material)
     for name, v in (
@@ -999,6 +1325,8 @@ def calibrate(
     fs = float(trajs[mvs[0]].sample_rate_hz)
 
     probe: Callable[[float, np.ndarray], np.ndarray]
+    # The null packings of a rate rule: (MV*, its path) -> (streams, which packings they are).
+    probe_nulls: Callable[[float, np.ndarray], tuple[list[Any], str]] | None = None
     planned_start = planned_end = None
     paths: dict[float, np.ndarray] = {}
 
@@ -1022,6 +1350,13 @@ def calibrate(
 
         def probe(mv: float, path: np.ndarray) -> np.ndarray:
             return _recorded_stream(recorded[mv], mv)
+
+        if null_streams is None and threshold_rule != "paper_max":
+            raise InvalidInputError(
+                f"the threshold rule {threshold_rule!r} needs the detector's z-scores on at least "
+                f"{DEFAULT_NULL_PACKINGS} further empty packings at MV*: pass null_streams=[...] "
+                "(recorded like the others), or threshold_rule='paper_max' for the paper's rule"
+            )
 
     else:
         bed = source if hasattr(source, "run_probe") and hasattr(source, "size_m") else None
@@ -1048,9 +1383,8 @@ def calibrate(
                     f"{circle_radius_m} m and 2 cm to the end walls"
                 )
             bed.settle()
-            probed = _probe_bed_spirals(
-                bed,
-                planned_paths(),
+            probed = _probe_bed_runs(
+                {f"mv-{mv:g}": (bed, path) for mv, path in planned_paths().items()},
                 depth_m=float(depth_m),
                 jobs=int(jobs),
                 work_dir=None if work_dir is None else Path(work_dir),
@@ -1058,7 +1392,21 @@ def calibrate(
             )
 
             def probe(mv: float, path: np.ndarray) -> np.ndarray:
-                return probed[mv]
+                return probed[f"mv-{mv:g}"]
+
+            if hasattr(bed, "repacked"):
+                seeds = [int(bed.seed) + 1 + k for k in range(int(null_packings))]
+
+                def probe_nulls(mv: float, path: np.ndarray) -> tuple[list[Any], str]:
+                    runs = {f"null-seed-{sd}-mv-{mv:g}": (bed.repacked(sd), path) for sd in seeds}
+                    got = _probe_bed_runs(
+                        runs,
+                        depth_m=float(depth_m),
+                        jobs=int(jobs),
+                        work_dir=None if work_dir is None else Path(work_dir),
+                        progress=bool(progress),
+                    )
+                    return [got[name] for name in runs], f"testbed {bed.material.name} seeds {seeds[0]}-{seeds[-1]}"
 
         elif callable(source):
             source_name = getattr(source, "__name__", type(source).__name__)
@@ -1071,6 +1419,9 @@ def calibrate(
                         f"the source returned shape {out.shape} for a path of shape {path.shape}; expected (N, 2)"
                     )
                 return out
+
+            def probe_nulls(mv: float, path: np.ndarray) -> tuple[list[Any], str]:
+                return [probe(mv, path) for _ in range(int(null_packings))], f"{source_name}, {null_packings} calls"
 
         else:
             raise InvalidInputError(
@@ -1108,6 +1459,13 @@ def calibrate(
     rows = [SweepRow(**{**r.__dict__, "best": k == best}) for k, r in enumerate(rows)]
     win = rows[best]
     t_best = trajs[win.speed_fraction]
+    selection = selection_test(rows)
+    if progress and selection is not None and not selection["resolved"]:
+        print(
+            f"      MV* {selection['best']:g} and MV {selection['runner_up']:g} are within the patterns' spread "
+            f"(Welch p = {selection['pvalue']:.2f}): the choice between them is noise",
+            file=sys.stderr,
+        )
     cal = Calibration(
         speed_fraction=win.speed_fraction,
         period_samples=float(t_best.period_samples),
@@ -1125,5 +1483,39 @@ def calibrate(
         source=source_name,
         software_version=__version__,
         created_utc=_dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+        threshold_rule="paper_max",
+        threshold_fit={"n_packings": 1, "probing_hours": win.n_scored / fs / 3600, "packings": source_name},
     )
-    return CalibrationReport(rows=rows, calibration=cal, streams=streams)
+    fit = None
+    nulls: list[Any] = []
+    if threshold_rule != "paper_max" or null_streams is not None:
+        mv_best = win.speed_fraction
+        if null_streams is not None:
+            if isinstance(null_streams, Mapping):
+                picked = {float(k): v for k, v in null_streams.items()}.get(mv_best)
+                if picked is None:
+                    raise InvalidInputError(f"null_streams holds no streams at MV* = {mv_best:g}")
+                nulls, which = list(picked), "recorded null streams"
+            else:
+                nulls, which = list(null_streams), "recorded null streams"
+        elif probe_nulls is not None:
+            if progress:
+                print(f"[null] {null_packings} empty packings at MV* {mv_best:g} for the threshold", file=sys.stderr)
+            nulls, which = probe_nulls(mv_best, planned_paths()[mv_best] if planned_start is not None else np.empty(0))
+        else:
+            raise InvalidInputError(
+                f"this source cannot make further empty packings for the rule {threshold_rule!r}: pass null_streams, "
+                "or threshold_rule='paper_max'"
+            )
+        cal, fit = cal.with_threshold(
+            nulls,
+            rule=threshold_rule,
+            false_alarms_per_hour=float(false_alarms_per_hour),
+            confidence=confidence,
+            packings=which,
+        )
+        if progress:
+            print(f"      z̄ = {cal.threshold:.2f} by {threshold_rule}", file=sys.stderr)
+    return CalibrationReport(
+        rows=rows, calibration=cal, streams=streams, threshold_fit=fit, null_streams=nulls, selection=selection
+    )

@@ -75,6 +75,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         source: object = streams
         fractions = args.speed_fractions or sorted(streams)
         material = args.material or "unknown"
+        null_streams = [read_force_log(path)[1] for path in args.null_log] if args.null_log else None
     else:
         _need_testbed("calibrating on a material")
         from grains.testbed import GranularBed
@@ -82,6 +83,9 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         source = GranularBed(material=args.material or "sand", seed=args.seed)
         fractions = args.speed_fractions or list(grains.calibration.DEFAULT_SPEED_FRACTIONS)
         material = None
+        if args.null_log:
+            raise grains.InvalidInputError("--null-log goes with --log (recorded streams); a test bed probes its own")
+        null_streams = None
     name = (args.material or "unknown") if args.log else source.material.name
     out = Path(args.out or f"calibration_{name}.toml")
     work_dir = None
@@ -100,6 +104,10 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         progress=_progress(args),
         jobs=jobs,
         work_dir=work_dir,
+        threshold_rule=args.threshold_rule,
+        false_alarms_per_hour=args.false_alarms_per_hour,
+        null_packings=args.null_packings,
+        null_streams=null_streams,
     )
     print(report.table())
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -433,6 +441,32 @@ def _parser() -> argparse.ArgumentParser:
         "--work-dir",
         help="folder keeping each finished spiral's stream, so that a cut-off calibration resumes "
         "(default: the --out path with .parts; removed when the calibration is written)",
+    )
+    c.add_argument(
+        "--threshold-rule",
+        choices=grains.calibration.THRESHOLD_RULES,
+        default=grains.calibration.DEFAULT_THRESHOLD_RULE,
+        help="how z̄ is chosen: for a stated false-alarm rate from the detector's own z-scores on further "
+        "empty packings (default gumbel_block_maxima), or paper_max, the paper's largest z at MV* (no stated rate)",
+    )
+    c.add_argument(
+        "--false-alarms-per-hour",
+        type=float,
+        default=grains.calibration.DEFAULT_FALSE_ALARMS_PER_HOUR,
+        help="the rate z̄ is chosen for, false alarms per hour of probing, at most with 95%% confidence (default 1)",
+    )
+    c.add_argument(
+        "--null-packings",
+        type=int,
+        default=grains.calibration.DEFAULT_NULL_PACKINGS,
+        help="further empty packings the threshold's fit rests on (test bed: seeds SEED+1...; default 5)",
+    )
+    c.add_argument(
+        "--null-log",
+        action="append",
+        metavar="PATH",
+        help="with --log: a recorded empty-container stream at MV* from another packing, for the threshold's fit; "
+        "repeat once per packing (at least 5)",
     )
     c.add_argument("--out", help="calibration file to write (default calibration_MATERIAL.toml)")
     c.add_argument("--csv", help="table to write as CSV (default: the --out path with .csv)")

@@ -12,12 +12,18 @@ from typing import Any
 
 import numpy as np
 
+from grains import stats
+from grains._errors import InvalidInputError
 from grains._version import __version__
 from grains.calibration import Calibration
 from grains.experiments.spec import Outcome, TrialResult
 from grains.experiments.trial import outcome_at
 
 __all__ = [
+    "DEFAULT_STOP_LATENCY_S",
+    "DEFAULT_STOP_DECELERATION_M_S2",
+    "STOP_LATENCIES_S",
+    "collided_after_stop",
     "format_groups",
     "group_key",
     "groups_markdown",
@@ -27,6 +33,51 @@ __all__ = [
     "tuned_force_threshold",
     "write_summary",
 ]
+
+
+#: The arm's stop latency, s: from the force sample that alarms to the arm starting to
+#: brake. The sample reaches the loop up to one period late (16 ms at 62.5 Hz; the FT 300
+#: streams at 100 Hz and is resampled), the loop's decision and the RTDE command take a
+#: controller cycle or two (2-8 ms at 500/125 Hz), and the controller reacts in its next
+#: cycle: about 30-40 ms, rounded up to 50 ms.
+DEFAULT_STOP_LATENCY_S = 0.05
+#: The deceleration of the stop, m/s²: ``grains.rig.URArm``'s ``servoStop``/``stopL`` default
+#: (2 m/s²). At MV 0.7 of the spiral (0.063 m/s) it brakes over 1.0 mm in 32 ms.
+DEFAULT_STOP_DECELERATION_M_S2 = 2.0
+#: The latencies the results page reports collisions at, s.
+STOP_LATENCIES_S = (0.0, 0.1, 0.2, 0.5)
+_PAPER_MAX_SPEED_M_S = 0.08968  # Vmax of eq:T_equation, the spiral's speed at MV = 1
+
+
+def collided_after_stop(
+    result: TrialResult,
+    outcome: Outcome | None = None,
+    *,
+    latency_s: float = DEFAULT_STOP_LATENCY_S,
+    deceleration_m_s2: float = DEFAULT_STOP_DECELERATION_M_S2,
+    max_speed_m_s: float = _PAPER_MAX_SPEED_M_S,
+) -> bool:
+    """Whether the probe reaches the object although the detector alarmed, once the arm's stop
+    takes time: after the alarm the probe goes on along its path for ``latency_s``, then
+    brakes from the spiral's speed v = MV · ``max_speed_m_s`` at ``deceleration_m_s2``, over
+    v²/2a. The trial's run went on past the alarm, so its contact sample says where along
+    the path the object is: a collision if contact comes within ``latency_s · fs + v fs / 2a``
+    samples of the stop (or there was no stop). ``outcome`` is the run at another threshold
+    (:func:`outcome_at`); default the trial's own. Empty runs never collide."""
+    for name, v in (("latency_s", latency_s), ("deceleration_m_s2", deceleration_m_s2)):
+        if not (isinstance(v, int | float) and np.isfinite(v) and v >= 0):
+            raise InvalidInputError(f"{name} must be >= 0, got {v!r}")
+    if deceleration_m_s2 == 0:
+        raise InvalidInputError("deceleration_m_s2 must be > 0")
+    stop = result.stop_index if outcome is None else outcome.stop_index
+    contact = result.contact_index
+    if result.empty or contact is None:
+        return False
+    if stop is None or contact <= stop:
+        return True
+    v = result.speed_fraction * max_speed_m_s
+    fs = result.sample_rate_hz
+    return contact <= stop + latency_s * fs + v * fs / (2 * deceleration_m_s2)
 
 
 def group_key(r: TrialResult) -> str:
@@ -58,6 +109,8 @@ def _group(material: str, speed_fraction: float, threshold: float, detector: str
         "false_alarms": 0,
         "empty_scored_s": 0.0,
         "empty_alarm_episodes": 0,
+        "collisions_at_latency": {f"{t:g}": 0 for t in STOP_LATENCIES_S},
+        "collisions_default_stop": 0,
     }
 
 
@@ -85,6 +138,9 @@ def summarize(
             return
         g["trials"] += 1
         g["collisions"] += int(o.collided)
+        for t in STOP_LATENCIES_S:
+            g["collisions_at_latency"][f"{t:g}"] += int(collided_after_stop(r, o, latency_s=t))
+        g["collisions_default_stop"] += int(collided_after_stop(r, o))
         if o.sensing_range_m is not None:
             assert o.stop_index is not None
             g["zeta_m"].append(o.sensing_range_m)
@@ -111,7 +167,27 @@ def summarize(
     for g in groups.values():
         z = np.asarray(g["zeta_m"])
         g["zeta_median_m"] = float(np.median(z)) if len(z) else None
+        g.update(_intervals(g))
     return groups
+
+
+def _interval(iv: stats.Interval) -> list[float]:
+    return [iv.estimate, iv.low, iv.high]
+
+
+def _intervals(g: dict[str, Any]) -> dict[str, Any]:
+    """A group's rates with 95 % intervals, as ``[estimate, low, high]``: false alarms per hour
+    of scored probing (alarm episodes, Garwood's exact Poisson interval), the per-run
+    false-alarm probability and the collision rate (Clopper–Pearson)."""
+    out: dict[str, Any] = {"false_alarms_per_hour": None, "false_alarm_run_rate": None, "collision_rate": None}
+    hours = g["empty_scored_s"] / 3600
+    if g["detector"] == "grains" and hours > 0:
+        out["false_alarms_per_hour"] = _interval(stats.poisson_rate_interval(g["empty_alarm_episodes"], hours))
+    if g["empty_runs"]:
+        out["false_alarm_run_rate"] = _interval(stats.clopper_pearson(g["false_alarms"], g["empty_runs"]))
+    if g["trials"]:
+        out["collision_rate"] = _interval(stats.clopper_pearson(g["collisions"], g["trials"]))
+    return out
 
 
 def tuned_force_threshold(results: Iterable[TrialResult], material: str) -> float | None:
@@ -212,23 +288,35 @@ def groups_markdown(groups: dict[str, dict[str, Any]]) -> str:
     stop, the median time of the stops, and false alarms in the empty runs (runs with one, and
     separate crossings of z̄ per hour of scored probing)."""
     lines = [
-        "| group | threshold | trials | ζ median (quartiles) | collisions | no stop | stop time, median | "
-        "false alarms (empty runs) | crossings of z̄ per hour (empty runs) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| group | threshold | trials | ζ median (quartiles) | collisions (95 % CI) | collisions at 0 / 0.1 / 0.2 / "
+        "0.5 s stop latency | no stop | stop time, median | false alarms (empty runs, 95 % CI) | "
+        "crossings of z̄ per hour (empty runs, 95 % CI) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def ci(v: list[float] | None, scale: float = 1.0, fmt: str = ".0f") -> str:
+        return "" if v is None else f" ({scale * v[1]:{fmt}}–{scale * v[2]:{fmt}})"
+
     for k, g in groups.items():
         z = np.asarray(g["zeta_m"]) * 100
         zeta = "–" if not len(z) else f"{np.median(z):.1f} cm ({np.percentile(z, 25):.1f}–{np.percentile(z, 75):.1f})"
         thr = f"{g['threshold']:g} N" if g["detector"] == "force" else f"z̄ = {g['threshold']:.2f}"
         st = f"{np.median(g['stop_t_s']):.1f} s" if g["stop_t_s"] else "–"
         if g["empty_runs"]:
-            fa = f"{g['false_alarms']}/{g['empty_runs']}"
-            hours = g["empty_scored_s"] / 3600
-            rate = f"{g['empty_alarm_episodes'] / hours:.0f}" if hours > 0 and g["detector"] == "grains" else "–"
+            fa = (
+                f"{g['false_alarms']}/{g['empty_runs']}"
+                + ci(g.get("false_alarm_run_rate"), 100, ".0f")
+                + (" %" if g.get("false_alarm_run_rate") else "")
+            )
+            fah = g.get("false_alarms_per_hour")
+            rate = "–" if fah is None else f"{fah[0]:.0f}" + ci(fah)
         else:
             fa = rate = "–"
+        coll = f"{g['collisions']}" + ci(g.get("collision_rate"), 100) + (" %" if g.get("collision_rate") else "")
+        lat = g.get("collisions_at_latency")
+        by_lat = " / ".join(str(v) for v in lat.values()) if lat else "–"
         name = k.replace("@", " ")
         lines.append(
-            f"| {name} | {thr} | {g['trials']} | {zeta} | {g['collisions']} | {g['no_stop']} | {st} | {fa} | {rate} |"
+            f"| {name} | {thr} | {g['trials']} | {zeta} | {coll} | {by_lat} | {g['no_stop']} | {st} | {fa} | {rate} |"
         )
     return "\n".join(lines)

@@ -361,6 +361,20 @@ class GranularBed:
             if not isinstance(o, BuriedCylinder | BuriedBox | BuriedSphere):
                 raise InvalidInputError(f"objects[{i}] must be a BuriedCylinder, BuriedBox or BuriedSphere, got {o!r}")
 
+    def repacked(self, seed: int) -> GranularBed:
+        """This bed with another packing: the same material, box, fill, objects and engine
+        settings, poured and settled from ``seed`` (not yet settled). The null packings of a
+        calibration's threshold (:func:`grains.calibrate`) are made this way."""
+        return GranularBed(
+            material=self.material,
+            size_m=self.size_m,
+            fill_height_m=self.fill_height_m,
+            seed=seed,
+            objects=self.objects,
+            sim=dict(self.sim),
+            cache=self.cache,
+        )
+
     def _sibling(self, objects: tuple[BuriedObject, ...], sim: dict[str, Any], cache: bool) -> GranularBed:
         """A bed of this one's material, box, fill and seed with ``objects`` and ``sim``, not yet
         settled: the new bed of :meth:`bury`, :meth:`sham_bury` and :meth:`with_sim`."""

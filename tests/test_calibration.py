@@ -380,16 +380,17 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
         assert r.n_scored >= 2 * r.pattern_samples and np.isfinite(r.rmse) and r.max_z > 0
     cal = rep.calibration
     assert cal.material == "sand" and cal.source == f"testbed sand seed 3, bed model {testbed.BED_MODEL}"
-    # the force streams are the bed's, one per speed, three loops each
+    # the force streams are the bed's, one per speed, three loops each (two loops would do,
+    # but their one scored pattern of one loop gives a z̄ of 58, which no file may hold)
     for mv, f in rep.streams.items():
         assert abs(len(f) - 3 * _traj(mv).period_samples) <= 2 and np.abs(f).max() > 0.05
     back = Calibration.load(cal.save(tmp_path / "sand.toml"), material="sand")
     assert back == cal
 
     # a worker's stream is the one the bed gives in this process (the physics is causal: the
-    # first 120 samples of a run are those of a run along the path's first 120 points)
-    path = np.asarray(_traj(0.7).sample_positions(*_planned(bed, 0.03)))[:120]
-    assert np.array_equal(rep.streams[0.7][:120], bed.run_probe(path, depth_m=0.03, progress=False).force_xy_n)
+    # first 60 samples of a run are those of a run along the path's first 60 points)
+    path = np.asarray(_traj(0.7).sample_positions(*_planned(bed, 0.03)))[:60]
+    assert np.array_equal(rep.streams[0.7][:60], bed.run_probe(path, depth_m=0.03, progress=False).force_xy_n)
 
     # run again with the folder: resumed from it, nothing probed
     class NoProbing(testbed.GranularBed):

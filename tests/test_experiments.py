@@ -114,7 +114,8 @@ def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(
 
 
 def test_study_writes_each_result_and_resumes(tmp_path, cal):
-    trials = [_spec(seed=2, trial_id="a-object"), _spec(seed=2, trial_id="a-empty", empty=True)]
+    # the packing of the first test (seed 1): settled once for the module
+    trials = [_spec(seed=1, trial_id="a-object"), _spec(seed=1, trial_id="a-empty", empty=True)]
     seen = []
     res = run_study(trials, {"sand": cal}, tmp_path, workers=2, progress=False, on_result=seen.append)
     assert {r.trial for r in res} == {"a-object", "a-empty"} and len(seen) == 2
@@ -122,12 +123,12 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
         stored = json.loads((tmp_path / f"{t.name()}.json").read_text())
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r.empty)
-    # The empty bed has nothing to touch: the probe runs the whole planned path (442 samples)
-    # and, in this packing, raises a false alarm at sample 396 (its largest z, 2.26, passes the
-    # toy calibration's z̄ of 1.36).
-    assert not empty.collided and empty.contact_index is None
+    # The control has nothing to touch: the probe runs the whole planned path (442 samples)
+    # through the sham-buried packing and, in this one, raises a false alarm at sample 282, 18
+    # samples after it arms (the toy calibration's z̄ of 1.36 is the largest z of 250 samples).
+    assert empty.spec.sham and not empty.collided and empty.contact_index is None
     assert empty.samples == empty.planned_samples == 442
-    assert empty.false_alarm and empty.stop_index == 396
+    assert empty.false_alarm and empty.stop_index == 282
     assert empty.max_z > empty.threshold
     # a second run skips both (nothing is submitted: the executor is never made)
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
@@ -138,7 +139,7 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     stale["spec"]["seed"] = 99
     f.write_text(json.dumps(stale))
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
-    assert [r.trial for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 2
+    assert [r.trial for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 1
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
     assert g["false_alarms"] == 1 and g["collisions"] == 0  # the object run stops in time
@@ -171,12 +172,20 @@ def test_material_trials_share_packings_and_positions():
     objs = [x for x in t if not x.empty]
     empties = [x for x in t if x.empty]
     assert [x.seed for x in objs] == [1000, 1001, 1002, 1000, 1001, 1002]
-    assert len(empties) == 2 and [e.object_x_m for e in empties] == [o.object_x_m for o in objs[:2]]
+    assert len(empties) == 2
+    assert [(e.object_x_m, e.object_dy_m, e.seed) for e in empties] == [
+        (o.object_x_m, o.object_dy_m, o.seed) for o in objs[:2]
+    ]
+    assert all(e.sham for e in empties)  # dug and refilled where the trial's cylinder goes
     assert len({(o.object_x_m, o.object_dy_m) for o in objs}) == 6
+    # more controls than trials: control j takes trial j % n's position and packing j % packings
+    many = [x for x in material_trials("sand", n=2, packings=2, n_empty=5) if x.empty]
+    assert [x.seed for x in many] == [1000, 1001, 1000, 1001, 1000]
+    assert [x.object_x_m for x in many[2:4]] == [x.object_x_m for x in many[:2]]
     # the non-optimal-MV trials repeat the same packings and positions
     mv = material_trials("sand", n=6, packings=3, n_empty=0, speed_fraction=0.5, tag="-mv")
     assert [(x.seed, x.object_x_m) for x in mv] == [(o.seed, o.object_x_m) for o in objs]
-    for bad in ({"n": 0}, {"packings": 0}, {"n_empty": 7}, {"n": 2.5}):
+    for bad in ({"n": 0}, {"packings": 0}, {"n_empty": -1}, {"n": 2.5}):
         with pytest.raises(InvalidInputError):
             material_trials("sand", **{"n": 6, **bad})
 
@@ -185,13 +194,22 @@ def test_full_study_plan():
     full = Profile.named(False)
     t = study_trials(full, tune_on="soybean")
     names = [x.name() for x in t]
-    assert len(names) == len(set(names)) == 4 * (20 + 5) + 10
+    # issue 14's size: 60 trials and 150 controls per material on 30 packings
+    assert len(names) == len(set(names)) == 4 * (60 + 150) + 10
     assert sum(1 for x in t if x.material == "cat_litter" and x.speed_fraction == 0.5) == 10
-    assert len({x.seed for x in t if x.material == "sand"}) == 10
-    assert full.with_trials(4) == Profile(4, 0.10, full.materials, packings=4, empty_runs=4, off_optimal_trials=4)
+    assert len({x.seed for x in t if x.material == "sand"}) == 30
+    # the same cylinder positions in every material
+    pos = {
+        m: [(x.object_x_m, x.object_dy_m) for x in t if x.material == m and not x.empty and x.speed_fraction is None]
+        for m in full.materials
+    }
+    assert all(p == pos["sand"] for p in pos.values())
+    assert full.with_trials(4) == Profile(4, 0.10, full.materials, packings=4, empty_runs=10, off_optimal_trials=4)
+    paper = study_trials(Profile.paper())
+    assert len(paper) == 4 * (20 + 5) + 10
     # a material to tune the force baseline on that is not in the study adds its empty runs
     extra = study_trials(dataclasses.replace(full, materials=("sand",)), tune_on="soybean")
-    assert sum(1 for x in extra if x.material == "soybean") == 5 and all(
+    assert sum(1 for x in extra if x.material == "soybean") == 150 and all(
         x.empty for x in extra if x.material == "soybean"
     )
     with pytest.raises(InvalidInputError):
@@ -317,6 +335,7 @@ def test_stored_results_of_the_study_read_back_and_summarize_as_stored():
     for r, d in zip(results, doc["trials"], strict=True):
         back = r.to_json()
         back.pop("sample_rate_hz")  # recorded since; the stored trials are all at 62.5 Hz
+        assert back["spec"].pop("sham") is False  # recorded since; no control of theirs was dug
         assert back == {"fixed_alarm": None, **d}  # the first trials were stored before it was
     groups = summarize(results, force_thresholds=doc["force_thresholds_n"])
     assert json.loads(json.dumps(groups)) == doc["groups"]

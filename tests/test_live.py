@@ -74,3 +74,27 @@ def test_settings_preprocessing_and_bad_input():
     with pytest.raises(grains.InvalidInputError, match="stride < horizon"):
         grains.LiveDetector(detector())  # stride = horizon: no time for a refit to arrive
     assert live.samples_seen == 1
+
+
+def test_a_wait_does_not_hold_up_another_threads_pushes():
+    """``wait_idle`` holds the detector's lock a millisecond at a time: while one thread waits
+    for a slow refit (a dense fit of 1500 points, seconds), another thread's pushes go through.
+    Holding the lock for the whole wait would keep those pushes until the refit is done."""
+    import threading
+
+    dense = grains.GaussianProcess(variance=0.3, length_scale=1.0, noise_level=0.01, engine="dense")
+    live = grains.LiveDetector(detector(window=1500, horizon=20, stride=10, gp=dense, optimize=False))
+    t, fx, fy = stream(n=1600, ramp_at=10**9)
+    for i in range(1501):  # the first refit is requested
+        live.push(t[i], fx[i], fy[i])
+    waited = []
+    waiter = threading.Thread(target=lambda: waited.append(live.wait_idle(120.0)))
+    waiter.start()
+    pushed_while_waiting = []
+    for i in range(1501, 1510):
+        live.push(t[i], fx[i], fy[i])
+        pushed_while_waiting.append(waiter.is_alive())
+    waiter.join(130.0)
+    assert waited == [True]
+    # the pushes returned while the wait (for a refit still running) went on
+    assert all(pushed_while_waiting), pushed_while_waiting

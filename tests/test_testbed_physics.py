@@ -61,11 +61,13 @@ def test_failure_wedge_reaches_the_passive_wedges_distance(short_bed):
 
 
 def test_spiral_force_period_is_the_trajectory_period(short_bed):
-    # MV 0.7: T = 125 samples, so four loops fit a short test (MV 0.2, T = 439, is the slow one).
+    # MV 0.7: T = 125 samples, so three loops fit a short test (MV 0.2, T = 439, is the slow one).
+    # The period is the path's, not the depth's: 3 cm deep, the probe moves fewer grains than
+    # at 4 cm (a region of 2.5 depths), and the test takes half the time.
     traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
     period = traj.period_samples
-    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(4.2 * period)]
-    log = short_bed.run_probe(path, depth_m=0.04, progress=False)
+    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(3.0 * period)]
+    log = short_bed.run_probe(path, depth_m=0.03, progress=False)
     lag = C.autocorrelation_peak(log.force_xy_n[int(0.5 * period) :], period)
     print(
         f"\nspiral MV 0.7: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)"

@@ -227,7 +227,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     _need_testbed("grains experiment")
     from grains import experiments as ex
 
-    profile = ex.Profile.named(args.quick)
+    if args.quick and args.paper_size:
+        raise grains.InvalidInputError("--quick and --paper-size are two different sizes: give one")
+    profile = ex.Profile.paper() if args.paper_size else ex.Profile.named(args.quick)
     if args.materials:
         profile = dataclasses.replace(profile, materials=tuple(args.materials))
     if args.trials is not None:
@@ -562,7 +564,13 @@ def _parser() -> argparse.ArgumentParser:
         "OUT/summary.json, OUT/zeta_boxplot.png and the detection figures.",
     )
     e.add_argument("--quick", action="store_true", help="a short profile: 1 trial + 1 empty run in sand, 3 cm approach")
-    e.add_argument("--trials", type=int, help="trials per material (default 20; --quick 1)")
+    e.add_argument(
+        "--paper-size",
+        action="store_true",
+        help="the paper's size: 20 trials on 10 packings and 5 controls per material (default: 60 trials on "
+        "30 packings and 150 sham-buried controls, 3 h of control probing pooled)",
+    )
+    e.add_argument("--trials", type=int, help="trials per material (default 60; --paper-size 20; --quick 1)")
     e.add_argument(
         "--materials", type=lambda s: [m for m in s.split(",") if m], help="comma-separated presets (default: all four)"
     )

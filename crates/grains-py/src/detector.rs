@@ -8,7 +8,7 @@ use grains_core::detector::{
     self, Decision, Detector, DetectorConfig, FitInfo, ForceThresholdDetector, ProximityDetector, RunResult,
 };
 use grains_core::live::LiveDetector;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use grains_core::kernel::Hyper;
 
@@ -446,6 +446,8 @@ impl PyLiveDetector {
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
     /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
     /// and paced replays, not for the robot loop. A timeout above a year is taken as a year.
+    /// Other threads' calls go on meanwhile (the wait holds the lock a millisecond at a time),
+    /// and Ctrl-C interrupts it (``KeyboardInterrupt``).
     #[pyo3(signature = (timeout_s = Float(10.0)), text_signature = "($self, timeout_s=10.0)")]
     fn wait_idle(&self, py: Python<'_>, timeout_s: Float) -> PyResult<bool> {
         let timeout_s = timeout_s.0;
@@ -454,8 +456,20 @@ impl PyLiveDetector {
         }
         // Longer waits are taken as MAX_WAIT_S: a deadline beyond what `Instant` can hold
         // (1e19 s) would panic inside the core.
-        let timeout = Duration::from_secs_f64(timeout_s.min(MAX_WAIT_S));
-        self.inner.with(py, |d| d.wait_idle(timeout))
+        let deadline = Instant::now() + Duration::from_secs_f64(timeout_s.min(MAX_WAIT_S));
+        // Polled in short turns, the lock taken for at most a millisecond each: another
+        // thread's `push` is never held up by a wait, and Ctrl-C interrupts it.
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let turn = left.min(Duration::from_millis(1));
+            if self.inner.with(py, |d| d.wait_idle(turn))? {
+                return Ok(true);
+            }
+            if left.is_zero() {
+                return Ok(false);
+            }
+            py.check_signals()?;
+        }
     }
 
     /// Forgets every sample, model and alarm; the settings stay (starts a fresh worker).

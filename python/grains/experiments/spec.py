@@ -40,7 +40,10 @@ class TrialSpec:
 
     ``trial_id`` names its result file. ``object_x_m`` / ``object_dy_m``: the cylinder's centre
     along the bed and its offset across from the bed's mid-line (the path runs along the mid-
-    line). ``empty``: the same path with no cylinder (a false-alarm control). ``detector``:
+    line). ``empty``: the same path with no cylinder (a false-alarm control); ``sham``: the
+    control's bed is dug and refilled where the cylinder would go, as for a trial, without it
+    (:meth:`grains.testbed.GranularBed.sham_bury`), so that controls and trials differ only by
+    the object (results stored before it was kept read as ``sham=False``). ``detector``:
     ``"grains"`` (the calibrated ProximityDetector) or ``"force"`` (the fixed threshold
     ``force_threshold_n``). ``speed_fraction``: None = the calibration's MV*; another value
     runs the detector at that MV with T from eq:T_equation and the calibration's z̄ (the paper's
@@ -61,6 +64,7 @@ class TrialSpec:
     bed_size_m: tuple[float, float, float] | None = None
     fill_height_m: float | None = None
     depth_m: float = PROBE_DEPTH_M
+    sham: bool = True
 
     def __post_init__(self) -> None:
         if self.bed_size_m is not None:
@@ -85,8 +89,10 @@ class TrialSpec:
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> TrialSpec:
+        if not isinstance(d, dict):
+            raise InvalidInputError(f"not a trial spec: {type(d).__name__}")
         try:
-            return cls(**d)
+            return cls(**{"sham": False, **d})  # stored before sham burials: none was made
         except TypeError as e:
             raise InvalidInputError(f"not a trial spec: {e}") from None
 

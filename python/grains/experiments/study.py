@@ -40,27 +40,36 @@ def material_trials(
     """``n`` trials in ``material`` with seeded variation: the bed packing (``packings``
     seeds, default one per trial; trial ``i`` uses packing ``i % packings``) and the
     cylinder's position (±1 cm along and across the path, drawn per trial); and ``n_empty``
-    (default ``n``) empty-bed runs of the same paths on the same packings (false-alarm
-    controls). A study with ``tag`` and the same ``seed0`` repeats the same packings and
-    positions (the non-optimal-MV trials)."""
+    (default ``n``) control runs of the same paths on the same packings, each dug and refilled
+    where its trial's cylinder goes (a sham burial; false-alarm controls). Control ``j`` takes
+    trial ``j % n``'s position and packing ``j % packings``, so there may be more controls than
+    trials. A study with ``tag`` and the same ``seed0`` repeats the same packings and positions
+    (the non-optimal-MV trials)."""
     packings = n if packings is None else packings
     n_empty = n if n_empty is None else n_empty
     for name, v in (("n", n), ("packings", packings)):
         if not (isinstance(v, int) and v >= 1):
             raise InvalidInputError(f"{name} must be an integer >= 1, got {v!r}")
-    if not (isinstance(n_empty, int) and 0 <= n_empty <= n):
-        raise InvalidInputError(f"n_empty must be an integer in [0, n = {n}], got {n_empty!r}")
+    if isinstance(n_empty, bool) or not (isinstance(n_empty, int) and n_empty >= 0):
+        raise InvalidInputError(f"n_empty must be an integer >= 0, got {n_empty!r}")
     rng = np.random.default_rng(seed0)
+    where = [rng.uniform(-0.01, 0.01, size=2) for _ in range(n)]
     out = []
-    for i in range(n):
-        dx, dy = rng.uniform(-0.01, 0.01, size=2)
-        base = f"{material}{tag}-{i:02d}"
-        common: dict[str, Any] = dict(
+
+    def common(i: int) -> dict[str, Any]:
+        return dict(
             material=material, seed=seed0 + i % packings, start_gap_m=start_gap_m, speed_fraction=speed_fraction
         )
-        out.append(TrialSpec(trial_id=f"{base}-object", object_x_m=0.20 + dx, object_dy_m=dy, **common))
+
+    for i in range(max(n, n_empty)):
+        dx, dy = where[i % n]
+        base = f"{material}{tag}-{i:02d}"
+        if i < n:
+            out.append(TrialSpec(trial_id=f"{base}-object", object_x_m=0.20 + dx, object_dy_m=dy, **common(i)))
         if i < n_empty:
-            out.append(TrialSpec(trial_id=f"{base}-empty", object_x_m=0.20 + dx, empty=True, **common))
+            out.append(
+                TrialSpec(trial_id=f"{base}-empty", object_x_m=0.20 + dx, object_dy_m=dy, empty=True, **common(i))
+            )
     return out
 
 
@@ -170,10 +179,14 @@ def run_study(
 
 @dataclass(frozen=True)
 class Profile:
-    """How big a study is. ``full``: the paper's 20 trials per material on 10 packings (two
-    cylinder positions each), 5 empty runs per material, 10 trials of cat litter at the
-    non-optimal MV 0.5, a 10 cm approach. ``quick``: a smoke run for CI (one trial and one
-    empty run in sand, 3 cm approach)."""
+    """How big a study is. ``full`` (the default of ``grains experiment``): 60 trials per
+    material on 30 packings (two cylinder positions each, the same positions in every
+    material), 150 sham-buried control runs per material (five per packing: about 45 minutes
+    of scored probing at MV 0.7 with a 10 cm approach, so 3 hours pooled over the four
+    materials, which a false-alarm claim below one an hour needs), 10 trials of cat litter at
+    the non-optimal MV 0.5, a 10 cm approach. :meth:`paper` is the paper's size (20 trials on
+    10 packings, 5 controls). ``quick``: a smoke run for CI (one trial and one control in
+    sand, 3 cm approach)."""
 
     trials: int
     start_gap_m: float
@@ -187,24 +200,29 @@ class Profile:
         if quick:
             return cls(trials=1, start_gap_m=0.03, materials=("sand",), packings=1, empty_runs=1, off_optimal_trials=1)
         return cls(
-            trials=20,
+            trials=60,
             start_gap_m=0.10,
             materials=("sand", "cat_litter", "cassia_seed", "soybean"),
-            packings=10,
-            empty_runs=5,
+            packings=30,
+            empty_runs=150,
             off_optimal_trials=10,
         )
 
+    @classmethod
+    def paper(cls) -> Profile:
+        """The paper's study size: 20 trials per material on 10 packings, 5 controls each."""
+        return dataclasses.replace(cls.named(False), trials=20, packings=10, empty_runs=5)
+
     def with_trials(self, trials: int) -> Profile:
-        """This profile with ``trials`` trials per material; packings, empty runs and the
-        non-optimal-MV trials are capped at ``trials``."""
+        """This profile with ``trials`` trials per material; packings and the non-optimal-MV
+        trials are capped at ``trials``, and the control runs scaled with it (at least one)."""
         if not (isinstance(trials, int) and trials >= 1):
             raise InvalidInputError(f"trials must be an integer >= 1, got {trials!r}")
         return dataclasses.replace(
             self,
             trials=trials,
             packings=min(self.packings, trials),
-            empty_runs=min(self.empty_runs, trials),
+            empty_runs=max(1, round(self.empty_runs * trials / self.trials)),
             off_optimal_trials=min(self.off_optimal_trials, trials),
         )
 

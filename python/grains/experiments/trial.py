@@ -116,8 +116,12 @@ def run_trial(
         top_depth_m=CYLINDER_TOP_DEPTH_M,
     )
     # The cylinder is dug into the settled packing (one settle per packing, shared by its
-    # empty runs and its object positions), not settled around.
-    bed = empty_bed if spec.empty else empty_bed.bury(cyl)
+    # empty runs and its object positions), not settled around; a control is dug and refilled
+    # the same way without it (a sham burial), unless it is a plain empty bed (sham=False).
+    if spec.empty:
+        bed = empty_bed.sham_bury(cyl) if spec.sham else empty_bed
+    else:
+        bed = empty_bed.bury(cyl)
     detector, mv, threshold = detector_for(spec, calibration)
     cr = calibration.circle_radius_m
     # The spiral starts on the near side of its first circle; its front is 2 CR ahead.

@@ -321,6 +321,48 @@ def test_a_stop_that_takes_time_can_still_collide():
         collided_after_stop(a, deceleration_m_s2=0)
 
 
+def test_detection_curve_and_study_statistics_from_results():
+    """The detection curve counts the trials stopped at a gap of at least d; the statistics
+    give the median ζ over packings, the effective trials, the lead of the alarm over contact
+    and Holm-corrected comparisons between materials."""
+    from grains.experiments import detection_curve, study_statistics
+    from grains.experiments.summary import detection_markdown, statistics_markdown
+
+    R = testbed.PROBE_RADIUS_M
+    rs = []
+    for i, gap in enumerate([0.004, 0.012, 0.025, 0.035]):  # stops at these gaps, contact at 960
+        r = _result(f"s{i}", empty=False, z_records=[[800, 5.0, gap]], force_records=[[0, 2.0, 0.1]], contact=960)
+        rs.append(dataclasses.replace(r, spec=dataclasses.replace(r.spec, seed=i % 2), gap_at_stop_m=gap))
+    for i, gap in enumerate([0.001, 0.002, 0.003]):
+        r = _result(
+            f"b{i}",
+            empty=False,
+            z_records=[[900, 5.0, gap]],
+            force_records=[[0, 2.0, 0.1]],
+            contact=960,
+            material="soybean",
+        )
+        rs.append(dataclasses.replace(r, spec=dataclasses.replace(r.spec, seed=i), gap_at_stop_m=gap))
+    curve = detection_curve(rs, distances_m=(0.005, 0.02, 0.04))
+    assert [row["detected"] for row in curve["sand"]] == [3, 2, 0]
+    assert [row["detected"] for row in curve["soybean"]] == [0, 0, 0]
+    assert curve["sand"][0]["p"] == pytest.approx([0.75, 0.194, 0.994], abs=1e-3)  # 3 of 4, Clopper-Pearson
+    st = study_statistics(rs, n_resamples=200)
+    sand = st["materials"]["sand"]
+    assert sand["trials_stopped"] == 4 and sand["packings"] == 2
+    assert sand["zeta_median_m"][0] == pytest.approx(np.median([0.004, 0.012, 0.025, 0.035]) + R)
+    assert sand["zeta_median_m"][1] <= sand["zeta_median_m"][0] <= sand["zeta_median_m"][2]
+    assert sand["alarm_to_contact_s"] == pytest.approx(160 / 62.5)  # stop 800, contact 960
+    assert sand["loops_before_contact"] == pytest.approx(160 / 125.3, rel=1e-3)  # T at MV 0.7
+    assert 0 < sand["effective_trials"] <= 4
+    (pair,) = st["pairwise"]
+    assert (pair["a"], pair["b"]) == ("sand", "soybean") and pair["holm"] == pair["pvalue"]  # one comparison
+    assert pair["median_difference_m"] > 0
+    doc = {"detection": curve, "statistics": st}
+    assert "| sand | 75 % (19–99) | 50 % (7–93) | 0 % (0–60) |" in detection_markdown(doc)
+    assert "| sand – soybean |" in statistics_markdown(doc)
+
+
 def test_stored_results_of_the_study_read_back_and_summarize_as_stored():
     """The study's stored trials (docs/results) read as TrialResults, write back to the same
     JSON, and summarise to exactly the groups and sweep of its summary.json."""

@@ -29,10 +29,13 @@ from grains.experiments.page import fill_results_page
 from grains.experiments.spec import FixedAlarm, Outcome, Record, TrialResult, TrialSpec
 from grains.experiments.study import Profile, make_executor, material_trials, run_study, study_trials
 from grains.experiments.summary import (
+    collided_after_stop,
+    detection_curve,
     format_groups,
     group_key,
     groups_markdown,
     load_results,
+    study_statistics,
     summarize,
     threshold_sweep,
     tuned_force_threshold,
@@ -47,6 +50,8 @@ __all__ = [
     "Record",
     "TrialResult",
     "TrialSpec",
+    "collided_after_stop",
+    "detection_curve",
     "detector_for",
     "fill_results_page",
     "format_groups",
@@ -59,6 +64,7 @@ __all__ = [
     "paper",
     "run_study",
     "run_trial",
+    "study_statistics",
     "study_trials",
     "summarize",
     "threshold_sweep",

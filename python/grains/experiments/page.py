@@ -10,7 +10,7 @@ from typing import Any
 
 from grains._errors import InvalidInputError
 from grains.experiments import paper
-from grains.experiments.summary import groups_markdown
+from grains.experiments.summary import detection_markdown, groups_markdown, statistics_markdown
 
 __all__ = ["RESULTS_TABLES", "fill_results_page"]
 
@@ -70,6 +70,8 @@ RESULTS_TABLES: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper": _paper_table,
     "calibration": _calibration_table,
     "sweep": _sweep_table,
+    "detection": detection_markdown,
+    "statistics": statistics_markdown,
 }
 
 

@@ -24,10 +24,15 @@ __all__ = [
     "DEFAULT_STOP_DECELERATION_M_S2",
     "STOP_LATENCIES_S",
     "collided_after_stop",
+    "DETECTION_DISTANCES_M",
+    "detection_curve",
+    "detection_markdown",
     "format_groups",
     "group_key",
     "groups_markdown",
     "load_results",
+    "statistics_markdown",
+    "study_statistics",
     "summarize",
     "threshold_sweep",
     "tuned_force_threshold",
@@ -262,6 +267,8 @@ def write_summary(
         **(extra or {}),
         "groups": groups,
         "threshold_sweep": threshold_sweep(results),
+        "detection": detection_curve(results),
+        "statistics": study_statistics(results),
         "trials": [r.to_json() for r in results],
     }
     p = Path(path)
@@ -319,4 +326,165 @@ def groups_markdown(groups: dict[str, dict[str, Any]]) -> str:
         lines.append(
             f"| {name} | {thr} | {g['trials']} | {zeta} | {coll} | {by_lat} | {g['no_stop']} | {st} | {fa} | {rate} |"
         )
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# the study's statistics (issue 14)
+
+#: The distances d of the detection curve: P(stopped at a gap of at least d), m.
+DETECTION_DISTANCES_M = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
+
+
+def _grains_at_mv_star(results: Iterable[TrialResult]) -> dict[str, list[TrialResult]]:
+    by: dict[str, list[TrialResult]] = {}
+    for r in results:
+        if r.spec.detector == "grains" and r.spec.speed_fraction is None:
+            by.setdefault(r.spec.material, []).append(r)
+    return by
+
+
+def detection_curve(
+    results: Iterable[TrialResult], distances_m: Sequence[float] = DETECTION_DISTANCES_M
+) -> dict[str, list[dict[str, Any]]]:
+    """Per material (GRAINS at MV*), for each distance d the share of object trials that
+    stopped with the probe still at least d from the cylinder (the gap at the stop ≥ d), with
+    its Clopper–Pearson 95 % interval, beside the false alarms per hour of the same z̄ in the
+    controls. (On a spiral the gap swings by a loop's diameter; a stop is counted at the gap
+    where it happened.)"""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for m, rs in _grains_at_mv_star(results).items():
+        objs = [r for r in rs if not r.empty]
+        if not objs:
+            continue
+        groups = summarize(rs)
+        fah = groups[m]["false_alarms_per_hour"] if m in groups else None
+        rows = []
+        for d in distances_m:
+            k = sum(1 for r in objs if r.gap_at_stop_m is not None and not r.collided and r.gap_at_stop_m >= d)
+            iv = stats.clopper_pearson(k, len(objs))
+            rows.append(
+                {"d_m": float(d), "detected": k, "trials": len(objs), "p": _interval(iv), "false_alarms_per_hour": fah}
+            )
+        out[m] = rows
+    return out
+
+
+def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000, seed: int = 0) -> dict[str, Any]:
+    """The study's claims with their uncertainty: per material (GRAINS at MV*) the median ζ
+    with a bootstrap interval over packings (whole packings resampled), the packings' intraclass
+    correlation of ζ and the effective number of independent trials (Kish), the time from
+    alarm to contact (median, s) and the spiral loops before contact; and the pairwise
+    comparisons of ζ between materials (Mann–Whitney U, two-sided) with Holm's correction."""
+    from scipy import stats as _st
+
+    from grains import _grains
+
+    per: dict[str, dict[str, Any]] = {}
+    zetas: dict[str, list[float]] = {}
+    for m, rs in _grains_at_mv_star(results).items():
+        stopped = [r for r in rs if not r.empty and r.sensing_range_m is not None]
+        if not stopped:
+            continue
+        by_packing: dict[int, list[float]] = {}
+        for r in stopped:
+            by_packing.setdefault(r.spec.seed, []).append(float(r.sensing_range_m))  # type: ignore[arg-type]
+        z = [v for vs in by_packing.values() for v in vs]
+        zetas[m] = z
+        entry: dict[str, Any] = {
+            "trials_stopped": len(z),
+            "packings": len(by_packing),
+            "zeta_median_m": [float(np.median(z)), None, None],
+        }
+        if len(by_packing) >= 2:
+            b = stats.bootstrap_groups(list(by_packing.values()), np.median, n_resamples=n_resamples, seed=seed)
+            entry["zeta_median_m"] = [b.estimate, b.low, b.high]
+            try:
+                icc = stats.intraclass_correlation(list(by_packing.values()))
+            except InvalidInputError:  # one trial per packing: no within-packing spread to compare
+                icc = 0.0
+            entry["icc"] = icc
+            entry["effective_trials"] = stats.effective_trials([len(v) for v in by_packing.values()], icc)
+        lead = [
+            (r.contact_index - r.stop_index) / r.sample_rate_hz
+            for r in stopped
+            if r.contact_index is not None and r.stop_index is not None
+        ]
+        if lead:
+            # the study's spiral: the calibrations' CR 2 cm and AV 1 cm
+            spiral = _grains.SpiralTrajectory(
+                circle_radius_m=0.02, advance_m=0.01, speed_fraction=stopped[0].speed_fraction
+            )
+            period_s = spiral.period_samples / spiral.sample_rate_hz
+            entry["alarm_to_contact_s"] = float(np.median(lead))
+            entry["loops_before_contact"] = float(np.median(lead) / period_s)
+        per[m] = entry
+    names = sorted(zetas)
+    pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1 :] if len(zetas[a]) >= 2 and len(zetas[b]) >= 2]
+    pvals = [float(_st.mannwhitneyu(zetas[a], zetas[b], alternative="two-sided").pvalue) for a, b in pairs]
+    adj = stats.holm(pvals).tolist() if pvals else []
+    pairwise = [
+        {
+            "a": a,
+            "b": b,
+            "pvalue": p,
+            "holm": q,
+            "median_difference_m": float(np.median(zetas[a]) - np.median(zetas[b])),
+        }
+        for (a, b), p, q in zip(pairs, pvals, adj, strict=True)
+    ]
+    return {"materials": per, "pairwise": pairwise}
+
+
+def statistics_markdown(doc: dict[str, Any]) -> str:
+    """The study's statistics (:func:`study_statistics`) as Markdown tables."""
+    st = doc.get("statistics")
+    if not st:
+        return "(no statistics in this summary)"
+    lines = [
+        "| material | stopped trials (packings) | median ζ (95 % CI over packings) | ICC | effective trials | "
+        "alarm to contact, median | loops before contact |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for m, e in st["materials"].items():
+        z = e["zeta_median_m"]
+        ci = "" if z[1] is None else f" ({100 * z[1]:.1f}–{100 * z[2]:.1f})"
+        icc = f"{e['icc']:.2f}" if "icc" in e else "–"
+        eff = f"{e['effective_trials']:.1f}" if "effective_trials" in e else "–"
+        lead = f"{e['alarm_to_contact_s']:.2f} s" if "alarm_to_contact_s" in e else "–"
+        loops = f"{e['loops_before_contact']:.2f}" if "loops_before_contact" in e else "–"
+        lines.append(
+            f"| {m} | {e['trials_stopped']} ({e['packings']}) | {100 * z[0]:.1f} cm{ci} | {icc} | {eff} "
+            f"| {lead} | {loops} |"
+        )
+    if st["pairwise"]:
+        lines += [
+            "",
+            "| ζ: material against material | median difference | Mann–Whitney p | Holm-adjusted p |",
+            "|---|---|---|---|",
+        ]
+        for c in st["pairwise"]:
+            lines.append(
+                f"| {c['a']} – {c['b']} | {100 * c['median_difference_m']:+.1f} cm | {c['pvalue']:.2g} "
+                f"| {c['holm']:.2g} |"
+            )
+    return "\n".join(lines)
+
+
+def detection_markdown(doc: dict[str, Any]) -> str:
+    """The detection curve (:func:`detection_curve`) as a Markdown table: per material the share
+    of trials stopped at a gap of at least d, with its interval."""
+    curve = doc.get("detection")
+    if not curve:
+        return "(no detection curve in this summary)"
+    ds = [row["d_m"] for row in next(iter(curve.values()))]
+    lines = [
+        "| material | " + " | ".join(f"d = {100 * d:g} cm" for d in ds) + " | false alarms per hour at this z̄ |",
+        "|---" * (len(ds) + 2) + "|",
+    ]
+    for m, rows in curve.items():
+        cells = [f"{100 * r['p'][0]:.0f} % ({100 * r['p'][1]:.0f}–{100 * r['p'][2]:.0f})" for r in rows]
+        fah = rows[0]["false_alarms_per_hour"]
+        fa = "–" if fah is None else f"{fah[0]:.0f} ({fah[1]:.0f}–{fah[2]:.0f})"
+        lines.append(f"| {m} | " + " | ".join(cells) + f" | {fa} |")
     return "\n".join(lines)

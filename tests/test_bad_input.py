@@ -58,10 +58,31 @@ def test_gp_bad_hyperparameters(kw):
         gp(**kw).fit(T, Y)
 
 
-@pytest.mark.parametrize("kw", [dict(periodicity="x"), dict(variance=None), dict(max_iter=-3), dict(max_iter=2.5)])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(periodicity="x"),
+        dict(variance=None),
+        dict(max_iter=-3),
+        dict(max_iter=2.5),
+        dict(time_budget_s="soon"),
+        dict(time_budget_s=0.0),
+        dict(time_budget_s=float("inf")),
+    ],
+)
 def test_gp_bad_types_are_grains_errors(kw):
     with pytest.raises(grains.InvalidInputError):
         gp(**kw).fit(T, Y)
+
+
+def test_a_gp_fit_has_a_time_budget():
+    """A tuned fit stops at its wall-time budget (default 60 s) with a NumericalError, instead
+    of holding the caller for as long as the optimiser likes; None lifts it."""
+    assert grains.GaussianProcess().time_budget_s == 60.0
+    with pytest.raises(grains.NumericalError, match="budget"):
+        gp(time_budget_s=1e-9).fit(T, Y)
+    assert np.isfinite(gp(time_budget_s=None).fit(T, Y).log_marginal_likelihood_value_)
+    gp(time_budget_s=1e-9).fit(T, Y, optimize=False)  # no tuning: nothing to budget
 
 
 def test_gp_bad_theta():

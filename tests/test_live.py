@@ -78,23 +78,25 @@ def test_settings_preprocessing_and_bad_input():
 
 def test_a_wait_does_not_hold_up_another_threads_pushes():
     """``wait_idle`` holds the detector's lock a millisecond at a time: while one thread waits
-    for a slow refit (a dense fit of 1500 points, seconds), another thread's pushes go through.
-    Holding the lock for the whole wait would keep those pushes until the refit is done."""
+    for a slow refit (a dense fit of 3000 points, a second or more), another thread's pushes go
+    through. Holding the lock for the whole wait would keep those pushes until it ended."""
     import threading
+    import time
 
     dense = grains.GaussianProcess(variance=0.3, length_scale=1.0, noise_level=0.01, engine="dense")
-    live = grains.LiveDetector(detector(window=1500, horizon=20, stride=10, gp=dense, optimize=False))
-    t, fx, fy = stream(n=1600, ramp_at=10**9)
-    for i in range(1501):  # the first refit is requested
+    live = grains.LiveDetector(detector(window=3000, horizon=40, stride=20, gp=dense, optimize=False))
+    t, fx, fy = stream(n=3100, ramp_at=10**9)
+    for i in range(3001):  # the first refit is requested
         live.push(t[i], fx[i], fy[i])
-    waited = []
-    waiter = threading.Thread(target=lambda: waited.append(live.wait_idle(120.0)))
+    ended = []
+    waiter = threading.Thread(target=lambda: ended.append((live.wait_idle(120.0), time.monotonic())))
     waiter.start()
-    pushed_while_waiting = []
-    for i in range(1501, 1510):
+    pushed = []
+    for i in range(3001, 3011):
         live.push(t[i], fx[i], fy[i])
-        pushed_while_waiting.append(waiter.is_alive())
+        pushed.append(time.monotonic())
     waiter.join(130.0)
-    assert waited == [True]
-    # the pushes returned while the wait (for a refit still running) went on
-    assert all(pushed_while_waiting), pushed_while_waiting
+    ((idle, end),) = ended
+    assert idle
+    # every push returned before the wait (for a refit still running) ended
+    assert max(pushed) < end, (max(pushed), end)

@@ -39,7 +39,11 @@ class GaussianProcess:
     in scikit-learn. ``engine`` is ``"auto"``, ``"dense"`` or ``"features"``. ``periodicity``
     (in samples on the detector's grid) is needed by :meth:`fit`; an unfitted instance with
     ``periodicity=None`` is the GP-settings template a :class:`grains.ProximityDetector` takes
-    as ``gp`` (the detector sets the period from its ``period_samples``).
+    as ``gp`` (the detector sets the period from its ``period_samples``). ``time_budget_s``
+    bounds the wall time of one tuned :meth:`fit` (default 60 s: about 30 times a dense fit of
+    2000 points on one core; None for none): over it the fit stops and raises
+    :class:`grains.NumericalError`, so no call can hold a script for hours. A detector uses
+    its own ``refit_budget_s`` instead.
 
     Fitted attributes: ``theta_`` (log of [variance, length_scale, periodicity, noise_level],
     scikit-learn's order), ``hyperparameters_`` (a dict in natural units),
@@ -62,6 +66,7 @@ class GaussianProcess:
         normalize_y: bool = False,
         engine: str = "auto",
         max_iter: int = 200,
+        time_budget_s: float | None = 60.0,
     ) -> None:
         self.periodicity = periodicity
         self.variance = variance
@@ -75,6 +80,7 @@ class GaussianProcess:
         self.normalize_y = normalize_y
         self.engine = engine
         self.max_iter = max_iter
+        self.time_budget_s = time_budget_s
 
     _PARAMS = (
         "periodicity",
@@ -89,6 +95,7 @@ class GaussianProcess:
         "normalize_y",
         "engine",
         "max_iter",
+        "time_budget_s",
     )
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:

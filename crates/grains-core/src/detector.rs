@@ -748,8 +748,10 @@ impl ProximityDetector {
     /// Scores one sample (time in s, horizontal force in N). A rejected sample (non-finite,
     /// time not increasing, gap too long) is a typed error and changes nothing; every accepted
     /// sample gets a decision. If a refit fails, the decision says so (`refit_failed`), the
-    /// previous predictions stay in use and the refit is retried at every sample; if they run
-    /// out first, the detector stops with [`AlarmReason::ModelFault`] (fail-safe).
+    /// previous predictions stay in use and the refit is retried at every sample — except one
+    /// over its time or evaluation budget, which waits for the next scheduled refit (a retry
+    /// would spend the budget again at every push); if the predictions run out first, the
+    /// detector stops with [`AlarmReason::ModelFault`] (fail-safe).
     pub fn push(&mut self, t_s: f64, fx: f64, fy: f64) -> Result<Decision> {
         let (index, raw) = self.front.validate(t_s, fx, fy)?;
         // k counts the samples that reach the model (all of them without preprocessing; those
@@ -780,13 +782,13 @@ impl ProximityDetector {
 
     /// Refits on the latest window; on failure keeps the model, records the error and marks the
     /// refit pending (retried at the next sample; a refused first window is not retried, it is
-    /// a latched stop).
+    /// a latched stop; a refit over its budget waits for the schedule).
     fn try_refit(&mut self, n: usize) -> Result<()> {
         let r = self.refit(n);
         match &r {
             Ok(()) => self.refit_pending = false,
             Err(e) => {
-                self.refit_pending = !matches!(e, GrainsError::UnstableWindow { .. });
+                self.refit_pending = !matches!(e, GrainsError::UnstableWindow { .. } | GrainsError::OverBudget { .. });
                 self.last_refit_error = Some(e.clone());
             }
         }
@@ -1254,6 +1256,12 @@ pub(crate) mod tests {
         assert!(matches!(d.last_refit_error(), Some(GrainsError::OverBudget { .. })));
         assert_eq!(d.refits(), 0);
         assert_eq!(r.stop, Some((400, AlarmReason::ModelFault)));
+        // An over-budget refit is tried again at the next scheduled refit (samples 400 and
+        // 600 of 700, stride 200), not at every sample, where each retry would spend the
+        // budget again.
+        let mut d = ProximityDetector::new(c).unwrap();
+        let failed: Vec<usize> = (0..t.len()).filter(|&i| d.push(t[i], fx[i], fy[i]).unwrap().refit_failed).collect();
+        assert_eq!(failed, vec![399, 599], "{failed:?}");
         // An evaluation budget as well.
         let mut c = cfg(true);
         c.gp.options.max_evaluations = 2;

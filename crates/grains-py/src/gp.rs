@@ -88,6 +88,21 @@ pub fn gp_config(
         mi.extract().map_err(|_| invalid_input(format!("max_iter must be an integer, got {}", repr(&mi))))?
     };
     cfg.options = Options { max_iter: count(mi, "max_iter")?, ..cfg.options };
+    // Optional: a settings object without it (made before it was kept) has no budget. The
+    // detector replaces it with its own refit budget.
+    if let Ok(b) = obj.getattr("time_budget_s") {
+        cfg.options.time_budget_s = if b.is_none() {
+            None
+        } else {
+            let v: f64 = b
+                .extract()
+                .map_err(|_| invalid_input(format!("time_budget_s must be a number or None, got {}", repr(&b))))?;
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid_input(format!("time_budget_s must be > 0 and finite, got {v}")));
+            }
+            Some(v)
+        };
+    }
     Ok(cfg)
 }
 

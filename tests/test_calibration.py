@@ -125,7 +125,7 @@ def test_bad_sources_and_options():
     with pytest.raises(InvalidInputError, match="source must be"):
         calibrate(42, speed_fractions=(0.2,))
     with pytest.raises(InvalidInputError, match="returned shape"):
-        calibrate(lambda p: np.ones(3), speed_fractions=(0.7,), advance_total_m=0.03)
+        calibrate(lambda p: np.ones(3), speed_fractions=(0.7,), advance_total_m=0.03, threshold_rule="paper_max")
     with pytest.raises(InvalidInputError, match="pattern_loops"):
         calibrate({}, speed_fractions=(0.2,), pattern_loops=-1)
 

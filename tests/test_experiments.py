@@ -177,6 +177,11 @@ def test_material_trials_share_packings_and_positions():
         (o.object_x_m, o.object_dy_m, o.seed) for o in objs[:2]
     ]
     assert all(e.sham for e in empties)  # dug and refilled where the trial's cylinder goes
+    assert not any(o.sham for o in objs)  # a trial buries its cylinder: nothing to sham
+    # a trial stored before sham burials were kept is the same trial (not stale); a control is not
+    for x in (objs[0], empties[0]):
+        old = {k: v for k, v in x.to_json().items() if k != "sham"}
+        assert (TrialSpec.from_json(old) == x) is (not x.empty)
     assert len({(o.object_x_m, o.object_dy_m) for o in objs}) == 6
     # more controls than trials: control j takes trial j % n's position and packing j % packings
     many = [x for x in material_trials("sand", n=2, packings=2, n_empty=5) if x.empty]

@@ -91,6 +91,7 @@ def test_a_wait_does_not_hold_up_another_threads_pushes():
     ended = []
     waiter = threading.Thread(target=lambda: ended.append((live.wait_idle(120.0), time.monotonic())))
     waiter.start()
+    time.sleep(0.05)  # the waiter is inside wait_idle (the refit takes a second or more)
     pushed = []
     for i in range(3001, 3011):
         live.push(t[i], fx[i], fy[i])

@@ -60,8 +60,8 @@ def test_the_rate_rule_is_the_default_and_rests_on_the_detectors_own_scores(repo
 def test_the_rate_threshold_holds_on_held_out_packings(report):
     """At λ* = 60 an hour the delivered rate on 40 held-out packings (25 min of armed probing)
     is in 15-180 an hour: a factor 3 around the target either way (the bound is an upper one,
-    so the rate tends to lie below). A z̄ that ignored the rate — the sweep's largest z, or a
-    fixed 3 — lands outside the band."""
+    so the rate tends to lie below). A z̄ that ignores the rate lands outside the band: a fixed
+    1.5 here (measured: a fixed 3 gives 413 an hour, the sweep's largest z 586)."""
     cal = report.calibration
     held_out = score_operating(cal, _nulls(cal.speed_fraction, k=40, seed0=5000))
     hours = sum(z.size for z in held_out) / 62.5 / 3600
@@ -89,6 +89,18 @@ def test_a_rate_rule_file_round_trips_and_a_tampered_rate_fails_its_checksum(tmp
         (lambda c: c["threshold"].update(rule="guess"), "threshold rule"),
         (lambda c: c["threshold"].update(n_packings=0), "n_packings"),
         (lambda c: c["threshold"].update(n_packings=2.5), "integer"),
+        (lambda c: c["threshold"].update(n_packings=10**400), "out of range"),
+        (lambda c: c["threshold"].update(z_point=10**400), "out of range"),
+        (lambda c: c["threshold"].update(target_rate_per_hour=1e-300), "extrapolated"),
+        (lambda c: c["threshold"].update(probing_hours=1e-300), "extrapolated"),
+        (lambda c: c["threshold"].update(confidence=7.0), "confidence"),
+        (lambda c: c["threshold"].update(z_interval_high=c["calibration"]["threshold"] + 1), "upper bound"),
+        (lambda c: c["threshold"].update(z_point=c["calibration"]["threshold"] + 1), "z_point"),
+        (lambda c: c.pop("threshold"), "missing the \\[threshold\\] table"),
+        (lambda c: c.update(schema_version=1), "version 1 calibration has no"),
+        (lambda c: c["sweep"][0].update(rmse_sd=True), "sweep row"),
+        (lambda c: c["sweep"][0].update(rmse_sd=-1.0), "rmse_sd"),
+        (lambda c: c["sweep"][0].update(n_patterns=-2), "n_patterns"),
     ):
         (tmp_path / "m.toml").write_text(_rewrite(cal, mutate))
         with pytest.raises(CalibrationError, match=match):
@@ -135,6 +147,23 @@ def test_the_rate_rule_refuses_too_little_data_rather_than_extrapolate(report):
         cal.with_threshold(report.null_streams, false_alarms_per_hour=0.1)
     with pytest.raises(InsufficientDataError, match="at least 5"):
         cal.with_threshold(report.null_streams[:3], false_alarms_per_hour=RATE)
+    # a planned spiral too short for the rate is refused before anything is probed
+    calls = []
+
+    def robot(path_xy):
+        calls.append(len(path_xy))
+        return _stream(len(path_xy), _traj(0.7).period_samples, 0.05, seed=len(calls))
+
+    with pytest.raises(InsufficientDataError, match="null packings of the MV 0.7 spiral hold"):
+        calibrate(robot, speed_fractions=(0.7,), advance_total_m=0.12, false_alarms_per_hour=1.0, progress=False)
+    assert calls == []
+    with pytest.raises(InvalidInputError, match="at least 5 null packings"):
+        calibrate(robot, speed_fractions=(0.7,), null_packings=3, progress=False)
+    with pytest.raises(InvalidInputError, match="for a rate rule"):
+        calibrate(_recorded(MVS), speed_fractions=MVS, threshold_rule="paper_max", null_streams=[np.ones((9, 2))])
+    for bad in ({"a": [np.ones((9, 2))]}, {0.7: 5}, 7):
+        with pytest.raises(InvalidInputError, match="null_streams"):
+            calibrate(_recorded(MVS), speed_fractions=MVS, null_streams=bad, progress=False)
     with pytest.raises(InvalidInputError, match="needs the detector's z-scores"):
         calibrate(_recorded(MVS), speed_fractions=MVS, progress=False)
     with pytest.raises(InvalidInputError, match="no streams at MV"):

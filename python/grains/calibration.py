@@ -98,8 +98,11 @@ THRESHOLD_RULES = ("gumbel_block_maxima", "gev_block_maxima", "gpd_pot", "expone
 DEFAULT_THRESHOLD_RULE = "gumbel_block_maxima"
 #: λ*, false alarms per hour of probing, that :func:`calibrate` chooses z̄ for by default.
 DEFAULT_FALSE_ALARMS_PER_HOUR = 1.0
-#: Empty packings whose z-scores a rate rule's fit rests on, by default (issue 14: K >= 5).
-DEFAULT_NULL_PACKINGS = 5
+#: Empty packings whose z-scores a rate rule's fit rests on, by default (issue 14: K >= 5). Six,
+#: not five: one 20 cm spiral at MV 0.7 holds 35.9 s of armed probing (2 507 samples less the
+#: window and the lead-in), so five give 2.99 min, just short of the 3 min (1 h / 20) a rate of
+#: one an hour may be extrapolated from; six give 3.6 min.
+DEFAULT_NULL_PACKINGS = 6
 _KERNEL_NAMES = ("variance", "length_scale", "periodicity", "noise_level")
 _SHIPPED = Path(__file__).with_name("calibrations")
 # Relative tolerance when comparing a file's trajectory and sample rate with the caller's.
@@ -320,7 +323,9 @@ def _fit_record(fit: Any) -> dict[str, Any]:
 
 def selection_test(rows: Sequence[SweepRow]) -> dict[str, Any] | None:
     """Whether the sweep resolves MV*: Welch's t-test between the per-pattern RMSEs of the best
-    two speeds (their means, spreads and pattern counts, :attr:`SweepRow.rmse_sd`). Returns
+    two speeds (their RMSEs, spreads and pattern counts, :attr:`SweepRow.rmse_sd`; the pooled
+    RMSE stands in for the mean of the patterns' RMSEs, which it equals up to second order for
+    patterns of one length). Returns
     ``{"best", "runner_up", "difference", "pvalue", "resolved"}`` — ``resolved`` is p < 0.05;
     if not, the two are within the patterns' spread and the choice between them is noise —
     or None when there are fewer than two rows with a spread."""
@@ -331,10 +336,13 @@ def selection_test(rows: Sequence[SweepRow]) -> dict[str, Any] | None:
     assert a.rmse_sd is not None and b.rmse_sd is not None
     from scipy import stats as _st
 
-    res = _st.ttest_ind_from_stats(
-        a.rmse, max(a.rmse_sd, 1e-300), a.n_patterns, b.rmse, max(b.rmse_sd, 1e-300), b.n_patterns, equal_var=False
-    )
-    p = float(res.pvalue)
+    if a.rmse_sd == 0 and b.rmse_sd == 0:  # no spread at all: any difference is resolved
+        p = 0.0 if a.rmse != b.rmse else 1.0
+    else:
+        res = _st.ttest_ind_from_stats(
+            a.rmse, a.rmse_sd, a.n_patterns, b.rmse, b.rmse_sd, b.n_patterns, equal_var=False
+        )
+        p = float(res.pvalue)
     return {
         "best": a.speed_fraction,
         "runner_up": b.speed_fraction,
@@ -429,8 +437,12 @@ def _threshold_table(d: Mapping[str, Any], where: str) -> dict[str, Any]:
     """``threshold_rule`` and ``threshold_fit`` from a file's ``[threshold]`` table (a version 1
     file has none: its z̄ is the paper's rule)."""
     table = d.get("threshold")
-    if table is None:
+    if d.get("schema_version") == 1:
+        if table is not None:
+            raise CalibrationError(f"{where}: a version 1 calibration has no [threshold] table")
         return {"threshold_rule": "paper_max", "threshold_fit": {}}
+    if table is None:
+        raise CalibrationError(f"{where}: missing the [threshold] table (how z̄ was chosen)")
     rule = _get(d, "threshold", "rule", str, where)
     fit: dict[str, Any] = {}
     for k, v in table.items():
@@ -440,13 +452,35 @@ def _threshold_table(d: Mapping[str, Any], where: str) -> dict[str, Any]:
             raise CalibrationError(f"{where}: threshold.{k} has the wrong type ({v!r})")
         if isinstance(v, str) and len(v) > 1000:
             raise CalibrationError(f"{where}: threshold.{k} is too long")
-        fit[k] = float(v) if isinstance(v, int) and k not in _THRESHOLD_INTS else v
         if k in _THRESHOLD_INTS and not isinstance(v, int):
-            raise CalibrationError(f"{where}: threshold.{k} must be an integer ({v!r})")
+            raise CalibrationError(f"{where}: threshold.{k} must be an integer ({str(v)[:40]})")
+        try:
+            fit[k] = float(v) if isinstance(v, int) and k not in _THRESHOLD_INTS else v
+        except OverflowError:
+            raise CalibrationError(f"{where}: threshold.{k} is out of range") from None
+        if isinstance(fit[k], int) and abs(fit[k]) > 10**12:
+            raise CalibrationError(f"{where}: threshold.{k} is out of range")
     return {"threshold_rule": rule, "threshold_fit": fit}
 
 
 _THRESHOLD_INTS = ("n_packings", "n_extremes", "block_samples", "n_bootstrap")
+
+
+def _sweep_number(r: Mapping[str, Any], key: str) -> float | None:
+    """An optional number of a sweep row (None when absent: a file made before it was kept)."""
+    if key not in r:
+        return None
+    v = r[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{key} is not a number")
+    return float(v)
+
+
+def _sweep_int(r: Mapping[str, Any], key: str) -> int:
+    v = r.get(key, 0)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise TypeError(f"{key} is not an integer")
+    return v
 
 
 @dataclass(frozen=True)
@@ -482,7 +516,8 @@ class Calibration:
         How z̄ was chosen, one of :data:`THRESHOLD_RULES` (``"paper_max"`` for files made before
         the rule was kept).
     threshold_fit : dict
-        What a rate rule's z̄ rests on (empty for ``"paper_max"`` without null packings):
+        What a rate rule's z̄ rests on (for ``"paper_max"`` from :func:`calibrate`: the one MV*
+        stream, its armed hours and its source; empty in a version 1 file):
         ``target_rate_per_hour`` (λ*), ``confidence``, ``z_point`` and ``z_interval_low/high``
         (the fitted level and its bootstrap interval), ``n_packings``, ``probing_hours`` (of
         armed detection: the scored samples), ``n_extremes``, ``block_samples``, ``gof_test``
@@ -536,7 +571,7 @@ class Calibration:
         window, horizon, stride and lead-in), and :mod:`grains.threshold` fits the scores' tail:
         ``"gumbel_block_maxima"`` (the default: maxima of one spiral loop, Gumbel law),
         ``"gev_block_maxima"``, ``"gpd_pot"`` or ``"exponential_pot"`` (declustered peaks over a
-        threshold), or ``"paper_max"`` (the largest score: no rate). z̄ is the fit's upper
+        threshold), or ``"paper_max"`` (the largest operating score of these streams: no rate). z̄ is the fit's upper
         ``confidence`` bound (a bootstrap over the packings), so the detector raises at most
         ``false_alarms_per_hour`` false alarms per hour of probing with that confidence.
 
@@ -684,14 +719,7 @@ class Calibration:
                 "created_utc": str(self.created_utc),
             },
             "threshold": {"rule": str(self.threshold_rule), **self.threshold_fit},
-            "sweep": [
-                {
-                    k: v
-                    for k, v in r.as_dict().items()
-                    if v is not None and not (isinstance(v, float) and not math.isfinite(v))
-                }
-                for r in self.sweep
-            ],
+            "sweep": [{k: v for k, v in r.as_dict().items() if v is not None} for r in self.sweep],
         }
 
     def to_toml(self, *, key: bytes | None = None) -> str:
@@ -780,8 +808,8 @@ class Calibration:
                     n_samples=int(r["n_samples"]),
                     best=bool(r["best"]),
                     hyperparameters={k: float(r[f"kernel_{k}"]) for k in _KERNEL_NAMES if f"kernel_{k}" in r},
-                    rmse_sd=float(r["rmse_sd"]) if "rmse_sd" in r else None,
-                    n_patterns=int(r.get("n_patterns", 0)),
+                    rmse_sd=_sweep_number(r, "rmse_sd"),
+                    n_patterns=_sweep_int(r, "n_patterns"),
                 )
                 for r in content["sweep"]
             )
@@ -845,6 +873,27 @@ class Calibration:
                 bad.append(f"threshold n_packings {n!r} is not an integer >= 1")
             if not (isinstance(hours, float) and math.isfinite(hours) and hours > 0):
                 bad.append(f"threshold probing_hours {hours!r} is not > 0")
+            elif isinstance(rate, float) and math.isfinite(rate) and rate > 0:
+                from grains.threshold import MAX_EXTRAPOLATION
+
+                if 1.0 / rate > MAX_EXTRAPOLATION * hours * (1 + 1e-9):
+                    bad.append(
+                        f"threshold target rate {rate:g} per hour rests on {60 * hours:.2g} min of probing: more "
+                        f"than {MAX_EXTRAPOLATION:g} times extrapolated"
+                    )
+            conf = fit.get("confidence")
+            if not (isinstance(conf, float) and 0.5 <= conf < 1):
+                bad.append(f"threshold confidence {conf!r} is not in [0.5, 1)")
+            point, high = fit.get("z_point"), fit.get("z_interval_high")
+            if not (isinstance(point, float) and math.isfinite(point) and point <= self.threshold * (1 + 1e-12)):
+                bad.append(f"threshold z_point {point!r} is not a level at or below z̄ {self.threshold}")
+            if high is not None and not (isinstance(high, float) and _close(high, self.threshold)):
+                bad.append(f"threshold z_interval_high {high!r} is not z̄ {self.threshold} (its upper bound)")
+        for r in self.sweep:
+            if r.rmse_sd is not None and not (math.isfinite(r.rmse_sd) and r.rmse_sd >= 0):
+                bad.append(f"sweep rmse_sd {r.rmse_sd} is not >= 0")
+            if r.n_patterns < 0:
+                bad.append(f"sweep n_patterns {r.n_patterns} is negative")
         if not MATERIAL_NAME.fullmatch(self.material) or len(self.material) > _MATERIAL_NAME_MAX:
             bad.append(f"material {self.material[:80]!r} is not a name (letters, digits, _)")
         if not bad:
@@ -1189,6 +1238,46 @@ def _probe_bed_runs(
     return out
 
 
+def _check_null_streams(null_streams: Any) -> list[Any] | dict[float, list[Any]]:
+    """``null_streams`` as a list of streams, or ``{speed fraction: [streams]}``."""
+    if isinstance(null_streams, Mapping):
+        out: dict[float, list[Any]] = {}
+        for k, v in null_streams.items():
+            try:
+                mv = float(k)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"null_streams must be keyed by speed fraction, got key {k!r}") from None
+            if isinstance(v, np.ndarray) or not isinstance(v, Sequence):
+                raise InvalidInputError(f"null_streams[{k!r}] must be a list of streams, one per packing")
+            out[mv] = list(v)
+        return out
+    if isinstance(null_streams, np.ndarray) or not isinstance(null_streams, Sequence):
+        raise InvalidInputError("null_streams must be a list of streams (one per packing) or a mapping MV -> list")
+    return list(null_streams)
+
+
+def _check_null_time(
+    paths: Mapping[float, np.ndarray], trajs: Mapping[float, Any], pattern_loops: float, fs: float, k: int, rate: float
+) -> None:
+    """Refuses, before anything is probed, a rate that ``k`` null packings of the planned spirals
+    could not support at some MV_i (any may be chosen): their armed probing (the spiral less the
+    detector's window and lead-in) must be at least 1/λ* over the allowed extrapolation."""
+    from grains.threshold import MAX_EXTRAPOLATION, InsufficientDataError
+
+    for mv, path in paths.items():
+        period = float(trajs[mv].period_samples)
+        armed = len(path) - pattern_samples(period, pattern_loops) - max(1, math.ceil(period / 10))
+        hours = k * max(armed, 0) / fs / 3600
+        if 1.0 / rate > MAX_EXTRAPOLATION * hours:
+            need = math.ceil(1.0 / rate / MAX_EXTRAPOLATION / (max(armed, 1) / fs / 3600))
+            raise InsufficientDataError(
+                f"{k} null packings of the MV {mv:g} spiral hold {60 * hours:.2f} min of armed probing; "
+                f"{rate:g} false alarm(s) per hour needs at least {60 / rate / MAX_EXTRAPOLATION:.2f} min "
+                f"(the fit may extrapolate {MAX_EXTRAPOLATION:g}-fold): use null_packings >= {need}, a longer "
+                "spiral (advance_total_m), or a higher rate"
+            )
+
+
 def calibrate(
     source: Any,
     *,
@@ -1264,7 +1353,7 @@ def calibrate(
     false_alarms_per_hour : float, default 1
         λ*: the detector raises at most this many false alarms per hour of probing, with
         ``confidence``.
-    null_packings : int, default 5
+    null_packings : int, default 6
         Empty packings the rate rule's fit rests on (at least 5). On a test bed they are the
         bed repacked with seeds ``seed + 1 ... seed + null_packings``
         (:meth:`grains.testbed.GranularBed.repacked`); a callable source is called once more
@@ -1301,6 +1390,14 @@ def calibrate(
     rate = false_alarms_per_hour
     if isinstance(rate, bool) or not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
         raise InvalidInputError(f"false_alarms_per_hour must be > 0, got {false_alarms_per_hour!r}")
+    from grains.threshold import MIN_PACKINGS
+
+    if threshold_rule != "paper_max" and null_streams is None and null_packings < MIN_PACKINGS:
+        raise InvalidInputError(f"a rate rule needs at least {MIN_PACKINGS} null packings, got {null_packings}")
+    if threshold_rule == "paper_max" and null_streams is not None:
+        raise InvalidInputError("null_streams are for a rate rule; the paper's rule takes the sweep's largest z")
+    if null_streams is not None:
+        null_streams = _check_null_streams(null_streams)
     if material is not None:
         Calibration.check_material_name(material)
     for name, v in (
@@ -1382,6 +1479,8 @@ def calibrate(
                     f"the bed is {sx} m long: too short for {advance_total_m} m of advance with CR "
                     f"{circle_radius_m} m and 2 cm to the end walls"
                 )
+            if threshold_rule != "paper_max":
+                _check_null_time(planned_paths(), trajs, pattern_loops, fs, int(null_packings), float(rate))
             bed.settle()
             probed = _probe_bed_runs(
                 {f"mv-{mv:g}": (bed, path) for mv, path in planned_paths().items()},
@@ -1422,6 +1521,9 @@ def calibrate(
 
             def probe_nulls(mv: float, path: np.ndarray) -> tuple[list[Any], str]:
                 return [probe(mv, path) for _ in range(int(null_packings))], f"{source_name}, {null_packings} calls"
+
+            if threshold_rule != "paper_max" and null_streams is None:
+                _check_null_time(planned_paths(), trajs, pattern_loops, fs, int(null_packings), float(rate))
 
         else:
             raise InvalidInputError(
@@ -1488,11 +1590,11 @@ def calibrate(
     )
     fit = None
     nulls: list[Any] = []
-    if threshold_rule != "paper_max" or null_streams is not None:
+    if threshold_rule != "paper_max":
         mv_best = win.speed_fraction
         if null_streams is not None:
-            if isinstance(null_streams, Mapping):
-                picked = {float(k): v for k, v in null_streams.items()}.get(mv_best)
+            if isinstance(null_streams, dict):
+                picked = null_streams.get(mv_best)
                 if picked is None:
                     raise InvalidInputError(f"null_streams holds no streams at MV* = {mv_best:g}")
                 nulls, which = list(picked), "recorded null streams"

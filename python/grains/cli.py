@@ -461,7 +461,7 @@ def _parser() -> argparse.ArgumentParser:
         "--null-packings",
         type=int,
         default=grains.calibration.DEFAULT_NULL_PACKINGS,
-        help="further empty packings the threshold's fit rests on (test bed: seeds SEED+1...; default 5)",
+        help="further empty packings the threshold's fit rests on (test bed: seeds SEED+1...; default 6)",
     )
     c.add_argument(
         "--null-log",

@@ -43,7 +43,8 @@ class TrialSpec:
     line). ``empty``: the same path with no cylinder (a false-alarm control); ``sham``: the
     control's bed is dug and refilled where the cylinder would go, as for a trial, without it
     (:meth:`grains.testbed.GranularBed.sham_bury`), so that controls and trials differ only by
-    the object (results stored before it was kept read as ``sham=False``). ``detector``:
+    the object (results stored before it was kept read as ``sham=False``; a trial with its
+    object is always ``sham=False``). ``detector``:
     ``"grains"`` (the calibrated ProximityDetector) or ``"force"`` (the fixed threshold
     ``force_threshold_n``). ``speed_fraction``: None = the calibration's MV*; another value
     runs the detector at that MV with T from eq:T_equation and the calibration's z̄ (the paper's
@@ -67,6 +68,8 @@ class TrialSpec:
     sham: bool = True
 
     def __post_init__(self) -> None:
+        if not self.empty and self.sham:  # a trial buries its object: there is nothing to sham
+            object.__setattr__(self, "sham", False)
         if self.bed_size_m is not None:
             object.__setattr__(self, "bed_size_m", tuple(float(v) for v in self.bed_size_m))
         if self.detector not in ("grains", "force"):

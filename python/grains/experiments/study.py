@@ -183,7 +183,7 @@ class Profile:
     material on 30 packings (two cylinder positions each, the same positions in every
     material), 150 sham-buried control runs per material (five per packing: about 45 minutes
     of scored probing at MV 0.7 with a 10 cm approach, so 3 hours pooled over the four
-    materials, which a false-alarm claim below one an hour needs), 10 trials of cat litter at
+    materials: with no false alarm in them, the one-sided 95 % bound is 1.0 an hour), 10 trials of cat litter at
     the non-optimal MV 0.5, a 10 cm approach. :meth:`paper` is the paper's size (20 trials on
     10 packings, 5 controls). ``quick``: a smoke run for CI (one trial and one control in
     sand, 3 cm approach)."""

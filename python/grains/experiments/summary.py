@@ -433,7 +433,21 @@ def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000,
         }
         for (a, b), p, q in zip(pairs, pvals, adj, strict=True)
     ]
-    return {"materials": per, "pairwise": pairwise}
+    # false alarms per hour pooled over the materials' controls (GRAINS at MV*)
+    episodes = hours = 0.0
+    for rs in _grains_at_mv_star(results).values():
+        for r in rs:
+            if r.empty:
+                episodes += r.alarm_episodes
+                hours += r.scored_s / 3600
+    pooled = None
+    if hours > 0:
+        pooled = {
+            "false_alarms_per_hour": _interval(stats.poisson_rate_interval(int(episodes), hours)),
+            "alarm_episodes": int(episodes),
+            "control_hours": hours,
+        }
+    return {"materials": per, "pairwise": pairwise, "pooled": pooled}
 
 
 def statistics_markdown(doc: dict[str, Any]) -> str:
@@ -457,6 +471,15 @@ def statistics_markdown(doc: dict[str, Any]) -> str:
             f"| {m} | {e['trials_stopped']} ({e['packings']}) | {100 * z[0]:.1f} cm{ci} | {icc} | {eff} "
             f"| {lead} | {loops} |"
         )
+    pooled = st.get("pooled")
+    if pooled:
+        f = pooled["false_alarms_per_hour"]
+        lines += [
+            "",
+            f"Pooled over the materials' controls: {pooled['alarm_episodes']} false alarms in "
+            f"{60 * pooled['control_hours']:.1f} min of scored probing, {f[0]:.0f} an hour "
+            f"(95 %: {f[1]:.0f}–{f[2]:.0f}).",
+        ]
     if st["pairwise"]:
         lines += [
             "",

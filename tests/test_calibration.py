@@ -413,3 +413,24 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
             ),
             speed_fractions=(0.7,),
         )
+
+
+@pytest.mark.slow  # five more packings settled and probed: minutes
+@pytest.mark.usefixtures("isolated_bed_cache")
+def test_testbed_null_packings_are_repacked_probed_kept_and_scored(tmp_path):
+    """The rate rule's null packings on a test bed: the bed repacked with seeds seed+1...,
+    probed along the MV* spiral in worker processes, kept in the work folder under their own
+    names, and scored by the calibrated detector. These are too short for any fit (one loop of
+    armed probing each), so the rule refuses, after probing, for too few blocks."""
+    testbed = pytest.importorskip("grains.testbed", exc_type=ImportError)
+    from grains.threshold import InsufficientDataError
+
+    bed = testbed.GranularBed(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
+    kw = {"speed_fractions": (0.7,), "advance_total_m": 0.03, "pattern_loops": 1, "depth_m": 0.03}
+    with pytest.raises(InsufficientDataError, match="blocks"):
+        calibrate(bed, progress=False, jobs=2, work_dir=tmp_path / "parts", false_alarms_per_hour=600.0, **kw)
+    kept = sorted(f.name for f in (tmp_path / "parts").glob("*.npz"))
+    assert kept == ["mv-0.7.npz"] + [f"null-seed-{s}-mv-0.7.npz" for s in range(4, 10)]
+    streams = [np.load(tmp_path / "parts" / k)["force"] for k in kept]
+    assert len({s.tobytes() for s in streams}) == 7  # seven packings, seven different streams
+    assert all(s.shape == streams[0].shape and np.abs(s).max() > 0.05 for s in streams)

@@ -6,8 +6,15 @@ the force period T_i of eq:T_equation (``SpiralTrajectory.period_samples``), cut
 magnitude stream into consecutive patterns of the same number of loops, fits a GP with the
 ESS + White kernel (period initialised at T_i, tuned within ±10 %) on pattern k, z-scores
 pattern k+1 with it, and takes the RMSE of all those z-scores. MV* is the speed with the
-smallest RMSE, T* = T(MV*), and z̄ is the largest z-score seen at MV*: with no object in the
-container, nothing larger is normal.
+smallest RMSE and T* = T(MV*).
+
+z̄ is chosen, by default, for a stated false-alarm rate (``threshold_rule``, default
+``"gumbel_block_maxima"`` at 1 false alarm per hour of probing): the calibrated detector scores
+the MV* spiral in 6 further empty packings, and an extreme-value fit of those scores gives the
+level they cross at that rate, with 95 % confidence (:meth:`Calibration.with_threshold`,
+:mod:`grains.threshold`). The paper's rule, ``threshold_rule="paper_max"``, takes the largest
+z-score seen at MV* in the sweep; it states no rate, and a later run as long as the
+calibration's exceeds it about every other time.
 
 The pattern length is the one choice the paper leaves open. Here it is ``pattern_loops`` loops
 of the spiral (default 2), the same number of loops for every MV_i, so each pattern holds the

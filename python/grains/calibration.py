@@ -186,6 +186,11 @@ class SweepRow:
         }
 
 
+def _lead_in(period: float) -> int:
+    """The calibrated detector's lead-in for a period T (see :attr:`Calibration.lead_in`)."""
+    return max(1, math.ceil(period / 10))
+
+
 def pattern_samples(period: float, pattern_loops: float) -> int:
     """Samples in one calibration pattern (and the detector's window M): ``pattern_loops`` loops
     of ``period`` samples, at least 8."""
@@ -648,7 +653,7 @@ class Calibration:
         at MV 0.7: from 0.02 N to 90 % of the steady drag in 6 samples, T/21); learnt, that
         ramp reads as an outlier to the first window's stationarity check. Twice it is kept
         out."""
-        return max(1, math.ceil(self.period_samples / 10))
+        return _lead_in(self.period_samples)
 
     def detector(self, **overrides: Any) -> Any:
         """A :class:`grains.ProximityDetector` with z̄, T*, M and M* of this calibration (and the
@@ -1273,7 +1278,7 @@ def _check_null_time(
 
     for mv, path in paths.items():
         period = float(trajs[mv].period_samples)
-        armed = len(path) - pattern_samples(period, pattern_loops) - max(1, math.ceil(period / 10))
+        armed = len(path) - pattern_samples(period, pattern_loops) - _lead_in(period)
         hours = k * max(armed, 0) / fs / 3600
         if 1.0 / rate > MAX_EXTRAPOLATION * hours:
             need = math.ceil(1.0 / rate / MAX_EXTRAPOLATION / (max(armed, 1) / fs / 3600))

@@ -382,7 +382,13 @@ def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000,
 
     per: dict[str, dict[str, Any]] = {}
     zetas: dict[str, list[float]] = {}
+    # false alarms per hour pooled over the materials' controls (GRAINS at MV*)
+    episodes, hours = 0, 0.0
     for m, rs in _grains_at_mv_star(results).items():
+        for r in rs:
+            if r.empty:
+                episodes += r.alarm_episodes
+                hours += r.scored_s / 3600
         stopped = [r for r in rs if not r.empty and r.sensing_range_m is not None]
         if not stopped:
             continue
@@ -433,18 +439,11 @@ def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000,
         }
         for (a, b), p, q in zip(pairs, pvals, adj, strict=True)
     ]
-    # false alarms per hour pooled over the materials' controls (GRAINS at MV*)
-    episodes = hours = 0.0
-    for rs in _grains_at_mv_star(results).values():
-        for r in rs:
-            if r.empty:
-                episodes += r.alarm_episodes
-                hours += r.scored_s / 3600
     pooled = None
     if hours > 0:
         pooled = {
-            "false_alarms_per_hour": _interval(stats.poisson_rate_interval(int(episodes), hours)),
-            "alarm_episodes": int(episodes),
+            "false_alarms_per_hour": _interval(stats.poisson_rate_interval(episodes, hours)),
+            "alarm_episodes": episodes,
             "control_hours": hours,
         }
     return {"materials": per, "pairwise": pairwise, "pooled": pooled}

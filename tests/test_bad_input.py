@@ -85,6 +85,59 @@ def test_a_gp_fit_has_a_time_budget():
     gp(time_budget_s=1e-9).fit(T, Y, optimize=False)  # no tuning: nothing to budget
 
 
+_INTERRUPTED_FIT = """
+import os, sys, time
+import numpy as np
+import grains
+
+def threads():
+    return len(os.listdir("/proc/self/task"))
+
+n = 2000  # a dense tuned fit of a minute or more on a 2-core machine
+t = np.arange(n, dtype=float)
+y = np.sin(2 * np.pi * t / 125) + 0.1 * np.random.default_rng(0).normal(size=n)
+gp = grains.GaussianProcess(periodicity=120.0, engine="dense", time_budget_s=None)
+before = threads()
+print("fitting", flush=True)
+try:
+    gp.fit(t, y)
+    print("finished", flush=True)
+except KeyboardInterrupt:
+    t_int = time.monotonic()
+    print("interrupted", flush=True)
+    while threads() > before and time.monotonic() - t_int < 60:
+        time.sleep(0.05)
+    print("ended", time.monotonic() - t_int, threads() - before, flush=True)
+"""
+
+
+def test_ctrl_c_interrupts_a_tuned_gp_fit_and_its_thread_ends():
+    """Ctrl-C during a long tuned fit: KeyboardInterrupt at once (the caller waits without the
+    GIL and checks for signals), and the fit's own thread stops before its next evaluation."""
+    import os
+    import signal
+    import time
+
+    if not os.path.isdir("/proc/self/task"):
+        pytest.skip("SIGINT and a thread count through /proc: Linux")
+    proc = subprocess.Popen([sys.executable, "-c", _INTERRUPTED_FIT], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "fitting"
+        time.sleep(1.0)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        assert proc.stdout.readline().strip() == "interrupted"
+        waited = time.monotonic() - sent
+        ended = proc.stdout.readline().split()
+        proc.wait(timeout=60)
+    finally:
+        proc.kill()
+    print(f"\ninterrupted {waited:.2f} s after Ctrl-C; the fit's thread ended {float(ended[1]):.2f} s later")
+    assert waited < 5.0  # the whole fit takes a minute or more
+    assert ended[0] == "ended" and int(ended[2]) <= 0  # no thread left behind
+    assert float(ended[1]) < 30.0  # within one evaluation, not the rest of the fit
+
+
 def test_gp_bad_theta():
     g = gp().fit(T, Y, optimize=False)
     with pytest.raises(ValueError):

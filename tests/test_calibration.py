@@ -128,6 +128,8 @@ def test_bad_sources_and_options():
         calibrate(lambda p: np.ones(3), speed_fractions=(0.7,), advance_total_m=0.03, threshold_rule="paper_max")
     with pytest.raises(InvalidInputError, match="pattern_loops"):
         calibrate({}, speed_fractions=(0.2,), pattern_loops=-1)
+    with pytest.raises(InvalidInputError, match="at least 2"):  # before any probing
+        calibrate(lambda p: 1 / 0, speed_fractions=(0.7,), pattern_loops=1.5)
 
 
 # -- the file ---------------------------------------------------------------------------------
@@ -365,12 +367,16 @@ def _planned(bed, advance_m, circle_radius_m=0.02):
 def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
     testbed = pytest.importorskip("grains.testbed", exc_type=ImportError)
     bed = testbed.GranularBed(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
+    # six loops of a small spiral (CR 1 cm, AV 0.5 cm): three two-loop patterns in 3 cm of
+    # advance, as many samples as three loops of the default spiral
+    small = {"circle_radius_m": 0.01, "advance_m": 0.005}
     kw = {
         "speed_fractions": (0.6, 0.7),
         "advance_total_m": 0.03,
-        "pattern_loops": 1,
+        "pattern_loops": 2,
         "depth_m": 0.03,
         "threshold_rule": "paper_max",
+        **small,
     }
     # two worker processes, each spiral kept in the work folder as it finishes
     rep = calibrate(bed, progress=False, jobs=2, work_dir=tmp_path / "parts", **kw)
@@ -380,16 +386,18 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
         assert r.n_scored >= 2 * r.pattern_samples and np.isfinite(r.rmse) and r.max_z > 0
     cal = rep.calibration
     assert cal.material == "sand" and cal.source == f"testbed sand seed 3, bed model {testbed.BED_MODEL}"
-    # the force streams are the bed's, one per speed, three loops each (two loops would do,
-    # but their one scored pattern of one loop gives a z̄ of 58, which no file may hold)
+    # the force streams are the bed's, one per speed, six loops each (two patterns would do,
+    # but one scored pattern gives a z̄ far above what a file may hold)
     for mv, f in rep.streams.items():
-        assert abs(len(f) - 3 * _traj(mv).period_samples) <= 2 and np.abs(f).max() > 0.05
+        traj = grains.SpiralTrajectory(speed_fraction=mv, **small)
+        assert abs(len(f) - 6 * traj.period_samples) <= 2 and np.abs(f).max() > 0.05
     back = Calibration.load(cal.save(tmp_path / "sand.toml"), material="sand")
     assert back == cal
 
     # a worker's stream is the one the bed gives in this process (the physics is causal: the
     # first 60 samples of a run are those of a run along the path's first 60 points)
-    path = np.asarray(_traj(0.7).sample_positions(*_planned(bed, 0.03)))[:60]
+    traj = grains.SpiralTrajectory(speed_fraction=0.7, **small)
+    path = np.asarray(traj.sample_positions(*_planned(bed, 0.03, circle_radius_m=0.01)))[:60]
     assert np.array_equal(rep.streams[0.7][:60], bed.run_probe(path, depth_m=0.03, progress=False).force_xy_n)
 
     # run again with the folder: resumed from it, nothing probed
@@ -420,13 +428,20 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
 def test_testbed_null_packings_are_repacked_probed_kept_and_scored(tmp_path):
     """The rate rule's null packings on a test bed: the bed repacked with seeds seed+1...,
     probed along the MV* spiral in worker processes, kept in the work folder under their own
-    names, and scored by the calibrated detector. These are too short for any fit (one loop of
+    names, and scored by the calibrated detector. These are too short for any fit (four small loops of
     armed probing each), so the rule refuses, after probing, for too few blocks."""
     testbed = pytest.importorskip("grains.testbed", exc_type=ImportError)
     from grains.threshold import InsufficientDataError
 
     bed = testbed.GranularBed(material="sand", size_m=(0.13, 0.09, 0.07), fill_height_m=0.045, seed=3)
-    kw = {"speed_fractions": (0.7,), "advance_total_m": 0.03, "pattern_loops": 1, "depth_m": 0.03}
+    kw = {
+        "speed_fractions": (0.7,),
+        "advance_total_m": 0.03,
+        "pattern_loops": 2,
+        "depth_m": 0.03,
+        "circle_radius_m": 0.01,
+        "advance_m": 0.005,
+    }
     with pytest.raises(InsufficientDataError, match="blocks"):
         calibrate(bed, progress=False, jobs=2, work_dir=tmp_path / "parts", false_alarms_per_hour=600.0, **kw)
     kept = sorted(f.name for f in (tmp_path / "parts").glob("*.npz"))

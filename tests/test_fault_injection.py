@@ -155,10 +155,11 @@ def test_hostile_material_in_an_npz_log_is_refused(tmp_path, capsys):
         ({"calibration__threshold": 0.5}, "threshold"),
         ({"calibration__threshold": 50.5}, "threshold"),
         ({"calibration__period_samples": 1e-300}, "window|period"),
-        ({"calibration__period_samples": T * 1.01}, "trajectory's T"),
+        ({"calibration__period_samples": T * 0.99}, "trajectory's T"),  # 1.01 T: the window is short
         ({"calibration__speed_fraction": 0.0}, "speed_fraction"),
         ({"calibration__speed_fraction": 1.5}, "speed_fraction"),
         ({"detector__window": 3}, "window 3"),
+        ({"detector__window": int(T * 1.5)}, "2 period"),  # the kernel needs the pattern twice
         ({"detector__window": 100_001}, "window"),
         ({"detector__window": 10**20}, "window"),
         ({"detector__horizon": 0}, "horizon"),

@@ -128,16 +128,15 @@ _MAX_WINDOW = 100_000
 #:   Gaussian samples is about 4). Below 1 a third of normal samples would alarm (P(|z| > 1) =
 #:   0.32); above 50 a normal sample never gets there (P < 10⁻⁵⁰⁰), so such a threshold can
 #:   only come from an edit or a broken fit, and it makes the detector blind.
-#: * the window M at least one force period (the least a periodic kernel can be fitted on: the
-#:   whole pattern once; M is rounded to a sample, so half a sample short of it is allowed) and
-#:   at most the core's MAX_WINDOW; the horizon M* in [1, M]. The paper's detector uses two
-#:   periods (``pattern_loops = 2``); one is allowed because the small test-bed calibrations of
-#:   the tests use one-loop patterns. Raise ``window_periods`` to 2 to insist on the paper's.
+#: * the window M at least two force periods, the paper's (``pattern_loops = 2``): a periodic
+#:   kernel fitted on one period has seen each phase of the pattern once, and cannot tell the
+#:   pattern's repeat from its noise (M is rounded to a sample, so half a sample short of it is
+#:   allowed); at most the core's MAX_WINDOW; the horizon M* in [1, M].
 #: * the period T equal to the trajectory's T (eq:T_equation for its CR, AV, Vmax, MV*, fs)
 #:   within the trajectory tolerance.
 #: * the speed fraction MV* in (0, 1]; the kernel values, the trajectory's lengths and speeds and
 #:   the sample rate positive and finite.
-PLAUSIBLE = {"threshold": (1.0, 50.0), "window_periods": 1.0, "max_window": _MAX_WINDOW}
+PLAUSIBLE = {"threshold": (1.0, 50.0), "window_periods": 2.0, "max_window": _MAX_WINDOW}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1421,6 +1420,11 @@ def calibrate(
             raise InvalidInputError(f"{name} must be > 0 m, got {v!r}")
     if not (isinstance(pattern_loops, int | float) and math.isfinite(pattern_loops) and pattern_loops > 0):
         raise InvalidInputError(f"pattern_loops must be > 0, got {pattern_loops!r}")
+    if pattern_loops < PLAUSIBLE["window_periods"]:  # refused now, not after hours of probing
+        raise InvalidInputError(
+            f"pattern_loops must be at least {PLAUSIBLE['window_periods']:g}, got {pattern_loops!r}: the "
+            "detector's window is one pattern, and a calibration file needs a window of two periods"
+        )
     if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or not 1 <= jobs <= 64:
         raise InvalidInputError(f"jobs must be an integer in [1, 64], got {jobs!r}")
     if progress is None:

@@ -429,7 +429,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--speed-fractions", type=_fractions, help="comma-separated MV_i (default 0.2,0.3,0.4,0.5,0.6,0.7)")
     c.add_argument("--distance-cm", type=float, default=20.0, help="spiral advance per MV, cm (default 20)")
-    c.add_argument("--pattern-loops", type=float, default=2.0, help="spiral loops per force pattern (default 2)")
+    c.add_argument(
+        "--pattern-loops", type=float, default=2.0, help="spiral loops per force pattern, at least 2 (default 2)"
+    )
     c.add_argument("--circle-radius-cm", type=float, default=2.0, help="spiral circle radius CR, cm (default 2)")
     c.add_argument("--advance-cm", type=float, default=1.0, help="spiral advance per loop AV, cm (default 1)")
     c.add_argument("--depth-cm", type=float, default=4.0, help="probe depth in the test bed, cm (default 4)")

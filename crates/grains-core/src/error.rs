@@ -133,6 +133,13 @@ pub enum GrainsError {
         budget_s: Option<f64>,
     },
 
+    /// The caller cancelled the fit ([`crate::optimize::with_cancel`]): Ctrl-C in the bindings.
+    #[error("the fit was interrupted after {evaluations} evaluations")]
+    Interrupted {
+        /// Evaluations used.
+        evaluations: usize,
+    },
+
     /// The hyperparameter optimiser produced a non-finite objective or gradient.
     #[error("the log marginal likelihood is not finite at theta = {theta:?}")]
     NonFiniteObjective {

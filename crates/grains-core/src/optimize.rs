@@ -9,7 +9,34 @@
 //! scikit-learn uses) from the same start, and converges tighter.
 
 use crate::error::{GrainsError, Result};
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
+
+thread_local! {
+    /// The cancel flag of the minimisations run on this thread, if any ([`with_cancel`]).
+    static CANCEL: RefCell<Option<Arc<AtomicBool>>> = const { RefCell::new(None) };
+}
+
+/// Runs `f` with `flag` as the cancel flag of every minimisation it starts on this thread: once
+/// another thread sets the flag, the minimisation stops before its next evaluation with
+/// [`GrainsError::Interrupted`]. A single evaluation is not interrupted. The flag is a thread's
+/// context rather than an [`Options`] field, so that the options stay `Copy`.
+pub fn with_cancel<R>(flag: Arc<AtomicBool>, f: impl FnOnce() -> R) -> R {
+    struct Restore(Option<Arc<AtomicBool>>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            CANCEL.with(|c| *c.borrow_mut() = self.0.take());
+        }
+    }
+    let _restore = Restore(CANCEL.with(|c| c.borrow_mut().replace(flag)));
+    f()
+}
+
+fn cancelled() -> bool {
+    CANCEL.with(|c| c.borrow().as_ref().is_some_and(|f| f.load(Ordering::Relaxed)))
+}
 
 /// Stopping rules.
 #[derive(Debug, Clone, Copy)]
@@ -47,8 +74,11 @@ impl Budget {
         Self { start: opts.time_budget_s.map(|_| Instant::now()), opts }
     }
 
-    /// Checks the budget before evaluation number `evaluations + 1`.
+    /// Checks the budget (and the cancel flag) before evaluation number `evaluations + 1`.
     fn check(&self, evaluations: usize) -> Result<()> {
+        if cancelled() {
+            return Err(GrainsError::Interrupted { evaluations });
+        }
         let elapsed_s = self.start.map_or(0.0, |s| s.elapsed().as_secs_f64());
         let over_time = self.opts.time_budget_s.is_some_and(|b| elapsed_s > b);
         if evaluations >= self.opts.max_evaluations || over_time {
@@ -316,6 +346,47 @@ fn bfgs_update(h: &mut [[f64; 4]; 4], s: &[f64; 4], y: &[f64; 4], sy: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_set_cancel_flag_stops_the_minimisation_before_its_next_evaluation() {
+        // The objective sets the flag at its third call, as another thread would on Ctrl-C.
+        let flag = Arc::new(AtomicBool::new(false));
+        let calls = std::cell::Cell::new(0usize);
+        let f = |x: &[f64; 4]| {
+            calls.set(calls.get() + 1);
+            if calls.get() == 3 {
+                flag.store(true, Ordering::Relaxed);
+            }
+            // Rosenbrock's valley: tens of evaluations to its minimum at (1, 1, 1, 1).
+            let mut v = 0.0;
+            let mut g = [0.0; 4];
+            for i in 0..3 {
+                let (a, b) = (x[i + 1] - x[i] * x[i], 1.0 - x[i]);
+                v += 100.0 * a * a + b * b;
+                g[i] += -400.0 * a * x[i] - 2.0 * b;
+                g[i + 1] += 200.0 * a;
+            }
+            Ok((v, g))
+        };
+        let r = with_cancel(flag.clone(), || minimize(f, [0.0; 4], [-5.0; 4], [5.0; 4], Options::default()));
+        assert!(matches!(r, Err(GrainsError::Interrupted { evaluations: 3 })), "{r:?}");
+        assert_eq!(calls.get(), 3);
+        // The flag is this call's context only: the same minimisation outside it goes on.
+        calls.set(0);
+        let m = minimize(f, [0.0; 4], [-5.0; 4], [5.0; 4], Options::default()).unwrap();
+        assert!(m.evaluations > 3 && m.f < 1e-8, "{m:?}");
+        // An unset flag changes nothing.
+        let m = with_cancel(Arc::new(AtomicBool::new(false)), || {
+            minimize(
+                |x: &[f64; 4]| Ok((x[0] * x[0], [2.0 * x[0], 0.0, 0.0, 0.0])),
+                [1.0; 4],
+                [-5.0; 4],
+                [5.0; 4],
+                Options::default(),
+            )
+        });
+        assert!(m.unwrap().x[0].abs() < 1e-8);
+    }
 
     #[test]
     fn finds_the_minimum_of_a_rotated_quadratic_inside_the_box() {

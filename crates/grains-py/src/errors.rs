@@ -56,6 +56,7 @@ pub fn to_pyerr(e: GrainsError) -> PyErr {
         GrainsError::RefitTooLate { .. } | GrainsError::OverBudget { .. } => raise(py, |c| &c.numerical, msg),
         GrainsError::UnstableWindow { .. } => raise(py, |c| &c.invalid_input, msg),
         GrainsError::Worker { .. } => raise(py, |c| &c.base, msg),
+        GrainsError::Interrupted { .. } => pyo3::exceptions::PyKeyboardInterrupt::new_err(msg),
     })
 }
 

@@ -5,10 +5,13 @@ use crate::errors::{catch, guarded, internal_error};
 use crate::errors::{invalid_input, IntoPy};
 use grains_core::gp::{Engine, FittedGp, GpConfig};
 use grains_core::kernel::Hyper;
-use grains_core::optimize::Options;
+use grains_core::optimize::{with_cancel, Options};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::Duration;
 
 pub fn engine(name: &str) -> PyResult<Engine> {
     match name {
@@ -106,6 +109,50 @@ pub fn gp_config(
     Ok(cfg)
 }
 
+/// A tuned fit in a thread of its own, while this thread waits without the GIL and checks for
+/// Ctrl-C every [`SIGNAL_POLL`]. On Ctrl-C it returns the `KeyboardInterrupt` at once and sets
+/// the fit's cancel flag, so the fit stops before its next evaluation and its thread ends (one
+/// evaluation is not interrupted; a dense one at a large M can take a while, its memory held
+/// till then).
+fn tuned_fit(
+    py: Python<'_>,
+    cfg: GpConfig,
+    t: Vec<f64>,
+    y: Vec<f64>,
+) -> PyResult<Result<grains_core::Result<FittedGp>, String>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let worker_flag = Arc::clone(&flag);
+    let (tx, rx) = mpsc::channel();
+    std::thread::Builder::new()
+        .name("grains-gp-fit".into())
+        .spawn(move || {
+            let r = with_cancel(worker_flag, || catch(|| FittedGp::fit(&cfg, &t, &y, true, None)));
+            let _ = tx.send(r); // the caller has gone after a Ctrl-C: nobody to tell
+        })
+        .map_err(|e| internal_error(format!("could not start the fit's thread: {e}")))?;
+    let mut rx = rx;
+    loop {
+        // The receiver moves into the GIL-free wait and back out (it is Send, not Sync).
+        let (got, back) = py.detach(move || (rx.recv_timeout(SIGNAL_POLL), rx));
+        rx = back;
+        match got {
+            Ok(r) => return Ok(r),
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if let Err(e) = py.check_signals() {
+                    flag.store(true, Ordering::Relaxed);
+                    return Err(e);
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Ok(Err("the fit's thread ended without a result".into()))
+            }
+        }
+    }
+}
+
+/// How often a waiting fit checks for Ctrl-C.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
 /// A Gaussian process fitted to one data set (private; use ``grains.GaussianProcess``).
 #[pyclass(name = "FittedGp", module = "grains._grains", frozen)]
 pub struct PyFittedGp {
@@ -116,7 +163,8 @@ pub struct PyFittedGp {
 #[pymethods]
 impl PyFittedGp {
     /// Fits on (t, y) with the settings of ``gp`` (a ``grains.GaussianProcess``: its
-    /// constructor parameters, read by `gp_config`). Releases the GIL while it works.
+    /// constructor parameters, read by `gp_config`). Releases the GIL while it works; Ctrl-C
+    /// interrupts a tuned fit (`KeyboardInterrupt`).
     #[staticmethod]
     #[pyo3(signature = (t, y, *, gp, optimize))]
     fn fit(
@@ -129,9 +177,12 @@ impl PyFittedGp {
         let (t, y) = (vec_1d(t, "t")?, vec_1d(y, "y")?);
         let cfg = gp_config(gp, None, |h| GpConfig::new(h).py())?;
         let engine = cfg.engine;
-        let inner =
-            py.detach(move || catch(|| FittedGp::fit(&cfg, &t, &y, optimize, None))).map_err(internal_error)?.py()?;
-        Ok(Self { inner, engine })
+        let inner = if optimize {
+            tuned_fit(py, cfg, t, y)?
+        } else {
+            py.detach(move || catch(|| FittedGp::fit(&cfg, &t, &y, false, None)))
+        };
+        Ok(Self { inner: inner.map_err(internal_error)?.py()?, engine })
     }
 
     /// Posterior mean (and standard deviation) at ``t_star``.

@@ -40,10 +40,11 @@ class GaussianProcess:
     (in samples on the detector's grid) is needed by :meth:`fit`; an unfitted instance with
     ``periodicity=None`` is the GP-settings template a :class:`grains.ProximityDetector` takes
     as ``gp`` (the detector sets the period from its ``period_samples``). ``time_budget_s``
-    bounds the wall time of one tuned :meth:`fit` (default 60 s: about 30 times a dense fit of
-    2000 points on one core; None for none): over it the fit stops and raises
-    :class:`grains.NumericalError`, so no call can hold a script for hours. A detector uses
-    its own ``refit_budget_s`` instead.
+    bounds the wall time of one tuned :meth:`fit` (default 60 s; None for none): over it the
+    fit stops and raises :class:`grains.NumericalError`, so no call can hold a script for
+    hours. (The spectral engine fits a detector's window in milliseconds; a dense tuned fit of
+    2000 points can take a minute.) Ctrl-C interrupts a tuned fit with ``KeyboardInterrupt``.
+    A detector uses its own ``refit_budget_s`` instead.
 
     Fitted attributes: ``theta_`` (log of [variance, length_scale, periodicity, noise_level],
     scikit-learn's order), ``hyperparameters_`` (a dict in natural units),

@@ -183,10 +183,16 @@ def test_material_trials_share_packings_and_positions():
         old = {k: v for k, v in x.to_json().items() if k != "sham"}
         assert (TrialSpec.from_json(old) == x) is (not x.empty)
     assert len({(o.object_x_m, o.object_dy_m) for o in objs}) == 6
-    # more controls than trials: control j takes trial j % n's position and packing j % packings
-    many = [x for x in material_trials("sand", n=2, packings=2, n_empty=5) if x.empty]
+    # more controls than trials: control j >= n on packing j % packings at a position of its
+    # own; no two controls are the same run (the bed is deterministic: that would repeat one)
+    both = material_trials("sand", n=2, packings=2, n_empty=5)
+    many = [x for x in both if x.empty]
     assert [x.seed for x in many] == [1000, 1001, 1000, 1001, 1000]
-    assert [x.object_x_m for x in many[2:4]] == [x.object_x_m for x in many[:2]]
+    assert [(x.object_x_m, x.seed) for x in many[:2]] == [(x.object_x_m, x.seed) for x in both if not x.empty]
+    assert len({(x.seed, x.object_x_m, x.object_dy_m) for x in many}) == 5
+    assert all(abs(x.object_x_m - 0.20) <= 0.01 and abs(x.object_dy_m) <= 0.01 for x in many)
+    # the trials' positions do not depend on the number of controls
+    assert [x for x in both if not x.empty] == [x for x in material_trials("sand", n=2, packings=2) if not x.empty]
     # the non-optimal-MV trials repeat the same packings and positions
     mv = material_trials("sand", n=6, packings=3, n_empty=0, speed_fraction=0.5, tag="-mv")
     assert [(x.seed, x.object_x_m) for x in mv] == [(o.seed, o.object_x_m) for o in objs]
@@ -209,6 +215,9 @@ def test_full_study_plan():
         for m in full.materials
     }
     assert all(p == pos["sand"] for p in pos.values())
+    # 150 controls are 150 different runs (a repeated one would add no independent probing)
+    runs = {(x.seed, x.object_x_m, x.object_dy_m) for x in t if x.material == "sand" and x.empty}
+    assert len(runs) == 150
     assert full.with_trials(4) == Profile(4, 0.10, full.materials, packings=4, empty_runs=10, off_optimal_trials=4)
     paper = study_trials(Profile.paper())
     assert len(paper) == 4 * (20 + 5) + 10

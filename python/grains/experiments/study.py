@@ -41,10 +41,13 @@ def material_trials(
     seeds, default one per trial; trial ``i`` uses packing ``i % packings``) and the
     cylinder's position (±1 cm along and across the path, drawn per trial); and ``n_empty``
     (default ``n``) control runs of the same paths on the same packings, each dug and refilled
-    where its trial's cylinder goes (a sham burial; false-alarm controls). Control ``j`` takes
-    trial ``j % n``'s position and packing ``j % packings``, so there may be more controls than
-    trials. A study with ``tag`` and the same ``seed0`` repeats the same packings and positions
-    (the non-optimal-MV trials)."""
+    where its trial's cylinder goes (a sham burial; false-alarm controls). Control ``j < n`` is
+    trial ``j``'s path on trial ``j``'s packing (the pair differs only by the cylinder); a
+    control beyond the trials (``j >= n``) takes packing ``j % packings`` and a position drawn
+    for it alone, because the bed is deterministic: the same packing, position and path would
+    repeat an earlier control sample for sample and add no independent probing. A study with
+    ``tag`` and the same ``seed0`` repeats the same packings and positions (the
+    non-optimal-MV trials)."""
     packings = n if packings is None else packings
     n_empty = n if n_empty is None else n_empty
     for name, v in (("n", n), ("packings", packings)):
@@ -53,7 +56,8 @@ def material_trials(
     if isinstance(n_empty, bool) or not (isinstance(n_empty, int) and n_empty >= 0):
         raise InvalidInputError(f"n_empty must be an integer >= 0, got {n_empty!r}")
     rng = np.random.default_rng(seed0)
-    where = [rng.uniform(-0.01, 0.01, size=2) for _ in range(n)]
+    # drawn in order: the trials' positions do not depend on how many controls there are
+    where = [rng.uniform(-0.01, 0.01, size=2) for _ in range(max(n, n_empty))]
     out = []
 
     def common(i: int) -> dict[str, Any]:
@@ -62,7 +66,7 @@ def material_trials(
         )
 
     for i in range(max(n, n_empty)):
-        dx, dy = where[i % n]
+        dx, dy = where[i]
         base = f"{material}{tag}-{i:02d}"
         if i < n:
             out.append(TrialSpec(trial_id=f"{base}-object", object_x_m=0.20 + dx, object_dy_m=dy, **common(i)))

@@ -31,6 +31,7 @@ from grains.experiments import (  # noqa: E402
     summarize,
     threshold_sweep,
 )
+from grains.experiments.spec import DETECTION_DISTANCES_M, Z_LEVELS  # noqa: E402
 from grains.replay import replay  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
@@ -98,6 +99,12 @@ def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(
     over = np.flatnonzero(np.nan_to_num(log.z[:end], nan=-np.inf) >= r.threshold)
     assert r.stop_index == (int(over[0]) if len(over) else None)
     assert r.collided == (r.stop_index is None and log.contact_index is not None)
+    # for the ROC: the first sample where the gap fell below each d, as the log has it
+    g = np.where(np.isfinite(log.gap_m[:end]), log.gap_m[:end], np.inf)
+    assert r.gap_first_below == tuple(
+        int(np.flatnonzero(g < d)[0]) if (g < d).any() else None for d in DETECTION_DISTANCES_M
+    )
+    assert r.gap_first_below[0] is not None and r.z_upcrossings is None  # the probe came within 5 mm
     # The same run at other thresholds, from its records, as from the log itself.
     assert outcome_at(r, r.threshold) == Outcome(
         stop_index=r.stop_index, sensing_range_m=r.sensing_range_m, collided=r.collided, alarm=r.stop_index is not None
@@ -130,6 +137,12 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     assert empty.samples == empty.planned_samples == 442
     assert empty.false_alarm and empty.stop_index == 282
     assert empty.max_z > empty.threshold
+    # its crossings of each z level (for the operating curve): one or more at every level up to
+    # its largest z, none above it (left out)
+    up = np.asarray(empty.z_upcrossings)
+    below_max = [u for u in Z_LEVELS if u <= empty.max_z]
+    assert len(up) == len(below_max) and up.min() >= 1
+    assert empty.gap_first_below is None
     # a second run skips both (nothing is submitted: the executor is never made)
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
     assert len(seen) == 2 and again == res
@@ -396,3 +409,69 @@ def test_stored_results_of_the_study_read_back_and_summarize_as_stored():
     groups = summarize(results, force_thresholds=doc["force_thresholds_n"])
     assert json.loads(json.dumps(groups)) == doc["groups"]
     assert json.loads(json.dumps(threshold_sweep(results))) == doc["threshold_sweep"]
+
+
+def test_roc_and_operating_curve_from_paired_results():
+    """Each trial is scored against its own control over the same samples (those before its gap
+    first fell below d); the AUC is the Mann–Whitney statistic over them. The operating curve
+    reads the controls' crossings and the trials' records at each z̄."""
+    from grains.experiments import operating_curve, roc_by_distance
+    from grains.experiments.summary import operating_markdown, roc_markdown
+
+    R = testbed.PROBE_RADIUS_M
+    first_below = (950, 880, 800, 650, 550, 450, 350)  # the gap falls below 0.5, 1, 2, ... 6 cm
+    rs = []
+    for i in range(4):  # four packings, a trial and its control on each
+        o = _result(
+            f"o{i}",
+            empty=False,
+            z_records=[[100, 2.0, 0.09], [600, 3.0 + i, 0.03], [900, 9.0, 0.008]],
+            force_records=[[0, 2.0, 0.1]],
+            contact=960,
+        )
+        rs.append(dataclasses.replace(o, spec=dataclasses.replace(o.spec, seed=i), gap_first_below=first_below))
+        c = _result(
+            f"c{i}",
+            empty=True,
+            z_records=[[100, 3.0, None], [700, 3.5, None]],
+            force_records=[[0, 1.0, None]],
+            contact=None,
+        )
+        rs.append(dataclasses.replace(c, spec=dataclasses.replace(c.spec, seed=i), z_upcrossings=(1,) * 26))
+    # a trial without its control is left out of the ROC
+    lone = _result("lone", empty=False, z_records=[[600, 9.0, 0.03]], force_records=[[0, 2.0, 0.1]], contact=960)
+    rs.append(dataclasses.replace(lone, spec=dataclasses.replace(lone.spec, seed=9), gap_first_below=first_below))
+
+    roc = {row["d_m"]: row for row in roc_by_distance(rs, n_resamples=300)["sand"]}
+    assert roc[0.02]["pairs"] == 4 and roc[0.02]["packings"] == 4
+    # before sample 800: trials score 3, 4, 5, 6 and every control 3.5: 12 of 16 pairs won
+    assert roc[0.02]["auc"][0] == pytest.approx(0.75)
+    assert roc[0.02]["auc"][1] <= 0.75 <= roc[0.02]["auc"][2]
+    tpr_fpr = {u: (t, f) for u, t, f in roc[0.02]["roc"]}
+    assert tpr_fpr[4.0] == (0.75, 0.0) and tpr_fpr[3.5] == (0.75, 1.0)
+    assert roc[0.04]["auc"][0] == 0.0  # before sample 550 the trials (2.0) score below the controls (3.0)
+    assert roc[0.01]["auc"][0] == pytest.approx(0.75)  # sample 880: the same records as 800
+    assert roc[0.005]["auc"][0] == 1.0  # before 950 every trial has reached 9
+    tie = [dataclasses.replace(r, z_records=(Record(600, 3.5, 0.03),)) if not r.empty else r for r in rs]
+    assert roc_by_distance(tie, distances_m=(0.02,), n_resamples=10)["sand"][0]["auc"][0] == 0.5  # ties: ½
+    assert "0.75 (" in roc_markdown({"roc": roc_by_distance(rs, n_resamples=50)})
+    with pytest.raises(InvalidInputError, match="recorded"):
+        roc_by_distance(rs, distances_m=(0.07,))
+
+    oc = operating_curve(rs)["sand"]
+    assert oc["controls"] == 4 and oc["trials"] == 5
+    hours = 4 * 750 / 62.5 / 3600
+    row = {r["z"]: r for r in oc["curve"]}
+    assert row[3.0]["false_alarms_per_hour"][0] == pytest.approx(4 / hours)  # one crossing per control
+    assert row[4.0]["false_alarms_per_hour"][0] == 0.0
+    # at z̄ = 4: trial 0 stops at sample 900 (gap 0.8 cm), the others at 600 (gap 3 cm)
+    assert row[4.0]["stopped"][0] == 1.0
+    assert row[4.0]["zeta_median_m"] == pytest.approx(0.03 + R)
+    assert row[10.0]["stopped"][0] == 0.0 and row[10.0]["zeta_median_m"] is None  # all collide
+    assert oc["calibrated"]["z"] == 4.0
+    md = operating_markdown({"operating_curve": operating_curve(rs)})
+    assert "| sand | 4 |" in md and "**4.00** (calibrated)" in md
+    # results stored before the new fields: no ROC and no curve, said so on the page
+    old = [dataclasses.replace(r, gap_first_below=None, z_upcrossings=None) for r in rs]
+    assert roc_by_distance(old) == {} and operating_curve(old) == {}
+    assert "not in this summary" in roc_markdown({"roc": {}}) and "not in this summary" in operating_markdown({})

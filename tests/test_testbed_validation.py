@@ -60,9 +60,10 @@ def test_bands_hold_inside_only():
     assert all(set(per) == set(testbed.MATERIALS) for per in V.BANDS.values())
 
 
-def _part(material: str, value: float) -> dict:
+def _part(material: str, value: float, bed_model: int | None = testbed.BED_MODEL) -> dict:
     check = V.Check("repose_angle", material, value, V.BANDS["repose_angle"][material], "°", "angle of repose", "d")
-    return {"profile": "quick", "material": material, "settings": V.engine_settings(), "checks": V.as_dicts([check])}
+    doc = {"profile": "quick", "material": material, "settings": V.engine_settings(), "checks": V.as_dicts([check])}
+    return doc if bed_model is None else {**doc, "bed_model": bed_model}
 
 
 def test_the_page_is_made_from_its_json_and_checked(tmp_path, capsys):
@@ -85,6 +86,32 @@ def test_the_page_is_made_from_its_json_and_checked(tmp_path, capsys):
     (folder / "soybean.json").write_text("{not json")
     assert main(["validate-bed", "--check", "--out", str(out)]) == 2
     assert main(["validate-bed", "--material", "gravel", "--out", str(out)]) == 2
+
+
+def test_the_page_names_the_bed_model_and_a_part_of_another_is_measured_again(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "testbed-validation.md"
+    folder = tmp_path / "testbed-validation"
+    folder.mkdir()
+    (folder / "sand.json").write_text(json.dumps(_part("sand", 31.0)))
+    (folder / "soybean.json").write_text(json.dumps(_part("soybean", 24.0, bed_model=None)))
+    (folder / "grain_size.json").write_text(
+        json.dumps([{"size_m": 0.006, "seed": 0, "ratios": [1.0] * 6, "sd_over_mean": 0.05, "n_grains": 10}])
+    )
+    assert main(["validate-bed", "--check", "--out", str(out)]) == 2  # no page yet
+    measured = []
+    monkeypatch.setattr(V, "run", lambda m, profile, only=None, log=None: measured.append(m) or [])
+    assert main(["validate-bed", "--material", "sand", "--material", "soybean", "--out", str(out), "--quiet"]) == 0
+    # sand is this bed's and is kept; soybean names no model: measured again, and stamped
+    assert measured == ["soybean"]
+    assert json.loads((folder / "soybean.json").read_text())["bed_model"] == testbed.BED_MODEL
+    assert "measured on bed model None" in capsys.readouterr().out
+    (folder / "soybean.json").write_text(json.dumps(_part("soybean", 24.0, bed_model=testbed.BED_MODEL - 1)))
+    assert main(["validate-bed", "--material", "cat_litter", "--out", str(out), "--quiet"]) == 0
+    text = out.read_text()
+    assert f"Measured on bed model {testbed.BED_MODEL}, this one." in text
+    old = testbed.BED_MODEL - 1
+    assert f"**Measured on bed model {old}, not this one ({testbed.BED_MODEL}): out of date.**" in text
+    assert "| 6 mm | earlier (out of date) | 1 |" in text  # a grain-size run without a model
 
 
 def test_the_shipped_page_matches_its_figures():

@@ -329,7 +329,7 @@ def _cmd_results_page(args: argparse.Namespace) -> int:
 def _cmd_validate_bed(args: argparse.Namespace) -> int:
     import json
 
-    from grains.testbed import MATERIALS
+    from grains.testbed import BED_MODEL, MATERIALS
     from grains.testbed import validation as V
 
     profile = V.QUICK if args.quick else V.FULL
@@ -345,9 +345,12 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
         runs = json.loads(sizes_file.read_text(encoding="utf-8")) if sizes_file.exists() else []
         for size_mm in args.grain_size:
             for seed in range(args.packings):
-                if any(abs(r["size_m"] - size_mm / 1000) < 1e-9 and r["seed"] == seed for r in runs):
+                if any(
+                    abs(r["size_m"] - size_mm / 1000) < 1e-9 and r["seed"] == seed and r.get("bed_model") == BED_MODEL
+                    for r in runs
+                ):
                     continue
-                runs.append(V.grain_size_run(size_mm / 1000, seed))
+                runs.append({**V.grain_size_run(size_mm / 1000, seed), "bed_model": BED_MODEL})
                 if not args.quiet:
                     print(f"grain size {size_mm:g} mm, packing {seed}: {runs[-1]}", file=sys.stderr, flush=True)
                 sizes_file.write_text(json.dumps(runs, indent=1) + "\n", encoding="utf-8")
@@ -357,12 +360,19 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
         for m in materials:
             part = folder / f"{m}.json"
             if part.exists() and not args.force:
-                print(f"{m}: measured already ({part}); --force measures it again")
-                continue
+                try:
+                    model = json.loads(part.read_text(encoding="utf-8")).get("bed_model")
+                except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+                    model = None
+                if model == BED_MODEL:
+                    print(f"{m}: measured already ({part}); --force measures it again")
+                    continue
+                print(f"{m}: measured on bed model {model}, not this one ({BED_MODEL}): measuring again")
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
             checks = V.run(m, profile, only=args.only.split(",") if args.only else None, log=say)
             doc = {
                 "profile": profile.name,
+                "bed_model": BED_MODEL,
                 "material": m,
                 "settings": V.engine_settings(),
                 "checks": V.as_dicts(checks),

@@ -10,7 +10,13 @@ from typing import Any
 
 from grains._errors import InvalidInputError
 from grains.experiments import paper
-from grains.experiments.summary import detection_markdown, groups_markdown, statistics_markdown
+from grains.experiments.summary import (
+    detection_markdown,
+    groups_markdown,
+    operating_markdown,
+    roc_markdown,
+    statistics_markdown,
+)
 
 __all__ = ["RESULTS_TABLES", "fill_results_page"]
 
@@ -72,6 +78,8 @@ RESULTS_TABLES: dict[str, Callable[[dict[str, Any]], str]] = {
     "sweep": _sweep_table,
     "detection": detection_markdown,
     "statistics": statistics_markdown,
+    "roc": roc_markdown,
+    "operating": operating_markdown,
 }
 
 

@@ -15,6 +15,7 @@ from grains._errors import InvalidInputError
 __all__ = [
     "CYLINDER_RADIUS_M",
     "CYLINDER_TOP_DEPTH_M",
+    "DETECTION_DISTANCES_M",
     "FixedAlarm",
     "Outcome",
     "PATH_OVERSHOOT_M",
@@ -22,6 +23,7 @@ __all__ = [
     "Record",
     "TrialResult",
     "TrialSpec",
+    "Z_LEVELS",
 ]
 
 #: The paper's wooden cylinder (stand-in): radius and burial depth of its top, m.
@@ -32,6 +34,11 @@ PROBE_DEPTH_M = 0.04
 PATH_OVERSHOOT_M = 0.01
 #: The sample rate of results stored before they recorded theirs (every one was at 62.5 Hz).
 _STORED_SAMPLE_RATE_HZ = 62.5
+#: The distances d of the detection curve and the ROC: P(stopped at a gap of at least d), m.
+DETECTION_DISTANCES_M = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
+#: The levels of z at which a control run's crossings are counted (:attr:`TrialResult.z_upcrossings`):
+#: 1.0, 1.1, ..., 15.0.
+Z_LEVELS = tuple(round(1.0 + 0.1 * k, 1) for k in range(141))
 
 
 @dataclass(frozen=True)
@@ -139,6 +146,13 @@ class TrialResult:
     the first alarm before contact. ``z_records`` / ``force_records`` give the outcome at any
     other threshold (:func:`grains.experiments.outcome_at`); ``fixed_alarm`` an alarm no z
     crossing explains. Times in s, lengths in m, forces in N.
+
+    For the ROC and the operating curve (recorded since they were added; None in older
+    results): ``gap_first_below`` (object runs) is, for each d of
+    :data:`DETECTION_DISTANCES_M`, the first sample where the gap fell below d (None: never
+    before contact); ``z_upcrossings`` (control runs) is, for each level of :data:`Z_LEVELS`,
+    how many separate times z went to it or above before the run's end (its alarm episodes at
+    that z̄), the trailing zeros left out.
     """
 
     trial: str
@@ -167,6 +181,15 @@ class TrialResult:
     sample_rate_hz: float = _STORED_SAMPLE_RATE_HZ
     log: str | None = None
     figure: str | None = None
+    gap_first_below: tuple[int | None, ...] | None = None
+    z_upcrossings: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        g, u = self.gap_first_below, self.z_upcrossings
+        if g is not None and len(g) != len(DETECTION_DISTANCES_M):
+            raise InvalidInputError(f"gap_first_below has {len(g)} entries, not {len(DETECTION_DISTANCES_M)}")
+        if u is not None and len(u) > len(Z_LEVELS):
+            raise InvalidInputError(f"z_upcrossings has {len(u)} entries, more than {len(Z_LEVELS)}")
 
     @property
     def empty(self) -> bool:
@@ -191,7 +214,7 @@ class TrialResult:
         when set."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["spec"] = self.spec.to_json()
-        for k in ("log", "figure"):
+        for k in ("log", "figure", "gap_first_below", "z_upcrossings"):
             if d[k] is None:
                 del d[k]
         return json.loads(json.dumps(d))
@@ -207,6 +230,10 @@ class TrialResult:
             kw["force_records"] = tuple(Record(int(i), float(v), g) for i, v, g in kw["force_records"])
             fa = kw.get("fixed_alarm")
             kw["fixed_alarm"] = None if fa is None else FixedAlarm(int(fa[0]), float(fa[1]))
+            if kw.get("gap_first_below") is not None:
+                kw["gap_first_below"] = tuple(None if i is None else int(i) for i in kw["gap_first_below"])
+            if kw.get("z_upcrossings") is not None:
+                kw["z_upcrossings"] = tuple(int(c) for c in kw["z_upcrossings"])
             names = {f.name for f in dataclasses.fields(cls)}
             return cls(**{k: v for k, v in kw.items() if k in names})
         except (KeyError, TypeError, ValueError) as e:

@@ -16,7 +16,7 @@ from grains import stats
 from grains._errors import InvalidInputError
 from grains._version import __version__
 from grains.calibration import Calibration
-from grains.experiments.spec import Outcome, TrialResult
+from grains.experiments.spec import DETECTION_DISTANCES_M, Z_LEVELS, Outcome, Record, TrialResult, TrialSpec
 from grains.experiments.trial import outcome_at
 
 __all__ = [
@@ -31,6 +31,10 @@ __all__ = [
     "group_key",
     "groups_markdown",
     "load_results",
+    "operating_curve",
+    "operating_markdown",
+    "roc_by_distance",
+    "roc_markdown",
     "statistics_markdown",
     "study_statistics",
     "summarize",
@@ -269,6 +273,8 @@ def write_summary(
         "threshold_sweep": threshold_sweep(results),
         "detection": detection_curve(results),
         "statistics": study_statistics(results),
+        "roc": roc_by_distance(results),
+        "operating_curve": operating_curve(results),
         "trials": [r.to_json() for r in results],
     }
     p = Path(path)
@@ -331,9 +337,6 @@ def groups_markdown(groups: dict[str, dict[str, Any]]) -> str:
 
 # ---------------------------------------------------------------------------------------------
 # the study's statistics (issue 14)
-
-#: The distances d of the detection curve: P(stopped at a gap of at least d), m.
-DETECTION_DISTANCES_M = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
 
 
 def _grains_at_mv_star(results: Iterable[TrialResult]) -> dict[str, list[TrialResult]]:
@@ -509,4 +512,213 @@ def detection_markdown(doc: dict[str, Any]) -> str:
         fah = rows[0]["false_alarms_per_hour"]
         fa = "–" if fah is None else f"{fah[0]:.0f} ({fah[1]:.0f}–{fah[2]:.0f})"
         lines.append(f"| {m} | " + " | ".join(cells) + f" | {fa} |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# the ROC against the distance, and the operating curve (issue 14)
+
+#: The levels of z̄ the stored ROC gives (every 0.5 of :data:`Z_LEVELS`).
+ROC_LEVELS = Z_LEVELS[::5]
+#: The levels of z̄ the results page shows the operating curve at.
+OPERATING_LEVELS_SHOWN = (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
+
+
+def _max_before(records: Sequence[Record], index: int) -> float:
+    """The largest value of a stream before sample ``index``, from its running-maximum records
+    (-inf: nothing scored before it)."""
+    best = -np.inf
+    for r in records:
+        if r.index >= index:
+            break
+        best = r.value
+    return best
+
+
+def _path_key(spec: TrialSpec) -> tuple[Any, ...]:
+    """What a trial and its control share: the packing, the cylinder's position, the path."""
+    return (
+        spec.material,
+        spec.seed,
+        round(spec.object_x_m, 9),
+        round(spec.object_dy_m, 9),
+        spec.start_gap_m,
+        spec.depth_m,
+        spec.speed_fraction,
+        spec.detector,
+        spec.bed_size_m,
+        spec.fill_height_m,
+    )
+
+
+def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
+    """P(a positive score > a negative one), ties one half (the Mann–Whitney U over n m)."""
+    p, n = np.asarray(pos, dtype=float)[:, None], np.asarray(neg, dtype=float)[None, :]
+    return float(((p > n).sum() + 0.5 * (p == n).sum()) / (p.size * n.size))
+
+
+def roc_by_distance(
+    results: Iterable[TrialResult],
+    distances_m: Sequence[float] = DETECTION_DISTANCES_M,
+    *,
+    n_resamples: int = 2000,
+    seed: int = 0,
+) -> dict[str, list[dict[str, Any]]]:
+    """How well z tells an approach to a buried object from probing a sham-buried bed, before
+    the gap falls below d: per material (GRAINS at MV*) and distance d.
+
+    Each object trial is paired with its control (the same packing, cylinder position and
+    path, dug and refilled without the object). Both are scored by their largest z before the
+    sample where the object run's gap first fell below d, so the two stretches are the same
+    samples of the same path. The AUC is P(an object score > a control score) over all of
+    them (ties one half: the Mann–Whitney statistic), with a 95 % bootstrap interval that
+    resamples whole packings; the ROC gives, at each z̄ of :data:`ROC_LEVELS`, the share of
+    object scores at or above z̄ (stopped before d) and of control scores (a false stop over the
+    same stretch). Trials without their control, or stored before the gaps were recorded, are
+    left out."""
+    distances = [float(d) for d in distances_m]
+    unknown = [d for d in distances if d not in DETECTION_DISTANCES_M]
+    if unknown:
+        raise InvalidInputError(f"distances {unknown} are not among the recorded ones {DETECTION_DISTANCES_M}")
+    out: dict[str, list[dict[str, Any]]] = {}
+    for m, rs in _grains_at_mv_star(results).items():
+        controls = {_path_key(r.spec): r for r in rs if r.empty}
+        pairs = [
+            (r, controls[_path_key(r.spec)])
+            for r in rs
+            if not r.empty and r.gap_first_below is not None and _path_key(r.spec) in controls
+        ]
+        if not pairs:
+            continue
+        rows = []
+        for d in distances:
+            k = DETECTION_DISTANCES_M.index(d)
+            by_packing: dict[int, list[tuple[float, float]]] = {}
+            for obj, ctl in pairs:
+                i = obj.gap_first_below[k]  # type: ignore[index]
+                if i is None:
+                    continue
+                by_packing.setdefault(obj.spec.seed, []).append(
+                    (_max_before(obj.z_records, i), _max_before(ctl.z_records, i))
+                )
+            scored = [p for ps in by_packing.values() for p in ps]
+            if not scored:
+                continue
+            pos = np.array([p for p, _ in scored])
+            neg = np.array([c for _, c in scored])
+            auc = [_auc(pos, neg), None, None]
+            if len(by_packing) >= 2:
+                rng = np.random.default_rng(seed)
+                groups = list(by_packing.values())
+                boot = []
+                for _ in range(n_resamples):
+                    pick = [p for j in rng.integers(0, len(groups), len(groups)) for p in groups[j]]
+                    boot.append(_auc(np.array([p for p, _ in pick]), np.array([c for _, c in pick])))
+                auc[1], auc[2] = (float(v) for v in np.percentile(boot, [2.5, 97.5]))
+            roc = [[u, float(np.mean(pos >= u)), float(np.mean(neg >= u))] for u in ROC_LEVELS]
+            rows.append({"d_m": d, "pairs": len(scored), "packings": len(by_packing), "auc": auc, "roc": roc})
+        out[m] = rows
+    return out
+
+
+def operating_curve(results: Iterable[TrialResult]) -> dict[str, dict[str, Any]]:
+    """ζ against the false-alarm rate as z̄ varies, per material (GRAINS at MV*), evaluated on
+    the study's packings (the calibration chose its z̄ on packings of its own, seeds 0 to K).
+
+    At each z̄ of :data:`Z_LEVELS`: the false alarms per hour of the controls (their alarm
+    episodes at that z̄ over their scored probing, Garwood's 95 % interval), the share of
+    object trials that stopped before contact (Clopper–Pearson) and their median ζ, from the
+    same runs (:func:`outcome_at`). ``calibrated`` is the calibration's own z̄ and, on these
+    packings, what it gave. Controls stored before their crossings were recorded leave the
+    rate out (None)."""
+    out: dict[str, dict[str, Any]] = {}
+    for m, rs in _grains_at_mv_star(results).items():
+        objs = [r for r in rs if not r.empty]
+        ctls = [r for r in rs if r.empty and r.z_upcrossings is not None]
+        if not objs or not ctls:
+            continue
+        hours = sum(r.scored_s for r in ctls) / 3600
+        rows = []
+        for k, u in enumerate(Z_LEVELS):
+            episodes = sum(r.z_upcrossings[k] if k < len(r.z_upcrossings) else 0 for r in ctls)  # type: ignore[index]
+            outcomes = [outcome_at(r, u) for r in objs]
+            zeta = [o.sensing_range_m for o in outcomes if o.sensing_range_m is not None]
+            stopped = sum(1 for o in outcomes if o.sensing_range_m is not None and not o.collided)
+            rows.append(
+                {
+                    "z": u,
+                    "false_alarms_per_hour": (
+                        _interval(stats.poisson_rate_interval(episodes, hours)) if hours > 0 else None
+                    ),
+                    "stopped": _interval(stats.clopper_pearson(stopped, len(objs))),
+                    "zeta_median_m": float(np.median(zeta)) if zeta else None,
+                }
+            )
+        g = summarize(rs).get(m)
+        out[m] = {
+            "trials": len(objs),
+            "controls": len(ctls),
+            "control_hours": hours,
+            "curve": rows,
+            "calibrated": None
+            if g is None
+            else {
+                "z": g["threshold"],
+                "false_alarms_per_hour": g["false_alarms_per_hour"],
+                "zeta_median_m": g["zeta_median_m"],
+            },
+        }
+    return out
+
+
+def roc_markdown(doc: dict[str, Any]) -> str:
+    """The AUC against d (:func:`roc_by_distance`) as a Markdown table."""
+    roc = doc.get("roc")
+    if not roc:
+        return "(not in this summary: its trials were run before the gaps and crossings were recorded)"
+    ds = [row["d_m"] for row in next(iter(roc.values()))]
+    head = "| material (pairs) | " + " | ".join(f"d = {100 * d:g} cm" for d in ds) + " |"
+    lines = [head, "|---" * (len(ds) + 1) + "|"]
+    for m, rows in roc.items():
+        by_d = {r["d_m"]: r for r in rows}
+        cells = []
+        for d in ds:
+            r = by_d.get(d)
+            if r is None:
+                cells.append("–")
+                continue
+            a = r["auc"]
+            cells.append(f"{a[0]:.2f}" + ("" if a[1] is None else f" ({a[1]:.2f}–{a[2]:.2f})"))
+        lines.append(f"| {m} ({rows[0]['pairs']}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def operating_markdown(doc: dict[str, Any], levels: Sequence[float] = OPERATING_LEVELS_SHOWN) -> str:
+    """The operating curve (:func:`operating_curve`) as a Markdown table at ``levels`` and at
+    each material's calibrated z̄."""
+    oc = doc.get("operating_curve")
+    if not oc:
+        return "(not in this summary: its trials were run before the gaps and crossings were recorded)"
+    lines = [
+        "| material | z̄ | false alarms per hour (95 % CI) | stopped before contact (95 % CI) | median ζ |",
+        "|---|---|---|---|---|",
+    ]
+
+    def rate(v: list[float] | None) -> str:
+        return "–" if v is None else f"{v[0]:.2g} ({v[1]:.2g}–{v[2]:.2g})"
+
+    for m, e in oc.items():
+        for row in e["curve"]:
+            if not any(abs(row["z"] - u) < 1e-9 for u in levels):
+                continue
+            st = row["stopped"]
+            med = "–" if row["zeta_median_m"] is None else f"{100 * row['zeta_median_m']:.1f} cm"
+            lines.append(
+                f"| {m} | {row['z']:g} | {rate(row['false_alarms_per_hour'])} | {100 * st[0]:.0f} % "
+                f"({100 * st[1]:.0f}–{100 * st[2]:.0f}) | {med} |"
+            )
+        c = e.get("calibrated")
+        if c is not None:
+            med = "–" if c["zeta_median_m"] is None else f"{100 * c['zeta_median_m']:.1f} cm"
+            lines.append(f"| {m} | **{c['z']:.2f}** (calibrated) | {rate(c['false_alarms_per_hour'])} | | {med} |")
     return "\n".join(lines)

@@ -19,7 +19,9 @@ from grains.calibration import Calibration, pattern_samples
 from grains.experiments.spec import (
     CYLINDER_RADIUS_M,
     CYLINDER_TOP_DEPTH_M,
+    DETECTION_DISTANCES_M,
     PATH_OVERSHOOT_M,
+    Z_LEVELS,
     FixedAlarm,
     Outcome,
     Record,
@@ -49,6 +51,24 @@ def _episodes(above: np.ndarray) -> int:
     """How many separate runs of True ``above`` holds (alarm episodes of a stream)."""
     a = np.asarray(above, dtype=bool)
     return int(a[0]) + int((a[1:] & ~a[:-1]).sum()) if len(a) else 0
+
+
+def _upcrossings(z: np.ndarray) -> tuple[int, ...]:
+    """Alarm episodes of ``z`` at each level of :data:`Z_LEVELS`, trailing zeros left out."""
+    counts = [_episodes(z >= u) for u in Z_LEVELS]
+    while counts and counts[-1] == 0:
+        counts.pop()
+    return tuple(counts)
+
+
+def _first_below(gap_m: np.ndarray) -> tuple[int | None, ...]:
+    """For each d of :data:`DETECTION_DISTANCES_M`, the first sample of ``gap_m`` below d."""
+    g = np.where(np.isfinite(gap_m), gap_m, np.inf)
+    out: list[int | None] = []
+    for d in DETECTION_DISTANCES_M:
+        idx = np.flatnonzero(g < d)
+        out.append(int(idx[0]) if len(idx) else None)
+    return tuple(out)
 
 
 def _records(values: np.ndarray, gap_m: np.ndarray) -> tuple[Record, ...]:
@@ -176,6 +196,8 @@ def run_trial(
         run_wall_s=float(log.meta["run_wall_s"]),
         software_version=__version__,
         sample_rate_hz=float(log.meta["sample_rate_hz"]),
+        gap_first_below=None if spec.empty else _first_below(gap[:end]),
+        z_upcrossings=_upcrossings(zz[:end]) if spec.empty else None,
     )
     if out_dir is not None:
         out = Path(out_dir)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grains.testbed._bed import _C, PROBE_RADIUS_M, GranularBed
+from grains.testbed._bed import _C, BED_MODEL, PROBE_RADIUS_M, GranularBed
 from grains.testbed._objects import MATERIALS, BuriedCylinder, Material
 from grains.testbed.checks import V_MAX_M_S, straight_path, wedge_reach_m
 
@@ -548,19 +548,27 @@ def render_grain_size(runs: Sequence[dict]) -> list[str]:
         "path in the same packing after a sham burial. Force with the cylinder over the force without it, per "
         "gap (cm), averaged over the packings; and the empty drag's sd/mean at 62.5 Hz.",
         "",
-        "| grain size | packings | " + " | ".join(bins) + " | sd/mean | grains |",
-        "|---|---|" + "---|" * len(bins) + "---|---|",
+        "| grain size | bed model | packings | " + " | ".join(bins) + " | sd/mean | grains |",
+        "|---|---|---|" + "---|" * len(bins) + "---|---|",
     ]
-    for size in sorted({r["size_m"] for r in runs}, reverse=True):
-        rs = [r for r in runs if r["size_m"] == size]
+    for size, model in sorted({(r["size_m"], r.get("bed_model")) for r in runs}, key=lambda k: (-k[0], k[1] or 0)):
+        rs = [r for r in runs if r["size_m"] == size and r.get("bed_model") == model]
         cells = []
         for k in range(len(bins)):
             v = [r["ratios"][k] for r in rs if r["ratios"][k] is not None]
             cells.append(f"{np.mean(v):.2f}" if v else "–")
         sd = np.mean([r["sd_over_mean"] for r in rs])
         n = int(np.mean([r["n_grains"] for r in rs]))
-        lines.append(f"| {1000 * size:g} mm | {len(rs)} | " + " | ".join(cells) + f" | {sd:.3f} | {n} |")
+        lines.append(
+            f"| {1000 * size:g} mm | {_model_cell(model)} | {len(rs)} | " + " | ".join(cells) + f" | {sd:.3f} | {n} |"
+        )
     return [*lines, ""]
+
+
+def _model_cell(model: int | None) -> str:
+    if model == BED_MODEL:
+        return str(model)
+    return f"{'earlier' if model is None else model} (out of date)"
 
 
 # -- the document ------------------------------------------------------------------------------
@@ -584,14 +592,25 @@ def _band_text(c: Check) -> str:
     return c.band.text("°" if c.unit == "°" else "")
 
 
+def _model_line(model: int | None) -> str:
+    """Which bed a material's figures were measured on, and whether it is this one."""
+    if model == BED_MODEL:
+        return f"Measured on bed model {model}, this one."
+    if model is None:
+        return f"**Measured on an earlier bed model (not recorded), not this one ({BED_MODEL}): out of date.**"
+    return f"**Measured on bed model {model}, not this one ({BED_MODEL}): out of date.**"
+
+
 def render_markdown(
     results: dict[str, list[Check]],
     profile: Profile,
     settings: dict[str, float],
     grain_size: Sequence[dict] = (),
+    bed_models: dict[str, int | None] | None = None,
 ) -> str:
-    """The validation document: per material a table of check, value, band, pass/fail, and
-    what was measured; the engine settings; the sources of the bands."""
+    """The validation document: per material the bed model it was measured on and a table of
+    check, value, band, pass/fail, and what was measured; the engine settings; the sources of
+    the bands."""
     lines = [
         "# Test-bed validation",
         "",
@@ -609,6 +628,8 @@ def render_markdown(
         m = MATERIALS.get(name)
         n_pass = sum(c.passed for c in checks)
         lines += [f"## {name}", ""]
+        if bed_models is not None:
+            lines += [_model_line(bed_models.get(name)), ""]
         if m is not None:
             lines += [f"Grains: {_describe(m)}", ""]
         lines += [
@@ -650,7 +671,8 @@ def render_from_dicts(parts: dict[str, dict], grain_size: Sequence[dict] = ()) -
             )
             for c in doc["checks"]
         ]
-    return render_markdown(results, Profile(" + ".join(profile_names) or "none"), settings, grain_size)
+    models = {m: doc.get("bed_model") for m, doc in parts.items()}
+    return render_markdown(results, Profile(" + ".join(profile_names) or "none"), settings, grain_size, models)
 
 
 def _describe(m: Material) -> str:

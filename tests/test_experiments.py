@@ -385,6 +385,13 @@ def test_detection_curve_and_study_statistics_from_results():
     (pair,) = st["pairwise"]
     assert (pair["a"], pair["b"]) == ("sand", "soybean") and pair["holm"] == pair["pvalue"]  # one comparison
     assert pair["median_difference_m"] > 0
+    # on the packings' medians: sand's 2 packings against soybean's 3
+    from scipy.stats import mannwhitneyu
+
+    sand_med = [np.median([0.004, 0.025]) + R, np.median([0.012, 0.035]) + R]
+    soy_med = [0.001 + R, 0.002 + R, 0.003 + R]
+    assert pair["pvalue_packings"] == pytest.approx(mannwhitneyu(sand_med, soy_med).pvalue)
+    assert pair["holm_packings"] == pair["pvalue_packings"]
     doc = {"detection": curve, "statistics": st}
     assert "| sand | 75 % (19–99) | 50 % (7–93) | 0 % (0–60) |" in detection_markdown(doc)
     assert "| sand – soybean |" in statistics_markdown(doc)

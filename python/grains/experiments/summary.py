@@ -378,13 +378,16 @@ def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000,
     with a bootstrap interval over packings (whole packings resampled), the packings' intraclass
     correlation of ζ and the effective number of independent trials (Kish), the time from
     alarm to contact (median, s) and the spiral loops before contact; and the pairwise
-    comparisons of ζ between materials (Mann–Whitney U, two-sided) with Holm's correction."""
+    comparisons of ζ between materials (Mann–Whitney U, two-sided) with Holm's correction, over
+    the trials and over the packings' medians (which stay valid when trials on one packing are
+    correlated)."""
     from scipy import stats as _st
 
     from grains import _grains
 
     per: dict[str, dict[str, Any]] = {}
     zetas: dict[str, list[float]] = {}
+    packing_medians: dict[str, list[float]] = {}
     # false alarms per hour pooled over the materials' controls (GRAINS at MV*)
     episodes, hours = 0, 0.0
     for m, rs in _grains_at_mv_star(results).items():
@@ -400,6 +403,7 @@ def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000,
             by_packing.setdefault(r.spec.seed, []).append(float(r.sensing_range_m))  # type: ignore[arg-type]
         z = [v for vs in by_packing.values() for v in vs]
         zetas[m] = z
+        packing_medians[m] = [float(np.median(vs)) for vs in by_packing.values()]
         entry: dict[str, Any] = {
             "trials_stopped": len(z),
             "packings": len(by_packing),
@@ -432,15 +436,28 @@ def study_statistics(results: Iterable[TrialResult], *, n_resamples: int = 2000,
     pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1 :] if len(zetas[a]) >= 2 and len(zetas[b]) >= 2]
     pvals = [float(_st.mannwhitneyu(zetas[a], zetas[b], alternative="two-sided").pvalue) for a, b in pairs]
     adj = stats.holm(pvals).tolist() if pvals else []
+    # The same comparisons on the packings' medians: one value per packing, so independent
+    # whatever the trials on one packing share (the ICC); less power, no assumption.
+    pk = [
+        float(_st.mannwhitneyu(packing_medians[a], packing_medians[b], alternative="two-sided").pvalue)
+        if len(packing_medians[a]) >= 2 and len(packing_medians[b]) >= 2
+        else None
+        for a, b in pairs
+    ]
+    known = [p for p in pk if p is not None]
+    adj_known = iter(stats.holm(known).tolist() if known else [])
+    adj_pk = [None if p is None else next(adj_known) for p in pk]
     pairwise = [
         {
             "a": a,
             "b": b,
             "pvalue": p,
             "holm": q,
+            "pvalue_packings": pp,
+            "holm_packings": qp,
             "median_difference_m": float(np.median(zetas[a]) - np.median(zetas[b])),
         }
-        for (a, b), p, q in zip(pairs, pvals, adj, strict=True)
+        for (a, b), p, q, pp, qp in zip(pairs, pvals, adj, pk, adj_pk, strict=True)
     ]
     pooled = None
     if hours > 0:
@@ -485,13 +502,18 @@ def statistics_markdown(doc: dict[str, Any]) -> str:
     if st["pairwise"]:
         lines += [
             "",
-            "| ζ: material against material | median difference | Mann–Whitney p | Holm-adjusted p |",
-            "|---|---|---|---|",
+            "| ζ: material against material | median difference | Mann–Whitney p | Holm-adjusted p "
+            "| on the packings' medians: p | Holm-adjusted |",
+            "|---|---|---|---|---|---|",
         ]
+
+        def p2(v: float | None) -> str:
+            return "–" if v is None else f"{v:.2g}"
+
         for c in st["pairwise"]:
             lines.append(
                 f"| {c['a']} – {c['b']} | {100 * c['median_difference_m']:+.1f} cm | {c['pvalue']:.2g} "
-                f"| {c['holm']:.2g} |"
+                f"| {c['holm']:.2g} | {p2(c.get('pvalue_packings'))} | {p2(c.get('holm_packings'))} |"
             )
     return "\n".join(lines)
 

@@ -36,7 +36,7 @@ from grains.replay import replay  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 
-# A small bed and a fast spiral (MV 0.7, window 1 loop) so that a trial takes seconds.
+# A small bed and a fast spiral (MV 0.7, window 2 loops) so that a trial takes seconds.
 SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.03}
 
 
@@ -153,6 +153,16 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     f.write_text(json.dumps(stale))
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
     assert [r.trial for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 1
+    # so is one stored before results recorded what the ROC and the operating curve read
+    from grains.experiments.study import _stored_result
+
+    for name, key in (("a-object", "gap_first_below"), ("a-empty", "z_upcrossings")):
+        p = tmp_path / f"{name}.json"
+        assert _stored_result(p) is not None
+        older = json.loads(p.read_text())
+        del older[key]
+        p.write_text(json.dumps(older))
+        assert _stored_result(p) is None
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
     assert g["false_alarms"] == 1 and g["collisions"] == 0  # the object run stops in time
@@ -445,15 +455,12 @@ def test_roc_and_operating_curve_from_paired_results():
             contact=None,
         )
         rs.append(dataclasses.replace(c, spec=dataclasses.replace(c.spec, seed=i), z_upcrossings=(1,) * 26))
-    # a trial without its control is left out of the ROC
-    lone = _result("lone", empty=False, z_records=[[600, 9.0, 0.03]], force_records=[[0, 2.0, 0.1]], contact=960)
-    rs.append(dataclasses.replace(lone, spec=dataclasses.replace(lone.spec, seed=9), gap_first_below=first_below))
-
     roc = {row["d_m"]: row for row in roc_by_distance(rs, n_resamples=300)["sand"]}
-    assert roc[0.02]["pairs"] == 4 and roc[0.02]["packings"] == 4
-    # before sample 800: trials score 3, 4, 5, 6 and every control 3.5: 12 of 16 pairs won
+    assert roc[0.02]["pairs"] == 4 and roc[0.02]["packings"] == 4 and roc[0.02]["left_out"] == 0
+    # before sample 800: trials score 3, 4, 5, 6 and every control 3.5: 12 of 16 won
     assert roc[0.02]["auc"][0] == pytest.approx(0.75)
     assert roc[0.02]["auc"][1] <= 0.75 <= roc[0.02]["auc"][2]
+    assert roc[0.02]["paired"][0] == pytest.approx(0.75)  # 3 of 4 beat their own control
     tpr_fpr = {u: (t, f) for u, t, f in roc[0.02]["roc"]}
     assert tpr_fpr[4.0] == (0.75, 0.0) and tpr_fpr[3.5] == (0.75, 1.0)
     assert roc[0.04]["auc"][0] == 0.0  # before sample 550 the trials (2.0) score below the controls (3.0)
@@ -461,7 +468,34 @@ def test_roc_and_operating_curve_from_paired_results():
     assert roc[0.005]["auc"][0] == 1.0  # before 950 every trial has reached 9
     tie = [dataclasses.replace(r, z_records=(Record(600, 3.5, 0.03),)) if not r.empty else r for r in rs]
     assert roc_by_distance(tie, distances_m=(0.02,), n_resamples=10)["sand"][0]["auc"][0] == 0.5  # ties: ½
-    assert "0.75 (" in roc_markdown({"roc": roc_by_distance(rs, n_resamples=50)})
+
+    # a second position on packing 0, whose control differs: each trial takes its own control
+    o2 = _result("o-b", empty=False, z_records=[[600, 7.0, 0.03]], force_records=[[0, 2.0, 0.1]], contact=960)
+    c2 = _result("c-b", empty=True, z_records=[[700, 0.5, None]], force_records=[[0, 1.0, None]], contact=None)
+    at = {"seed": 0, "object_x_m": 0.205}
+    more = [
+        dataclasses.replace(o2, spec=dataclasses.replace(o2.spec, **at), gap_first_below=first_below),
+        dataclasses.replace(c2, spec=dataclasses.replace(c2.spec, **at), z_upcrossings=()),
+    ]
+    # a trial without a control, and one whose control is a plain empty bed (not sham-buried),
+    # are left out of the ROC
+    lone = _result("lone", empty=False, z_records=[[600, 9.0, 0.03]], force_records=[[0, 2.0, 0.1]], contact=960)
+    plain = _result("plain", empty=True, z_records=[[700, 0.1, None]], force_records=[[0, 1.0, None]], contact=None)
+    for seed, r in ((9, lone), (8, lone)):
+        more.append(dataclasses.replace(r, spec=dataclasses.replace(r.spec, seed=seed), gap_first_below=first_below))
+    more.append(dataclasses.replace(plain, spec=dataclasses.replace(plain.spec, seed=8, sham=False), z_upcrossings=()))
+    rs += more
+    at2 = roc_by_distance(rs, distances_m=(0.02,), n_resamples=50)["sand"][0]
+    # trials 3, 4, 5, 6, 7 against controls 3.5 ×4 and 0.5: 21 of 25; paired, 4 of 5 won
+    assert at2["pairs"] == 5 and at2["packings"] == 4 and at2["left_out"] == 2
+    assert at2["auc"][0] == pytest.approx(21 / 25) and at2["paired"][0] == pytest.approx(0.8)
+    assert "0.84 (" in roc_markdown({"roc": {"sand": [at2]}}) and "paired 80 % of 5" in roc_markdown(
+        {"roc": {"sand": [at2]}}
+    )
+    rs = rs[: -len(more)]
+    # a trial without its control is left out of the ROC; it still counts in the operating curve
+    lone = _result("lone", empty=False, z_records=[[600, 9.0, 0.03]], force_records=[[0, 2.0, 0.1]], contact=960)
+    rs.append(dataclasses.replace(lone, spec=dataclasses.replace(lone.spec, seed=9), gap_first_below=first_below))
     with pytest.raises(InvalidInputError, match="recorded"):
         roc_by_distance(rs, distances_m=(0.07,))
 
@@ -481,4 +515,4 @@ def test_roc_and_operating_curve_from_paired_results():
     # results stored before the new fields: no ROC and no curve, said so on the page
     old = [dataclasses.replace(r, gap_first_below=None, z_upcrossings=None) for r in rs]
     assert roc_by_distance(old) == {} and operating_curve(old) == {}
-    assert "not in this summary" in roc_markdown({"roc": {}}) and "not in this summary" in operating_markdown({})
+    assert "none in this summary" in roc_markdown({"roc": {}}) and "none in this summary" in operating_markdown({})

@@ -16,14 +16,14 @@ from grains.io import DEFAULT_WRENCH_TOPIC, LogFormatError, read_bag, read_csv, 
 from grains.replay import write_force_csv
 
 T = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.2).period_samples
-N = 700
+N = 1200
 
 
 def _stream(n=N, seed=0):
     k = np.arange(n)
     phase = 2 * np.pi * k / T
     mag = 1.2 + 0.25 * np.sin(phase) + 0.03 * np.random.default_rng(seed).standard_normal(n)
-    mag += np.where(k >= 600, 0.02 * (k - 600), 0.0)
+    mag += np.where(k >= 1100, 0.02 * (k - 1100), 0.0)  # a ramp after the 880-sample window
     w = np.column_stack([mag * np.cos(phase), mag * np.sin(phase), 2.0 + 0 * k, 0.01 + 0 * k, -0.02 + 0 * k, 0 * k])
     return k * 16_000_000, w  # t in ns: exactly 16 ms apart
 
@@ -73,7 +73,7 @@ def _write_bag(path, kind, topics):
                 w.write(chat, recv, ser(S(data=f"noise {k}"), "std_msgs/msg/String"))
 
 
-def _detector_opts(tmp_path, window=440, horizon=220):
+def _detector_opts(tmp_path, window=880, horizon=440):
     """``--calibration FILE`` of a calibration for the generated stream (z̄ 3.9, T, M, M*)."""
     from test_rig_loop import _cal
 

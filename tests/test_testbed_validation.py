@@ -104,7 +104,11 @@ def test_the_page_names_the_bed_model_and_a_part_of_another_is_measured_again(tm
     # sand is this bed's and is kept; soybean names no model: measured again, and stamped
     assert measured == ["soybean"]
     assert json.loads((folder / "soybean.json").read_text())["bed_model"] == testbed.BED_MODEL
-    assert "measured on bed model None" in capsys.readouterr().out
+    assert "measured on an earlier bed model (not recorded)" in capsys.readouterr().out
+    # --only on a part of another model would drop its other checks: refused, unless --force
+    (folder / "sand.json").write_text(json.dumps(_part("sand", 31.0, bed_model=None)))
+    assert main(["validate-bed", "--material", "sand", "--only", "repose_angle", "--out", str(out)]) == 2
+    assert measured == ["soybean"] and "--force" in capsys.readouterr().err
     (folder / "soybean.json").write_text(json.dumps(_part("soybean", 24.0, bed_model=testbed.BED_MODEL - 1)))
     assert main(["validate-bed", "--material", "cat_litter", "--out", str(out), "--quiet"]) == 0
     text = out.read_text()

@@ -228,7 +228,7 @@ def score_stream(
     if len(f) < 2 * p:
         raise InvalidInputError(
             f"the stream has {len(f)} samples, fewer than two patterns of {p} samples "
-            f"({pattern_loops} loops of T = {period_samples:.1f}); probe longer or use fewer loops"
+            f"({pattern_loops} loops of T = {period_samples:.1f}); probe longer"
         )
     det = _grains.ProximityDetector(
         threshold=1e12,
@@ -860,13 +860,14 @@ class Calibration:
         lo, hi = PLAUSIBLE["threshold"]
         if not (math.isfinite(self.threshold) and lo <= self.threshold <= hi):
             bad.append(f"threshold z̄ {self.threshold} is not in [{lo:g}, {hi:g}]")
-        if not (math.isfinite(self.pattern_loops) and self.pattern_loops > 0):
-            bad.append(f"pattern_loops {self.pattern_loops} is not > 0")
+        if not (math.isfinite(self.pattern_loops) and self.pattern_loops >= PLAUSIBLE["window_periods"]):
+            bad.append(f"pattern_loops {self.pattern_loops} is not >= {PLAUSIBLE['window_periods']:g}")
         min_window = PLAUSIBLE["window_periods"] * self.period_samples - 0.5  # M is rounded to a sample
         if not (math.isfinite(min_window) and min_window <= self.window <= _MAX_WINDOW):
             bad.append(
                 f"window {self.window} is not between {PLAUSIBLE['window_periods']:g} period(s) "
-                f"({PLAUSIBLE['window_periods'] * self.period_samples:.1f} samples) and {_MAX_WINDOW}"
+                f"({PLAUSIBLE['window_periods'] * self.period_samples:.1f} samples) and {_MAX_WINDOW} "
+                f"(calibrate again with pattern_loops >= {PLAUSIBLE['window_periods']:g})"
             )
         if not (1 <= self.horizon <= self.window):
             bad.append(f"horizon {self.horizon} is not in [1, window {self.window}]")

@@ -367,7 +367,13 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                 if model == BED_MODEL:
                     print(f"{m}: measured already ({part}); --force measures it again")
                     continue
-                print(f"{m}: measured on bed model {model}, not this one ({BED_MODEL}): measuring again")
+                was = "an earlier bed model (not recorded)" if model is None else f"bed model {model}"
+                if args.only:  # the part would keep only these checks: the others would be lost
+                    raise grains.InvalidInputError(
+                        f"{m} was measured on {was}, not this one ({BED_MODEL}): measure all its checks "
+                        "again (without --only), or add --force to keep only the checks named"
+                    )
+                print(f"{m}: measured on {was}, not this one ({BED_MODEL}): measuring again")
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
             checks = V.run(m, profile, only=args.only.split(",") if args.only else None, log=say)
             doc = {
@@ -630,7 +636,8 @@ def _parser() -> argparse.ArgumentParser:
         help="measure the test bed against granular physics and write docs/testbed-validation.md",
         description="Runs the bed's validation checks (angle of repose, packing, drag, convergence, wedge, "
         "fluctuation, force near a cylinder) per material, stores each material's figures in a JSON file "
-        "beside the page (a material measured already is skipped: the run is resumable) and writes the page.",
+        "beside the page (a material measured already on this bed model is skipped: the run is resumable; one "
+        "measured on another model is measured again) and writes the page.",
     )
     vb.add_argument("--material", action="append", help="a preset (repeatable; default all four)")
     vb.add_argument("--out", default="docs/testbed-validation.md", help="the page (default docs/testbed-validation.md)")

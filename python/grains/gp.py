@@ -43,7 +43,8 @@ class GaussianProcess:
     bounds the wall time of one tuned :meth:`fit` (default 60 s; None for none): over it the
     fit stops and raises :class:`grains.NumericalError`, so no call can hold a script for
     hours. (The spectral engine fits a detector's window in milliseconds; a dense tuned fit of
-    2000 points can take a minute.) Ctrl-C interrupts a tuned fit with ``KeyboardInterrupt``.
+    2000 points can take a minute.) Ctrl-C interrupts a tuned fit with ``KeyboardInterrupt``
+    when :meth:`fit` runs in the main thread (Python delivers signals there only).
     A detector uses its own ``refit_budget_s`` instead.
 
     Fitted attributes: ``theta_`` (log of [variance, length_scale, periodicity, noise_level],

@@ -34,7 +34,9 @@ PROBE_DEPTH_M = 0.04
 PATH_OVERSHOOT_M = 0.01
 #: The sample rate of results stored before they recorded theirs (every one was at 62.5 Hz).
 _STORED_SAMPLE_RATE_HZ = 62.5
-#: The distances d of the detection curve and the ROC: P(stopped at a gap of at least d), m.
+#: The distances d of the detection curve (P(stopped at a gap of at least d)) and of the ROC
+#: (z before the gap first fell below d: on a spiral the gap swings by a loop's diameter, so
+#: this is the stricter of the two), m.
 DETECTION_DISTANCES_M = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
 #: The levels of z at which a control run's crossings are counted (:attr:`TrialResult.z_upcrossings`):
 #: 1.0, 1.1, ..., 15.0.

@@ -85,13 +85,18 @@ def _job(spec_json: dict[str, Any], calibration_toml: str, log_dir: str | None =
 
 
 def _stored_result(path: Path) -> TrialResult | None:
-    """The result stored at ``path``, or None (missing, damaged, or of an older layout)."""
+    """The result stored at ``path``, or None (missing, damaged, or of an older layout: one
+    stored before results recorded what the ROC and the operating curve read, which is run
+    again rather than left out of them)."""
     if not path.exists():
         return None
     try:
-        return TrialResult.from_json(json.loads(path.read_text()))
+        r = TrialResult.from_json(json.loads(path.read_text()))
     except (OSError, ValueError):  # InvalidInputError is a ValueError
         return None
+    if (r.z_upcrossings if r.empty else r.gap_first_below) is None:
+        return None
+    return r
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[cf.Executor, Callable[[], None]]:

@@ -573,6 +573,12 @@ def _path_key(spec: TrialSpec) -> tuple[Any, ...]:
     )
 
 
+def _control_key(spec: TrialSpec) -> tuple[Any, ...] | None:
+    """The key of the trial a control belongs to; None for a plain empty run (not sham-buried:
+    its bed differs from the trial's by more than the object)."""
+    return _path_key(spec) if spec.sham else None
+
+
 def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
     """P(a positive score > a negative one), ties one half (the Mann–Whitney U over n m)."""
     p, n = np.asarray(pos, dtype=float)[:, None], np.asarray(neg, dtype=float)[None, :]
@@ -592,26 +598,32 @@ def roc_by_distance(
     Each object trial is paired with its control (the same packing, cylinder position and
     path, dug and refilled without the object). Both are scored by their largest z before the
     sample where the object run's gap first fell below d, so the two stretches are the same
-    samples of the same path. The AUC is P(an object score > a control score) over all of
-    them (ties one half: the Mann–Whitney statistic), with a 95 % bootstrap interval that
-    resamples whole packings; the ROC gives, at each z̄ of :data:`ROC_LEVELS`, the share of
-    object scores at or above z̄ (stopped before d) and of control scores (a false stop over the
-    same stretch). Trials without their control, or stored before the gaps were recorded, are
-    left out."""
+    samples of the same path. (On a spiral the gap swings by a loop's diameter, so "before the
+    gap first fell below d" is stricter than the detection curve's "stopped at a gap of at
+    least d".) The AUC is P(an object score > a control score) over all trial scores against
+    all control scores (unpaired; ties one half: the Mann–Whitney statistic), with a 95 %
+    bootstrap interval that resamples whole packings; ``paired`` is the share of pairs in
+    which the trial scores above its own control (ties one half), with a Clopper–Pearson
+    interval on the wins. The ROC gives, at each z̄ of :data:`ROC_LEVELS`, the share of object
+    scores at or above z̄ (stopped before d) and of control scores (a false stop over the same
+    stretch). ``left_out`` counts the trials without a sham-buried control or stored before
+    the gaps were recorded."""
     distances = [float(d) for d in distances_m]
     unknown = [d for d in distances if d not in DETECTION_DISTANCES_M]
     if unknown:
         raise InvalidInputError(f"distances {unknown} are not among the recorded ones {DETECTION_DISTANCES_M}")
     out: dict[str, list[dict[str, Any]]] = {}
     for m, rs in _grains_at_mv_star(results).items():
-        controls = {_path_key(r.spec): r for r in rs if r.empty}
+        controls = {_control_key(r.spec): r for r in rs if r.empty and _control_key(r.spec) is not None}
+        objs = [r for r in rs if not r.empty]
         pairs = [
             (r, controls[_path_key(r.spec)])
-            for r in rs
-            if not r.empty and r.gap_first_below is not None and _path_key(r.spec) in controls
+            for r in objs
+            if r.gap_first_below is not None and _path_key(r.spec) in controls
         ]
         if not pairs:
             continue
+        left_out = len(objs) - len(pairs)
         rows = []
         for d in distances:
             k = DETECTION_DISTANCES_M.index(d)
@@ -638,8 +650,21 @@ def roc_by_distance(
                     boot.append(_auc(np.array([p for p, _ in pick]), np.array([c for _, c in pick])))
                 auc[1], auc[2] = (float(v) for v in np.percentile(boot, [2.5, 97.5]))
             roc = [[u, float(np.mean(pos >= u)), float(np.mean(neg >= u))] for u in ROC_LEVELS]
-            rows.append({"d_m": d, "pairs": len(scored), "packings": len(by_packing), "auc": auc, "roc": roc})
-        out[m] = rows
+            wins = float(np.sum(pos > neg) + 0.5 * np.sum(pos == neg))
+            paired = stats.clopper_pearson(int(round(wins)), len(scored))
+            rows.append(
+                {
+                    "d_m": d,
+                    "pairs": len(scored),
+                    "packings": len(by_packing),
+                    "left_out": left_out,
+                    "auc": auc,
+                    "paired": [wins / len(scored), paired.low, paired.high],
+                    "roc": roc,
+                }
+            )
+        if rows:
+            out[m] = rows
     return out
 
 
@@ -650,15 +675,16 @@ def operating_curve(results: Iterable[TrialResult]) -> dict[str, dict[str, Any]]
     At each z̄ of :data:`Z_LEVELS`: the false alarms per hour of the controls (their alarm
     episodes at that z̄ over their scored probing, Garwood's 95 % interval), the share of
     object trials that stopped before contact (Clopper–Pearson) and their median ζ, from the
-    same runs (:func:`outcome_at`). ``calibrated`` is the calibration's own z̄ and, on these
-    packings, what it gave. Controls stored before their crossings were recorded leave the
-    rate out (None)."""
+    same runs (:func:`outcome_at`). ``calibrated`` is the calibration's own z̄ and what it gave
+    on the same runs. ``controls_left_out`` counts the controls stored before their crossings
+    were recorded (they are not in the rate)."""
     out: dict[str, dict[str, Any]] = {}
     for m, rs in _grains_at_mv_star(results).items():
         objs = [r for r in rs if not r.empty]
         ctls = [r for r in rs if r.empty and r.z_upcrossings is not None]
         if not objs or not ctls:
             continue
+        left_out = sum(1 for r in rs if r.empty) - len(ctls)
         hours = sum(r.scored_s for r in ctls) / 3600
         rows = []
         for k, u in enumerate(Z_LEVELS):
@@ -676,10 +702,11 @@ def operating_curve(results: Iterable[TrialResult]) -> dict[str, dict[str, Any]]
                     "zeta_median_m": float(np.median(zeta)) if zeta else None,
                 }
             )
-        g = summarize(rs).get(m)
+        g = summarize(objs + ctls).get(m)  # the same runs as the curve
         out[m] = {
             "trials": len(objs),
             "controls": len(ctls),
+            "controls_left_out": left_out,
             "control_hours": hours,
             "curve": rows,
             "calibrated": None
@@ -695,11 +722,11 @@ def operating_curve(results: Iterable[TrialResult]) -> dict[str, dict[str, Any]]
 
 def roc_markdown(doc: dict[str, Any]) -> str:
     """The AUC against d (:func:`roc_by_distance`) as a Markdown table."""
-    roc = doc.get("roc")
+    roc = {m: rows for m, rows in (doc.get("roc") or {}).items() if rows}
     if not roc:
-        return "(not in this summary: its trials were run before the gaps and crossings were recorded)"
-    ds = [row["d_m"] for row in next(iter(roc.values()))]
-    head = "| material (pairs) | " + " | ".join(f"d = {100 * d:g} cm" for d in ds) + " |"
+        return "(none in this summary: no trial with a sham-buried control and its gaps recorded)"
+    ds = sorted({row["d_m"] for rows in roc.values() for row in rows})
+    head = "| material | " + " | ".join(f"d = {100 * d:g} cm" for d in ds) + " |"
     lines = [head, "|---" * (len(ds) + 1) + "|"]
     for m, rows in roc.items():
         by_d = {r["d_m"]: r for r in rows}
@@ -709,9 +736,13 @@ def roc_markdown(doc: dict[str, Any]) -> str:
             if r is None:
                 cells.append("–")
                 continue
-            a = r["auc"]
-            cells.append(f"{a[0]:.2f}" + ("" if a[1] is None else f" ({a[1]:.2f}–{a[2]:.2f})"))
-        lines.append(f"| {m} ({rows[0]['pairs']}) | " + " | ".join(cells) + " |")
+            a, w = r["auc"], r["paired"]
+            cells.append(
+                f"{a[0]:.2f}"
+                + ("" if a[1] is None else f" ({a[1]:.2f}–{a[2]:.2f})")
+                + f"; paired {100 * w[0]:.0f} % of {r['pairs']}"
+            )
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -720,7 +751,7 @@ def operating_markdown(doc: dict[str, Any], levels: Sequence[float] = OPERATING_
     each material's calibrated z̄."""
     oc = doc.get("operating_curve")
     if not oc:
-        return "(not in this summary: its trials were run before the gaps and crossings were recorded)"
+        return "(none in this summary: no controls with their crossings recorded)"
     lines = [
         "| material | z̄ | false alarms per hour (95 % CI) | stopped before contact (95 % CI) | median ζ |",
         "|---|---|---|---|---|",

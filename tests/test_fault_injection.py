@@ -229,7 +229,9 @@ def test_an_optional_hmac_signature_catches_what_the_checksum_cannot(tmp_path):
     with pytest.raises(CalibrationError, match="does not verify"):
         Calibration.load(p, key=other)
     # the attacker's edit: z̄ changed, checksum recomputed, the old signature kept
-    forged = _forged_calibration(tmp_path / "forged.toml", calibration__threshold=40.0)
+    # (a rate rule's file also names z̄ as its fit's upper bound: the attacker edits both)
+    both = {"threshold__z_interval_high": 40.0} if "threshold" in SAND._content() else {}
+    forged = _forged_calibration(tmp_path / "forged.toml", calibration__threshold=40.0, **both)
     signature = next(ln for ln in p.read_text().splitlines() if ln.startswith("signature"))
     text = forged.read_text().replace("\n\n[calibration]", f"\n{signature}\n\n[calibration]", 1)
     forged.write_text(text)

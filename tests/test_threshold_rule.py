@@ -213,3 +213,23 @@ def test_the_sweep_says_when_mv_star_is_noise():
     # measured: 1.046 ± 0.046 against 2.62 ± 0.26 (0.4), p = 0.001
     vs = selection_test([r for r in rows if r.speed_fraction in (0.4, 0.5)])
     assert vs is not None and vs["best"] == 0.5 and vs["resolved"]
+
+
+def test_a_tail_heavier_than_gumbels_is_reported():
+    """When the GEV's shape is heavier than Gumbel's and the likelihood-ratio test rejects
+    shape 0, the fit says the stated rate may be optimistic (reported, not refused: on Gaussian
+    streams the test also rejects in a few per cent of calibrations)."""
+    from grains import threshold as th
+
+    rng = np.random.default_rng(3)
+    # z with a power-law tail: like the sand calibration's (c ≈ -0.2), and Gumbel passes KS
+    heavy = [rng.standard_t(10, 2500) for _ in range(6)]
+    fit = th.block_maxima(heavy, 1.0, block_samples=125)
+    assert fit.fit_params["gev_shape_c"] < 0 and fit.fit_params["shape_lr_pvalue"] < th.SHAPE_ALPHA
+    note = fit.tail_warning()
+    assert note is not None and "gev_block_maxima" in note and "optimistic" in note
+    # a file's keys carry a fit_ prefix: the same sentence from them
+    assert th.tail_warning({f"fit_{k}": v for k, v in fit.fit_params.items()}) == note
+    assert th.tail_warning({"gev_shape_c": 0.1, "shape_lr_pvalue": 1e-6}) is None  # lighter: conservative
+    assert th.tail_warning({"gev_shape_c": -0.3, "shape_lr_pvalue": 0.2}) is None  # not rejected
+    assert th.tail_warning({"loc": 1.0}) is None  # a GEV or POT fit: nothing to say

@@ -618,6 +618,9 @@ class Calibration:
             record["packings"] = packings
         new = dataclasses.replace(self, threshold=float(fit.z_threshold), threshold_rule=rule, threshold_fit=record)
         new._validate("the new threshold")
+        note = fit.tail_warning()
+        if note is not None:
+            warnings.warn(f"calibration of {self.material}: {note}", CalibrationWarning, stacklevel=2)
         return new, fit
 
     # -- use ----------------------------------------------------------------------------------
@@ -1070,6 +1073,11 @@ class CalibrationReport:
                 f"from {fit['n_packings']} empty packings, {60 * fit['probing_hours']:.1f} min of armed probing, "
                 f"KS p = {fit.get('gof_pvalue', nan):.2g}"
             )
+            from grains.threshold import tail_warning
+
+            note = tail_warning(fit)
+            if note is not None:
+                lines.append(f"warning: {note}")
         return "\n".join(lines)
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:

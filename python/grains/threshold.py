@@ -52,10 +52,12 @@ __all__ = [
     "ThresholdFitError",
     "InsufficientDataError",
     "PoorFitError",
+    "SHAPE_ALPHA",
     "ThresholdFit",
     "block_maxima",
     "peaks_over_threshold",
     "paper_max",
+    "tail_warning",
     "alarm_episodes",
     "gaussian_ar1",
 ]
@@ -154,6 +156,12 @@ class ThresholdFit:
     sample_rate_hz: float = 62.5
     n_bootstrap: int = 0
     domain: str = "z"
+
+    def tail_warning(self) -> str | None:
+        """A sentence when the Gumbel law's tail looks too light for these maxima (the GEV's
+        shape is heavier, scipy's ``c < 0``, and the likelihood-ratio test rejects shape 0 at
+        :data:`SHAPE_ALPHA`), so the stated rate may be optimistic; None otherwise."""
+        return tail_warning(self.fit_params)
 
     def as_dict(self) -> dict[str, Any]:
         """The fields as plain Python values (for a calibration file)."""
@@ -336,9 +344,10 @@ def block_maxima(
         gev = _st.genextreme.fit(y)
         lr = 2 * float(np.sum(_st.genextreme.logpdf(y, *gev)) - np.sum(_st.gumbel_r.logpdf(y, *params)))
         extra = {"gev_shape_c": float(gev[0]), "shape_lr_pvalue": float(_st.chi2.sf(max(lr, 0.0), 1))}
-        # Reported, not a refusal: on Gaussian null streams (5 x 300 s) it rejects shape 0 in
-        # about 5 % of calibrations at the 1 % level (the tail of y is exponential only in the
-        # limit), while the Gumbel level still delivers 0.5-2 alarms an hour in all of them.
+        # Reported (ThresholdFit.tail_warning), not a refusal: on Gaussian null streams
+        # (5 x 300 s) it rejects shape 0 in about 5 % of calibrations at the 1 % level (the tail
+        # of y is exponential only in the limit), while the Gumbel level still delivers 0.5-2
+        # alarms an hour in all of them.
     rng = _rng(seed)
     boot = np.full(int(n_bootstrap), np.nan)
     k = len(zs)
@@ -368,6 +377,25 @@ def block_maxima(
         sample_rate_hz=fs,
         n_bootstrap=nb,
         domain=domain,
+    )
+
+
+#: The level of the likelihood-ratio test of Gumbel's shape 0 against the GEV below which a
+#: heavier fitted tail is reported (:func:`tail_warning`).
+SHAPE_ALPHA = 0.01
+
+
+def tail_warning(fit_params: dict[str, float]) -> str | None:
+    """What :meth:`ThresholdFit.tail_warning` says, from a fit's parameters (a Gumbel fit's
+    ``gev_shape_c`` and ``shape_lr_pvalue``; the keys a calibration file stores with ``fit_``)."""
+    c = fit_params.get("gev_shape_c", fit_params.get("fit_gev_shape_c"))
+    p = fit_params.get("shape_lr_pvalue", fit_params.get("fit_shape_lr_pvalue"))
+    if c is None or p is None or not (c < 0 and p < SHAPE_ALPHA):
+        return None
+    return (
+        f"the block maxima's tail is heavier than Gumbel's (GEV shape c = {c:.2f}, likelihood-ratio "
+        f"p = {p:.2g} < {SHAPE_ALPHA}): the stated false-alarm rate may be optimistic; probe more "
+        "empty packings, or use the GEV (threshold rule gev_block_maxima), whose z̄ is higher"
     )
 
 

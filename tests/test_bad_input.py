@@ -86,9 +86,13 @@ def test_a_gp_fit_has_a_time_budget():
 
 
 _INTERRUPTED_FIT = """
-import os, sys, time
+import os, signal, sys, time
 import numpy as np
 import grains
+
+# Ctrl-C raises KeyboardInterrupt here even when the parent ignores SIGINT (a test worker
+# does, and a child inherits that)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 def threads():
     return len(os.listdir("/proc/self/task"))

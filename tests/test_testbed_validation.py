@@ -115,6 +115,14 @@ def test_the_page_names_the_bed_model_and_a_part_of_another_is_measured_again(tm
     assert f"Measured on bed model {testbed.BED_MODEL}, this one." in text
     old = testbed.BED_MODEL - 1
     assert f"**Measured on bed model {old}, not this one ({testbed.BED_MODEL}): out of date.**" in text
+    # --render writes the page from the parts and measures nothing, whatever their model
+    (folder / "soybean.json").write_text(json.dumps(_part("soybean", 26.0, bed_model=None)))
+    assert main(["validate-bed", "--check", "--out", str(out)]) == 2
+    before = list(measured)
+    assert main(["validate-bed", "--render", "--out", str(out), "--quiet"]) == 0
+    assert main(["validate-bed", "--check", "--out", str(out)]) == 0 and measured == before
+    assert "| angle of repose | 26.0° |" in out.read_text()
+    assert main(["validate-bed", "--render", "--check", "--out", str(out)]) == 2
     assert "| 6 mm | earlier (out of date) | 1 |" in text  # a grain-size run without a model
 
 

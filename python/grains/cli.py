@@ -340,7 +340,9 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
         if m not in MATERIALS:
             raise grains.InvalidInputError(f"unknown material {m!r}; choose from {', '.join(MATERIALS)}")
     sizes_file = folder / "grain_size.json"
-    if args.grain_size and not args.check:
+    if args.check and args.render:
+        raise grains.InvalidInputError("--check and --render exclude each other")
+    if args.grain_size and not (args.check or args.render):
         folder.mkdir(parents=True, exist_ok=True)
         runs = json.loads(sizes_file.read_text(encoding="utf-8")) if sizes_file.exists() else []
         for size_mm in args.grain_size:
@@ -355,7 +357,7 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                     print(f"grain size {size_mm:g} mm, packing {seed}: {runs[-1]}", file=sys.stderr, flush=True)
                 sizes_file.write_text(json.dumps(runs, indent=1) + "\n", encoding="utf-8")
         materials = []
-    if not args.check:
+    if not (args.check or args.render):
         folder.mkdir(parents=True, exist_ok=True)
         for m in materials:
             part = folder / f"{m}.json"
@@ -645,6 +647,9 @@ def _parser() -> argparse.ArgumentParser:
     vb.add_argument("--only", help="comma-separated check names (default all)")
     vb.add_argument("--force", action="store_true", help="measure materials measured already again")
     vb.add_argument("--check", action="store_true", help="only check that the page matches its JSON files")
+    vb.add_argument(
+        "--render", action="store_true", help="only write the page from its JSON files (nothing is measured)"
+    )
     vb.add_argument(
         "--grain-size",
         type=float,

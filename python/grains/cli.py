@@ -369,7 +369,7 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                 if model == BED_MODEL:
                     print(f"{m}: measured already ({part}); --force measures it again")
                     continue
-                was = "an earlier bed model (not recorded)" if model is None else f"bed model {model}"
+                was = V.model_name(model)
                 if args.only:  # the part would keep only these checks: the others would be lost
                     raise grains.InvalidInputError(
                         f"{m} was measured on {was}, not this one ({BED_MODEL}): measure all its checks "

@@ -690,15 +690,15 @@ def operating_curve(results: Iterable[TrialResult]) -> dict[str, dict[str, Any]]
         for k, u in enumerate(Z_LEVELS):
             episodes = sum(r.z_upcrossings[k] if k < len(r.z_upcrossings) else 0 for r in ctls)  # type: ignore[index]
             outcomes = [outcome_at(r, u) for r in objs]
+            # a ζ is a stop before contact (the records end there)
             zeta = [o.sensing_range_m for o in outcomes if o.sensing_range_m is not None]
-            stopped = sum(1 for o in outcomes if o.sensing_range_m is not None and not o.collided)
             rows.append(
                 {
                     "z": u,
                     "false_alarms_per_hour": (
                         _interval(stats.poisson_rate_interval(episodes, hours)) if hours > 0 else None
                     ),
-                    "stopped": _interval(stats.clopper_pearson(stopped, len(objs))),
+                    "stopped": _interval(stats.clopper_pearson(len(zeta), len(objs))),
                     "zeta_median_m": float(np.median(zeta)) if zeta else None,
                 }
             )

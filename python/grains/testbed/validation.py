@@ -592,13 +592,16 @@ def _band_text(c: Check) -> str:
     return c.band.text("°" if c.unit == "°" else "")
 
 
+def model_name(model: int | None) -> str:
+    """The bed model figures were measured on, in words (None: stored before it was recorded)."""
+    return "an earlier bed model (not recorded)" if model is None else f"bed model {model}"
+
+
 def _model_line(model: int | None) -> str:
     """Which bed a material's figures were measured on, and whether it is this one."""
     if model == BED_MODEL:
         return f"Measured on bed model {model}, this one."
-    if model is None:
-        return f"**Measured on an earlier bed model (not recorded), not this one ({BED_MODEL}): out of date.**"
-    return f"**Measured on bed model {model}, not this one ({BED_MODEL}): out of date.**"
+    return f"**Measured on {model_name(model)}, not this one ({BED_MODEL}): out of date.**"
 
 
 def render_markdown(

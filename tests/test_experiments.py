@@ -163,6 +163,17 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
         del older[key]
         p.write_text(json.dumps(older))
         assert _stored_result(p) is None
+    # and one counted on another grid of detection distances or z levels: it would be misread
+    for name, key in (("a-object", "detection_distances_m"), ("a-empty", "z_levels")):
+        r = next(x for x in res if x.trial == name)
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps(r.to_json()))
+        assert _stored_result(p) is not None
+        other = json.loads(p.read_text())
+        assert len(other[key]) > 1
+        other[key] = [v * 2 for v in other[key]]
+        p.write_text(json.dumps(other))
+        assert _stored_result(p) is None
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
     assert g["false_alarms"] == 1 and g["collisions"] == 0  # the object run stops in time
@@ -515,4 +526,11 @@ def test_roc_and_operating_curve_from_paired_results():
     # results stored before the new fields: no ROC and no curve, said so on the page
     old = [dataclasses.replace(r, gap_first_below=None, z_upcrossings=None) for r in rs]
     assert roc_by_distance(old) == {} and operating_curve(old) == {}
+    # results counted on other grids are left out too, and counted as left out
+    regrid = [dataclasses.replace(r, detection_distances_m=(0.001,) * len(DETECTION_DISTANCES_M)) for r in rs]
+    assert roc_by_distance(regrid) == {}
+    relevel = [dataclasses.replace(r, z_levels=Z_LEVELS[:-1] + (99.0,)) for r in rs]
+    assert operating_curve(relevel) == {}
+    half = [r if r.empty or r.spec.seed % 2 else dataclasses.replace(r, detection_distances_m=(0.001,) * 7) for r in rs]
+    assert roc_by_distance(half)["sand"][0]["left_out"] > roc_by_distance(rs)["sand"][0]["left_out"]
     assert "none in this summary" in roc_markdown({"roc": {}}) and "none in this summary" in operating_markdown({})

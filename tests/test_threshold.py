@@ -52,15 +52,16 @@ def held_out_rate():
 
     def rate(z: float) -> float:
         assert z > 2.5
-        # an up-crossing of z is a step with lo <= z < hi: count(lo <= z) - count(hi <= z)
-        n = np.searchsorted(los, z, side="right") - np.searchsorted(his, z, side="right")
+        # an up-crossing of z (the detector stops at z >= z̄) is a step with lo < z <= hi:
+        # count(lo < z) - count(hi < z)
+        n = np.searchsorted(los, z, side="left") - np.searchsorted(his, z, side="left")
         return float(n) / HELD_OUT_HOURS
 
     # the counting agrees with alarm_episodes on a piece of the stream
     piece = x[: int(3600 * FS)]
     lo1, hi1 = piece[:-1], piece[1:]
     z0 = 3.5
-    assert alarm_episodes(piece, z0) == int(np.count_nonzero((lo1 <= z0) & (hi1 > z0))) + int(piece[0] > z0)
+    assert alarm_episodes(piece, z0) == int(np.count_nonzero((lo1 < z0) & (hi1 >= z0))) + int(piece[0] >= z0)
     return rate
 
 
@@ -76,6 +77,8 @@ def test_alarm_episodes_and_declustering_by_hand():
     assert alarm_episodes(z, 2.0) == 3
     assert alarm_episodes(np.array([3.0, 0.0, 3.0]), 2.0) == 2  # a stream starting above counts
     assert alarm_episodes([], 1.0) == 0
+    # the detector's rule: a sample exactly at the threshold stops it, so it is an alarm
+    assert alarm_episodes(np.array([0.0, 2.0, 0.0, 2.0]), 2.0) == 2
     from grains.threshold import _cluster_peaks
 
     # an episode ends after r samples at or below u: with r = 3 the exceedances at 1, 2 and 5

@@ -583,10 +583,10 @@ def paper_max(streams: Sequence[Sequence[float] | np.ndarray], *, sample_rate_hz
 
 
 def alarm_episodes(z: Sequence[float] | np.ndarray, threshold: float) -> int:
-    """The number of alarm episodes in a z stream: up-crossings of ``threshold`` (a stream that
-    starts above it counts one). A detector stops at the first; on a stream that runs on, each
-    separate crossing is a separate false alarm."""
-    a = np.asarray(z, dtype=np.float64).ravel() > float(threshold)
+    """The number of alarm episodes in a z stream: runs of samples at or above ``threshold``, the
+    detector's stopping rule (a stream that starts at or above it counts one). A detector stops
+    at the first; on a stream that runs on, each separate crossing is a separate false alarm."""
+    a = np.asarray(z, dtype=np.float64).ravel() >= float(threshold)
     if a.size == 0:
         return 0
     return int(a[0]) + int(np.count_nonzero(a[1:] & ~a[:-1]))

@@ -150,11 +150,13 @@ class TrialResult:
     crossing explains. Times in s, lengths in m, forces in N.
 
     For the ROC and the operating curve (recorded since they were added; None in older
-    results): ``gap_first_below`` (object runs) is, for each d of
-    :data:`DETECTION_DISTANCES_M`, the first sample where the gap fell below d (None: never
-    before contact); ``z_upcrossings`` (control runs) is, for each level of :data:`Z_LEVELS`,
-    how many separate times z went to it or above before the run's end (its alarm episodes at
-    that z̄), the trailing zeros left out.
+    results): ``gap_first_below`` (object runs) is, for each d of ``detection_distances_m``,
+    the first sample where the gap fell below d (None: never before contact);
+    ``z_upcrossings`` (control runs) is, for each level of ``z_levels``, how many separate times
+    z went to it or above before the run's end (its alarm episodes at that z̄), the trailing
+    zeros left out. The two grids are stored with the result (this version's
+    :data:`DETECTION_DISTANCES_M` and :data:`Z_LEVELS`), each beside its counts; a study re-runs
+    a result counted on other grids.
     """
 
     trial: str
@@ -185,13 +187,24 @@ class TrialResult:
     figure: str | None = None
     gap_first_below: tuple[int | None, ...] | None = None
     z_upcrossings: tuple[int, ...] | None = None
+    detection_distances_m: tuple[float, ...] = DETECTION_DISTANCES_M
+    z_levels: tuple[float, ...] = Z_LEVELS
 
     def __post_init__(self) -> None:
         g, u = self.gap_first_below, self.z_upcrossings
-        if g is not None and len(g) != len(DETECTION_DISTANCES_M):
-            raise InvalidInputError(f"gap_first_below has {len(g)} entries, not {len(DETECTION_DISTANCES_M)}")
-        if u is not None and len(u) > len(Z_LEVELS):
-            raise InvalidInputError(f"z_upcrossings has {len(u)} entries, more than {len(Z_LEVELS)}")
+        if g is not None and len(g) != len(self.detection_distances_m):
+            raise InvalidInputError(
+                f"gap_first_below has {len(g)} entries, "
+                f"not one per detection distance ({len(self.detection_distances_m)})"
+            )
+        if u is not None and len(u) > len(self.z_levels):
+            raise InvalidInputError(f"z_upcrossings has {len(u)} entries, more than the {len(self.z_levels)} z levels")
+
+    @property
+    def current_grids(self) -> bool:
+        """Whether the result was counted on this version's :data:`DETECTION_DISTANCES_M` and
+        :data:`Z_LEVELS` (the summaries read ``gap_first_below`` and ``z_upcrossings`` on them)."""
+        return self.detection_distances_m == DETECTION_DISTANCES_M and self.z_levels == Z_LEVELS
 
     @property
     def empty(self) -> bool:
@@ -219,6 +232,10 @@ class TrialResult:
         for k in ("log", "figure", "gap_first_below", "z_upcrossings"):
             if d[k] is None:
                 del d[k]
+        # each grid only with the counts read on it
+        for counts, grid in (("gap_first_below", "detection_distances_m"), ("z_upcrossings", "z_levels")):
+            if counts not in d:
+                del d[grid]
         return json.loads(json.dumps(d))
 
     @classmethod
@@ -236,6 +253,10 @@ class TrialResult:
                 kw["gap_first_below"] = tuple(None if i is None else int(i) for i in kw["gap_first_below"])
             if kw.get("z_upcrossings") is not None:
                 kw["z_upcrossings"] = tuple(int(c) for c in kw["z_upcrossings"])
+            # Results stored before the grids were: counted on the grids they came in with.
+            for k in ("detection_distances_m", "z_levels"):
+                if k in kw:
+                    kw[k] = tuple(float(v) for v in kw[k])
             names = {f.name for f in dataclasses.fields(cls)}
             return cls(**{k: v for k, v in kw.items() if k in names})
         except (KeyError, TypeError, ValueError) as e:

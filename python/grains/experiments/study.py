@@ -86,15 +86,16 @@ def _job(spec_json: dict[str, Any], calibration_toml: str, log_dir: str | None =
 
 def _stored_result(path: Path) -> TrialResult | None:
     """The result stored at ``path``, or None (missing, damaged, or of an older layout: one
-    stored before results recorded what the ROC and the operating curve read, which is run
-    again rather than left out of them)."""
+    stored before results recorded what the ROC and the operating curve read, or counted on
+    other detection distances or z levels, which is run again rather than left out of them or
+    misread)."""
     if not path.exists():
         return None
     try:
         r = TrialResult.from_json(json.loads(path.read_text()))
     except (OSError, ValueError):  # InvalidInputError is a ValueError
         return None
-    if (r.z_upcrossings if r.empty else r.gap_first_below) is None:
+    if (r.z_upcrossings if r.empty else r.gap_first_below) is None or not r.current_grids:
         return None
     return r
 

@@ -606,8 +606,8 @@ def roc_by_distance(
     which the trial scores above its own control (ties one half), with a Clopper–Pearson
     interval on the wins. The ROC gives, at each z̄ of :data:`ROC_LEVELS`, the share of object
     scores at or above z̄ (stopped before d) and of control scores (a false stop over the same
-    stretch). ``left_out`` counts the trials without a sham-buried control or stored before
-    the gaps were recorded."""
+    stretch). ``left_out`` counts the trials without a sham-buried control, stored before the
+    gaps were recorded, or recorded on other detection distances."""
     distances = [float(d) for d in distances_m]
     unknown = [d for d in distances if d not in DETECTION_DISTANCES_M]
     if unknown:
@@ -619,7 +619,7 @@ def roc_by_distance(
         pairs = [
             (r, controls[_path_key(r.spec)])
             for r in objs
-            if r.gap_first_below is not None and _path_key(r.spec) in controls
+            if r.gap_first_below is not None and r.current_grids and _path_key(r.spec) in controls
         ]
         if not pairs:
             continue
@@ -677,11 +677,11 @@ def operating_curve(results: Iterable[TrialResult]) -> dict[str, dict[str, Any]]
     object trials that stopped before contact (Clopper–Pearson) and their median ζ, from the
     same runs (:func:`outcome_at`). ``calibrated`` is the calibration's own z̄ and what it gave
     on the same runs. ``controls_left_out`` counts the controls stored before their crossings
-    were recorded (they are not in the rate)."""
+    were recorded or counted on other z levels (they are not in the rate)."""
     out: dict[str, dict[str, Any]] = {}
     for m, rs in _grains_at_mv_star(results).items():
         objs = [r for r in rs if not r.empty]
-        ctls = [r for r in rs if r.empty and r.z_upcrossings is not None]
+        ctls = [r for r in rs if r.empty and r.z_upcrossings is not None and r.current_grids]
         if not objs or not ctls:
             continue
         left_out = sum(1 for r in rs if r.empty) - len(ctls)

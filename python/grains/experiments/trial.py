@@ -30,6 +30,7 @@ from grains.experiments.spec import (
 )
 from grains.probelog import is_collision, sensing_range_m
 from grains.testbed import PROBE_RADIUS_M, BuriedCylinder, GranularBed
+from grains.threshold import alarm_episodes
 
 __all__ = ["detector_for", "outcome_at", "run_trial"]
 
@@ -47,15 +48,9 @@ def detector_for(spec: TrialSpec, cal: Calibration) -> tuple[Any, float, float]:
     return det, mv, cal.threshold
 
 
-def _episodes(above: np.ndarray) -> int:
-    """How many separate runs of True ``above`` holds (alarm episodes of a stream)."""
-    a = np.asarray(above, dtype=bool)
-    return int(a[0]) + int((a[1:] & ~a[:-1]).sum()) if len(a) else 0
-
-
 def _upcrossings(z: np.ndarray) -> tuple[int, ...]:
     """Alarm episodes of ``z`` at each level of :data:`Z_LEVELS`, trailing zeros left out."""
-    counts = [_episodes(z >= u) for u in Z_LEVELS]
+    counts = [alarm_episodes(z, u) for u in Z_LEVELS]
     while counts and counts[-1] == 0:
         counts.pop()
     return tuple(counts)
@@ -183,7 +178,7 @@ def run_trial(
         stop_t_s=None if stop is None else float(log.t_s[stop]),
         contact_index=contact,
         gap_at_stop_m=None if stop is None or not np.isfinite(gap[stop]) else float(gap[stop]),
-        alarm_episodes=_episodes(zz[:end] >= threshold),
+        alarm_episodes=alarm_episodes(zz[:end], threshold),
         scored_samples=int((~np.isnan(z[:end])).sum()),
         max_z=float(zz[:end].max()) if (~np.isnan(z[:end])).any() else None,
         fixed_alarm=fixed,

@@ -43,8 +43,8 @@ SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.
 @pytest.fixture(scope="module")
 def cal() -> grains.Calibration:
     """A calibration made on the small bed itself: one speed, 4 loops, so two 2-loop patterns and
-    one scored (a toy: its z̄ of 1.36 is the largest z of 250 samples, so the detector stops at
-    the first high z after it arms). One-loop patterns are no shorter way: a GP fitted on one
+    one scored (a toy: its z̄, 3.62 on bed model 5, is the largest z of 250 samples, so the
+    detector stops at the first high z after it arms). One-loop patterns are no shorter way: a GP fitted on one
     loop of this smooth drag predicts the next with a tiny noise level, and z̄ comes out at 50."""
     bed = testbed.GranularBed(material="sand", size_m=SMALL["bed_size_m"], fill_height_m=SMALL["fill_height_m"])
     rep = calibrate(
@@ -66,12 +66,13 @@ def _spec(**kw) -> TrialSpec:
 def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(tmp_path, cal, saved_figures):
     r = run_trial(_spec(seed=1, trial_id="t1"), cal, out_dir=tmp_path, figure=True, progress=False)
     # Seeded and deterministic: this packing's run stops before contact. GRAINS arms at sample
-    # 264 (the window of 251 after a lead-in of 13) and alarms at 268, 39 samples before the
-    # probe reaches the cylinder (sample 307), with ζ = 3.89 cm; the band is ±2 mm, two samples
-    # of the probe's travel at MV 0.7.
+    # 264 (the window of 251 after a lead-in of 13) and alarms at 295, 12 samples before the
+    # probe reaches the cylinder (sample 307), with ζ = 1.58 cm (bed model 5; on model 4 it
+    # alarmed at 268 with ζ = 3.89 cm); the band is ±2 mm, two samples of the probe's travel at
+    # MV 0.7.
     assert r.stop_index is not None and not r.collided
     assert r.stop_index < r.contact_index
-    assert r.sensing_range_m == pytest.approx(0.0389, abs=0.002)
+    assert r.sensing_range_m == pytest.approx(0.0158, abs=0.002)
     assert r.sensing_range_m == pytest.approx(r.gap_at_stop_m + testbed.PROBE_RADIUS_M)
     # What is returned is what is stored, and reads back equal.
     assert TrialResult.from_json(json.loads(json.dumps(r.to_json()))) == r
@@ -131,12 +132,13 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r.empty)
     # The control has nothing to touch: the probe runs the whole planned path (442 samples)
-    # through the sham-buried packing and, in this one, raises a false alarm at sample 282, 18
-    # samples after it arms (the toy calibration's z̄ of 1.36 is the largest z of 250 samples).
+    # through the sham-buried packing and, in this one, raises no alarm: its largest z, 3.25, is
+    # below the toy calibration's z̄ of 3.62 (bed model 5; on model 4 it alarmed 18 samples after
+    # arming, above a z̄ of 1.36).
     assert empty.spec.sham and not empty.collided and empty.contact_index is None
     assert empty.samples == empty.planned_samples == 442
-    assert empty.false_alarm and empty.stop_index == 282
-    assert empty.max_z > empty.threshold
+    assert not empty.false_alarm and empty.stop_index is None
+    assert 1.0 < empty.max_z < empty.threshold
     # its crossings of each z level (for the operating curve): one or more at every level up to
     # its largest z, none above it (left out)
     up = np.asarray(empty.z_upcrossings)
@@ -176,7 +178,7 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
         assert _stored_result(p) is None
     g = summarize(res)["sand"]
     assert g["trials"] == 1 and g["empty_runs"] == 1
-    assert g["false_alarms"] == 1 and g["collisions"] == 0  # the object run stops in time
+    assert g["false_alarms"] == 0 and g["collisions"] == 0  # the object run stops in time
 
 
 @pytest.mark.slow  # dask is an optional extra (grains[cluster]); the process pool is tested above

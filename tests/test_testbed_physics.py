@@ -43,10 +43,11 @@ def test_drag_is_nearly_speed_independent(short_bed):
     fast = C.mean_drag_n(short_bed, 0.04, 0.04, 0.7 * C.V_MAX_M_S, 0.04, Y)
     rel = abs(slow - fast) / (0.5 * (slow + fast))
     print(f"\nspeed: F(MV 0.2) = {slow:.3f} N, F(MV 0.7) = {fast:.3f} N, differ by {100 * rel:.1f} %")
-    # Nearly independent (Albert et al. 1999): the validation band is 10 %; the bed of angular
-    # grains misses it (docs/testbed-validation.md: 14.5 % in sand; this short bed: 18.9 %,
-    # 1.520 N against 1.837 N). Required here: within 25 %, so a bed whose drag grows with speed
-    # as a fluid's does (rate-dependent, factor 3.5 between the two speeds) fails.
+    # Nearly independent (Albert et al. 1999): the validation band is 10 %; this short drag
+    # misses it (bed model 5: 16.8 %, 1.796 N against 2.126 N; model 4: 18.9 %). Required here:
+    # within 25 %, so a bed whose drag grows with speed as a fluid's does (rate-dependent,
+    # factor 3.5 between the two speeds), or collapses as stale stiff contacts made it (a drag
+    # of 0.17 N instead of 1.9 N: SimSettings), fails.
     assert rel < 0.25
 
 
@@ -63,15 +64,29 @@ def test_failure_wedge_reaches_the_passive_wedges_distance(short_bed):
 def test_spiral_force_period_is_the_trajectory_period(short_bed):
     # MV 0.7: T = 125 samples, so three loops fit a short test (MV 0.2, T = 439, is the slow one).
     # The period is the path's, not the depth's: 3 cm deep, the probe moves fewer grains than
-    # at 4 cm (a region of 2.5 depths), and the test takes half the time.
+    # at 4 cm (a region of 2.5 depths), and the test takes half the time. The force turns with
+    # the probe, so each component repeats with the loop; its magnitude, the detector's signal,
+    # repeats too but carries less of the pattern against the grains' fluctuation (sd/mean 0.19
+    # here): over these 2.5 loops its peak fell at 145 samples, over 5.5 at 125 (the slow test).
     traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
     period = traj.period_samples
     path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(3.0 * period)]
     log = short_bed.run_probe(path, depth_m=0.03, progress=False)
+    f = log.force_xy_n[int(0.5 * period) :]
+    lags = [C.signal_autocorrelation_peak(f[:, k], period) for k in (0, 1)]
+    print(f"\nspiral MV 0.7: autocorrelation peaks of fx, fy at {lags} samples, T = {period:.1f}")
+    for lag in lags:
+        assert abs(lag - period) <= 0.05 * period
+
+
+@pytest.mark.slow
+def test_spiral_force_magnitude_repeats_with_the_trajectory_period(short_bed):
+    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
+    period = traj.period_samples
+    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(6.0 * period)]
+    log = short_bed.run_probe(path, depth_m=0.03, progress=False)
     lag = C.autocorrelation_peak(log.force_xy_n[int(0.5 * period) :], period)
-    print(
-        f"\nspiral MV 0.7: autocorrelation peak at {lag} samples, T = {period:.1f} ({100 * (lag / period - 1):+.1f} %)"
-    )
+    print(f"\nspiral MV 0.7, 5.5 loops: |f| autocorrelation peak at {lag} samples, T = {period:.1f}")
     assert abs(lag - period) <= 0.05 * period
 
 

@@ -1,8 +1,8 @@
 //! Determinism golden: a tiny bed poured and settled with a fixed seed around a fixed cylinder,
 //! a heavy box buried in it, and a short probe run past the box with sensor noise. The hashes
 //! of every grain, every force sample and the run's counters were recorded on the bed of angular
-//! grains with soft contacts (issue 11); any change to the physics, or to the order of its
-//! floating-point operations, changes them.
+//! grains with soft contacts at 500 Hz (bed model 5); any change to the physics, or to the order
+//! of its floating-point operations, changes them.
 //!
 //! The hashes are of the exact bits, so they hold for one platform's floating point and libm
 //! (recorded on x86_64 Linux, glibc). To record them again after a deliberate change of the
@@ -93,10 +93,10 @@ fn hash_run(run: &ProbeRun) -> u64 {
 
 /// The recorded hashes: (name, value).
 const GOLDEN: [(&str, u64); 4] = [
-    ("settled bed", 0xa66e_2495_f5b2_a101),
-    ("buried bed", 0x5a2a_9ed8_ed8d_66ac),
-    ("probe samples", 0x5d38_2b6c_efed_f287),
-    ("probe run state", 0x8a5b_4956_7e75_f0b2),
+    ("settled bed", 0x8003_3145_bcc6_9cd1),
+    ("buried bed", 0x40eb_731a_bef1_06bc),
+    ("probe samples", 0x1d6f_415c_1f56_0f5a),
+    ("probe run state", 0x7351_eec0_8cab_9635),
 ];
 
 #[test]

@@ -32,7 +32,7 @@ from grains.testbed._objects import (
 __all__ = ["GranularBed", "DEFAULT_SIZE_M", "DEFAULT_FILL_HEIGHT_M", "SAMPLE_RATE_HZ", "PROBE_RADIUS_M"]
 
 _C = _grains.testbed_constants()
-#: The F/T sample rate of the bed, Hz (62.5: one 16 ms physics step of 16 substeps a sample).
+#: The F/T sample rate of the bed, Hz (62.5: two 8 ms physics steps of 32 substeps a sample).
 SAMPLE_RATE_HZ: float = _C["sample_rate_hz"]
 #: Probe radius, m (a 1 cm rod, 14 cm long).
 PROBE_RADIUS_M: float = _C["probe_diameter_m"] / 2
@@ -50,10 +50,13 @@ DEFAULT_FILL_HEIGHT_M = 0.065
 #: calibration made on another model is told apart (:meth:`grains.Calibration.for_material`
 #: warns), and a calibration's kept spirals of another model are probed again. Model 3: angular
 #: clumps, soft-regime contacts, random sequential insertion; model 4: the same beds, probed
-#: with a dynamic region of 2.5 depths ahead (1.5 depths + 2 grains before).
+#: with a dynamic region of 2.5 depths ahead (1.5 depths + 2 grains before); model 5: stiffer
+#: contacts, 500 Hz instead of 125 (0.25 ms substeps: ω·h stays 0.79), which settle new beds,
+#: and two 8 ms probing steps a sample.
 BED_MODEL = TESTBED_MODEL
 #: Version of the settled beds (the cache and the shipped files): bumped when the grain model or
-#: the settling change, not the probing. Model 4 probes the beds of model 3.
+#: the settling change, not the probing (a bed's key holds its settling settings too, so model
+#: 5's contacts gave new keys). Model 4 probes the beds of model 3.
 _CACHE_VERSION = 3
 #: The engine settings a settled bed depends on (the probing step does not change it).
 _SETTLE_KEYS = (

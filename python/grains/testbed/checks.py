@@ -15,7 +15,15 @@ from grains.testbed._bed import SAMPLE_RATE_HZ, GranularBed
 V_MAX_M_S = 0.08968
 
 
-__all__ = ["V_MAX_M_S", "autocorrelation_peak", "depth_exponent", "mean_drag_n", "straight_path", "wedge_reach_m"]
+__all__ = [
+    "V_MAX_M_S",
+    "autocorrelation_peak",
+    "depth_exponent",
+    "mean_drag_n",
+    "signal_autocorrelation_peak",
+    "straight_path",
+    "wedge_reach_m",
+]
 
 
 def straight_path(x0: float, x1: float, y: float, speed_m_s: float) -> np.ndarray:
@@ -70,16 +78,22 @@ def wedge_reach_m(
 
 
 def autocorrelation_peak(force_xy_n: np.ndarray, period: float, smooth_samples: int | None = None) -> int:
-    """Lag, in samples, of the highest autocorrelation of |f| within [0.5 T, 1.5 T].
+    """Lag, in samples, of the highest autocorrelation of |f| within [0.5 T, 1.5 T]
+    (:func:`signal_autocorrelation_peak` of the force magnitude, the detector's signal)."""
+    return signal_autocorrelation_peak(np.hypot(force_xy_n[:, 0], force_xy_n[:, 1]), period, smooth_samples)
 
-    |f| is first smoothed by a moving average of ``smooth_samples`` (default T / 5: a
+
+def signal_autocorrelation_peak(x: np.ndarray, period: float, smooth_samples: int | None = None) -> int:
+    """Lag, in samples, of the highest autocorrelation of the signal ``x`` within [0.5 T, 1.5 T].
+
+    ``x`` is first smoothed by a moving average of ``smooth_samples`` (default T / 5: a
     low-pass well above the loop frequency, as the paper low-passes its F/T stream; it removes
     the grain-scale stick-slip, which otherwise shifts the peak by ≈ 5 %) and detrended; the
     autocorrelation is the unbiased one (each lag divided by its number of pairs).
     """
     if smooth_samples is None:
         smooth_samples = max(1, int(round(period / 5)))
-    m = np.hypot(force_xy_n[:, 0], force_xy_n[:, 1])
+    m = np.asarray(x, dtype=float)
     if smooth_samples > 1:
         m = np.convolve(m, np.ones(smooth_samples) / smooth_samples, mode="valid")
     t = np.arange(len(m))

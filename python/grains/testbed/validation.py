@@ -397,7 +397,10 @@ def run(
         if "convergence_stiffness" in names:
             # Stiffer contacts change how deep the grains sink into each other under their
             # weight, so the stiff bed is settled anew (a packing of its own) with the
-            # substeps to keep ω·h as it is at 2N.
+            # substeps to keep ω·h as it is at 2N. Its probing steps are halved with the
+            # contact period, so that collision detection comes as often per contact period
+            # (at 1000 Hz and 16 ms steps the contacts go stale between detections and the
+            # grains around the probe fluidize: SimSettings' table).
             f_hz = float(_C["contact_hz"])
             stiff = GranularBed(
                 material=mat,
@@ -405,7 +408,8 @@ def run(
                 fill_height_m=profile.fill_height_m,
                 seed=0,
                 sim={
-                    "substeps": 2 * int(_C["substeps"]),
+                    "dt_s": float(_C["dt_s"]) / 2,
+                    "substeps": int(_C["substeps"]),
                     "settle_substeps": 2 * int(_C["settle_substeps"]),
                     "contact_hz": 2 * f_hz,
                     "static_contact_hz": 2 * f_hz,
@@ -421,7 +425,7 @@ def run(
                     "",
                     "convergence: contact frequency f vs 2f (at 2N)",
                     f"F = {f2.mean():.3f} N at {f_hz:g} Hz, {f3.mean():.3f} N at {2 * f_hz:g} Hz "
-                    "(settled at 2f: another packing)",
+                    f"(settled at 2f: another packing; {1e3 * float(_C['dt_s']) / 2:g} ms steps)",
                 )
             )
         say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")

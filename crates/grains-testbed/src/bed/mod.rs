@@ -26,14 +26,42 @@ pub const PROBE_LENGTH_M: f64 = 0.14;
 /// Probing and settling step differently. While the probe moves, grains are slow (cm/s) and
 /// the solver's substep rate, not the collision-detection rate, sets the contact forces: the
 /// mean drag in sand is the same within 1 % at 4 ms x 4, 8 ms x 8 and 16 ms x 16 substeps
-/// (1000 solver substeps per second), and 16 ms x 16 costs 0.42 of 4 ms x 4 in wall time,
-/// because collision detection then runs once per 62.5 Hz sample. While settling, grains fall
-/// at up to 1 m/s, so settling keeps 4 ms steps.
+/// (1000 solver substeps per second, bed model 3), and 16 ms x 16 costs 0.42 of 4 ms x 4 in
+/// wall time, because collision detection then runs once per 62.5 Hz sample. While settling,
+/// grains fall at up to 1 m/s, so settling keeps 4 ms steps.
+///
+/// Bed model 5 raised the contact frequency from 125 to 500 Hz (and the substeps with it, so
+/// ω·h stays 0.79) and halved the probing step to 8 ms. Measured in sand on the validation's
+/// 16 x 12 cm bed, each frequency settling its own packings (seeds 0 and 1), a 3 cm drag 4 cm
+/// deep at 0.018 m/s (wall times with both cores busy):
+///
+/// | contact | packing fraction | mean overlap | mean drag | wall time a sample |
+/// |---|---|---|---|---|
+/// | 125 Hz, 16 ms x 16 | 0.79 | 5.4 % of d | 1.51, 1.47 N | 213-243 ms |
+/// | 250 Hz, 16 ms x 32 | 0.69 | 3.6 % | 1.93, 2.05 N | 199-203 ms |
+/// | 500 Hz, 16 ms x 64 | 0.61 | 1.8 % | 1.92, 1.92 N | 211-212 ms |
+/// | 500 Hz, 8 ms x 32 | (the same beds) | | 1.80, 2.03 N | 308-316 ms |
+/// | 1000 Hz, 16 ms x 128 | 0.575 | 0.45 % | 0.17 N (seed 0) | 538 ms |
+/// | 1000 Hz, 8 ms x 64 | (the same bed) | | 1.97 N | 415 ms |
+/// | 1000 Hz, 4 ms x 32 | (the same bed) | | 2.00 N | 540 ms |
+///
+/// The softer contacts sank the grains into each other under their weight and packed them
+/// denser than any real bed; from 250 Hz up the drag no longer moves beyond the packings'
+/// spread. The largest overlaps (45-60 % of d, a few interlocked clumps) do not shrink. The
+/// time a sample hardly grew with 4 x the substeps: the stiffer bed holds a fifth fewer
+/// grains, and the solver is about half of a step (collision detection, once a step, the
+/// rest). One collision detection per 16 ms is too few for stiff contacts: at 1000 Hz (16
+/// contact periods a step) the contacts go stale and the grains around the probe fluidize, and
+/// at 500 Hz soybeans do at the faster speed (drag 0.84 N at MV 0.2, 0.49 N at MV 0.7, its
+/// sd/mean 0.20). With 8 ms steps: 0.74 and 0.80 N (4 ms: 0.74 and 0.89 N); predicting contacts
+/// 0.2 grains ahead at 16 ms instead also helps (0.77 and 0.83 N) but costs twice the time of
+/// 8 ms steps in soybean.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimSettings {
-    /// Physics step while probing, s: 16 ms = exactly one step per 62.5 Hz sample.
+    /// Physics step while probing, s: 8 ms = two steps, and two collision detections, per 62.5 Hz
+    /// sample.
     pub dt_s: f64,
-    /// Solver substeps per probing step (16: 1 ms substeps).
+    /// Solver substeps per probing step (32: 0.25 ms substeps).
     pub substeps: usize,
     /// Physics step while settling, s.
     pub settle_dt_s: f64,
@@ -46,7 +74,7 @@ pub struct SimSettings {
     /// its noise) and cost 20 % more time, so the default stays.
     pub prediction_distance: f64,
     /// Natural frequency of grain–grain and grain–probe contacts, Hz. With the damping ratio
-    /// of 1 it keeps ω·h = 2π f h at 0.79 for 1 ms substeps, inside the soft-contact regime
+    /// of 1 it keeps ω·h = 2π f h at 0.79 for 0.25 ms substeps, inside the soft-contact regime
     /// where the solver converges (ω·h <= 0.8: at least 8 substeps per contact period);
     /// [`BedSpec::validate`] refuses settings outside it.
     pub contact_hz: f64,
@@ -75,13 +103,13 @@ pub struct SimSettings {
 impl Default for SimSettings {
     fn default() -> Self {
         SimSettings {
-            dt_s: 0.016,
-            substeps: 16,
+            dt_s: 0.008,
+            substeps: 32,
             settle_dt_s: 0.004,
-            settle_substeps: 4,
+            settle_substeps: 16,
             prediction_distance: 0.02,
-            contact_hz: 125.0,
-            static_contact_hz: 125.0,
+            contact_hz: 500.0,
+            static_contact_hz: 500.0,
             contact_damping_ratio: 1.0,
             max_corrective_velocity_m_s: 0.1,
             max_settle_steps: 600,
@@ -204,7 +232,7 @@ impl BedSpec {
         self.objects.iter().map(|o| PlacedObject::new(o.clone(), self.fill_height_m)).collect()
     }
 
-    /// Physics steps per F/T sample while probing (1 at dt = 16 ms).
+    /// Physics steps per F/T sample while probing (2 at dt = 8 ms).
     pub fn steps_per_sample(&self) -> usize {
         ((1.0 / SAMPLE_RATE_HZ) / self.sim.dt_s).round().max(1.0) as usize
     }
@@ -277,19 +305,20 @@ mod tests {
         let ok = tiny(0);
         assert!(ok.validate().is_ok());
         assert!(ok.sim.omega_h() <= MAX_OMEGA_H);
-        // The old bed's 500 Hz at 1 ms substeps: ω·h = 3.1.
-        let stiff = BedSpec { sim: SimSettings { contact_hz: 500.0, ..SimSettings::default() }, ..tiny(0) };
+        // Bed model 3's 500 Hz at 1 ms substeps: ω·h = 3.1.
+        let stiff =
+            BedSpec { sim: SimSettings { substeps: 16, settle_substeps: 4, ..SimSettings::default() }, ..tiny(0) };
         assert!(matches!(stiff.validate(), Err(TestbedError::InvalidBed { what }) if what.contains("too stiff")));
         // Twice the substeps make room for twice the frequency, probing and settling alike.
         let sim = SimSettings {
-            contact_hz: 250.0,
-            static_contact_hz: 250.0,
-            substeps: 32,
-            settle_substeps: 8,
+            contact_hz: 1000.0,
+            static_contact_hz: 1000.0,
+            substeps: 128,
+            settle_substeps: 32,
             ..SimSettings::default()
         };
         assert!(BedSpec { sim: sim.clone(), ..tiny(0) }.validate().is_ok());
-        let only_probe = SimSettings { settle_substeps: 4, ..sim };
+        let only_probe = SimSettings { settle_substeps: 16, ..sim };
         assert!(BedSpec { sim: only_probe, ..tiny(0) }.validate().is_err());
     }
 }

@@ -324,7 +324,7 @@ impl ProbeRun {
         total
     }
 
-    /// Moves the probe one sample (one physics step at dt = 16 ms) in a straight line to `xy`
+    /// Moves the probe one sample (two physics steps at dt = 8 ms) in a straight line to `xy`
     /// and returns the F/T reading and the ground truth at the end of the sample.
     pub fn advance(&mut self, xy: [f64; 2]) -> Result<SampleReading, TestbedError> {
         check_point(&self.spec, (self.samples + 1) as usize, xy)?;

@@ -630,6 +630,12 @@ def render_markdown(
         + ", ".join(f"{k} = {v:g}" for k, v in settings.items())
         + f"; ω·h = 2π f h = {2 * math.pi * settings['contact_hz'] * settings['dt_s'] / settings['substeps']:.2f}.",
         "",
+        "How far one drag's figure can be trusted: a drag's mean force moves by about ±6 % "
+        "between runs of the same packing that differ only in the step (bed model 5, sand, 16 "
+        "against 8 ms steps: −6.5 % and +5.5 % on two packings), so the quick profile's one-"
+        "packing figures of speed independence and convergence resolve differences of about "
+        "that size, not less.",
+        "",
     ]
     for name, checks in results.items():
         m = MATERIALS.get(name)

@@ -148,13 +148,14 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     # a second run skips both (nothing is submitted: the executor is never made)
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
     assert len(seen) == 2 and again == res
-    # a stored result of another spec under the same name is stale: that trial runs again
-    f = tmp_path / "a-empty.json"
+    # a stored result of another spec under the same name is stale: that trial runs again (the
+    # object trial: it ends at contact, 308 samples, where the control runs 442)
+    f = tmp_path / "a-object.json"
     stale = json.loads(f.read_text())
     stale["spec"]["seed"] = 99
     f.write_text(json.dumps(stale))
     again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
-    assert [r.trial for r in seen[2:]] == ["a-empty"] and json.loads(f.read_text())["spec"]["seed"] == 1
+    assert [r.trial for r in seen[2:]] == ["a-object"] and json.loads(f.read_text())["spec"]["seed"] == 1
     # so is one stored before results recorded what the ROC and the operating curve read
     from grains.experiments.study import _stored_result
 

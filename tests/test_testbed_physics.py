@@ -1,7 +1,8 @@
 """Physics of the granular test bed (issue 3): short versions run in CI, full ones are slow.
 
 The figures each test measured are printed (run with ``-s`` to see them). A short run takes
-about two minutes on one core; ``-m slow`` runs the full versions (tens of minutes).
+about four minutes on one core on bed model 5 (its speed and cylinder checks, a minute each, are
+``slow`` too); ``-m slow`` runs them and the full versions (tens of minutes).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ def test_drag_grows_as_depth_squared(short_bed):
     assert 1.7 <= alpha <= 2.3
 
 
+@pytest.mark.slow  # on bed model 5 a minute of CI; the full version and validate-bed measure it too
 def test_drag_is_nearly_speed_independent(short_bed):
     slow = C.mean_drag_n(short_bed, 0.04, 0.04, 0.2 * C.V_MAX_M_S, 0.04, Y)
     fast = C.mean_drag_n(short_bed, 0.04, 0.04, 0.7 * C.V_MAX_M_S, 0.04, Y)
@@ -90,6 +92,7 @@ def test_spiral_force_magnitude_repeats_with_the_trajectory_period(short_bed):
     assert abs(lag - period) <= 0.05 * period
 
 
+@pytest.mark.slow  # on bed model 5 over a minute of CI; test_full_cylinder_under_spiral and validate-bed
 def test_force_rises_near_a_buried_cylinder(short_bed):
     cyl = BuriedCylinder(center_xy_m=(0.12, Y), radius_m=0.015, top_depth_m=0.01)
     bed = short_bed.bury(cyl)

@@ -63,6 +63,16 @@ def test_failure_wedge_reaches_the_passive_wedges_distance(short_bed):
     assert 1.2 * h <= reach <= 2.3 * h
 
 
+def _spiral_forces(bed: GranularBed, loops: float) -> tuple[np.ndarray, float]:
+    """The forces of a spiral at MV 0.7 (T = 125 samples), 3 cm deep, over ``loops`` loops, the
+    first half loop (the probe starting from rest) left out; and T."""
+    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
+    period = traj.period_samples
+    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(loops * period)]
+    log = bed.run_probe(path, depth_m=0.03, progress=False)
+    return log.force_xy_n[int(0.5 * period) :], period
+
+
 def test_spiral_force_period_is_the_trajectory_period(short_bed):
     # MV 0.7: T = 125 samples, so three loops fit a short test (MV 0.2, T = 439, is the slow one).
     # The period is the path's, not the depth's: 3 cm deep, the probe moves fewer grains than
@@ -70,11 +80,7 @@ def test_spiral_force_period_is_the_trajectory_period(short_bed):
     # the probe, so each component repeats with the loop; its magnitude, the detector's signal,
     # repeats too but carries less of the pattern against the grains' fluctuation (sd/mean 0.19
     # here): over these 2.5 loops its peak fell at 145 samples, over 5.5 at 125 (the slow test).
-    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
-    period = traj.period_samples
-    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(3.0 * period)]
-    log = short_bed.run_probe(path, depth_m=0.03, progress=False)
-    f = log.force_xy_n[int(0.5 * period) :]
+    f, period = _spiral_forces(short_bed, 3.0)
     lags = [C.signal_autocorrelation_peak(f[:, k], period) for k in (0, 1)]
     print(f"\nspiral MV 0.7: autocorrelation peaks of fx, fy at {lags} samples, T = {period:.1f}")
     for lag in lags:
@@ -83,11 +89,8 @@ def test_spiral_force_period_is_the_trajectory_period(short_bed):
 
 @pytest.mark.slow
 def test_spiral_force_magnitude_repeats_with_the_trajectory_period(short_bed):
-    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
-    period = traj.period_samples
-    path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(6.0 * period)]
-    log = short_bed.run_probe(path, depth_m=0.03, progress=False)
-    lag = C.autocorrelation_peak(log.force_xy_n[int(0.5 * period) :], period)
+    f, period = _spiral_forces(short_bed, 6.0)
+    lag = C.autocorrelation_peak(f, period)
     print(f"\nspiral MV 0.7, 5.5 loops: |f| autocorrelation peak at {lag} samples, T = {period:.1f}")
     assert abs(lag - period) <= 0.05 * period
 

@@ -45,11 +45,11 @@ def isolated_bed_cache(tmp_path_factory):
     mp.undo()
 
 
-@pytest.fixture
-def saved_figures(monkeypatch):
-    """Every matplotlib Figure saved during a test, by file name: the package's plots write
-    PNGs and return paths, so the test reads what a figure shows from the Figure itself (its
-    axes' lines) rather than from the size of the file. The files are still written."""
+def capture_figures(monkeypatch) -> dict[str, object]:
+    """Every matplotlib Figure saved while ``monkeypatch`` holds, by file name: the package's
+    plots write PNGs and return paths, so a test reads what a figure shows from the Figure
+    itself (its axes' lines) rather than from the size of the file. The files are still
+    written."""
     from pathlib import Path
 
     figure = pytest.importorskip("matplotlib.figure")
@@ -62,6 +62,12 @@ def saved_figures(monkeypatch):
 
     monkeypatch.setattr(figure.Figure, "savefig", capture)
     return saved
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """The figures saved during a test (:func:`capture_figures`)."""
+    return capture_figures(monkeypatch)
 
 
 def vertical_lines(ax, label: str) -> list[float]:

@@ -13,7 +13,7 @@ testbed = pytest.importorskip(
 )
 
 import grains  # noqa: E402
-from conftest import line_labelled, vertical_lines  # noqa: E402
+from conftest import capture_figures, line_labelled, vertical_lines  # noqa: E402
 from grains import InvalidInputError, calibrate  # noqa: E402
 from grains.experiments import (  # noqa: E402
     FixedAlarm,
@@ -63,8 +63,21 @@ def _spec(**kw) -> TrialSpec:
     return TrialSpec(material="sand", object_x_m=0.12, start_gap_m=0.025, **SMALL, **kw)
 
 
-def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(tmp_path, cal, saved_figures):
-    r = run_trial(_spec(seed=1, trial_id="t1"), cal, out_dir=tmp_path, figure=True, progress=False)
+@pytest.fixture(scope="module")
+def object_trial(tmp_path_factory, cal):
+    """The object trial on packing 1, run once for the module (it takes a minute): its result,
+    the folder holding its log, figure and stored result (as a study stores it, so the study
+    test below resumes after it), and the figures saved."""
+    out = tmp_path_factory.mktemp("study")
+    with pytest.MonkeyPatch.context() as mp:
+        figures = capture_figures(mp)
+        r = run_trial(_spec(seed=1, trial_id="a-object"), cal, out_dir=out, figure=True, progress=False)
+    (out / "a-object.json").write_text(json.dumps(r.to_json()))
+    return r, out, figures
+
+
+def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(object_trial, cal):
+    r, out, saved_figures = object_trial
     # Seeded and deterministic: this packing's run stops before contact. GRAINS arms at sample
     # 264 (the window of 251 after a lead-in of 13) and alarms at 295, 12 samples before the
     # probe reaches the cylinder (sample 307), with ζ = 1.58 cm (bed model 5; on model 4 it
@@ -77,15 +90,15 @@ def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(
     # What is returned is what is stored, and reads back equal.
     assert TrialResult.from_json(json.loads(json.dumps(r.to_json()))) == r
     # replaying the saved log through a fresh detector gives the live run's decisions
-    log = testbed.ProbeLog.load(tmp_path / "t1.npz")
+    log = testbed.ProbeLog.load(out / "a-object.npz")
     rr = replay(log.t_s, log.force_xy_n, cal.detector())
     np.testing.assert_array_equal(rr.z, log.z)
     assert list(rr.state) == list(log.state)
     assert rr.stop_index == log.stop_index
     # The figure shows this run: (a) |f|, (c) z against z̄, the stop and contact lines at
     # their samples' times on (a)–(c), and (d) the probe's path.
-    assert (tmp_path / "t1.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    ax_a, ax_b, ax_c, ax_d = saved_figures["t1.png"].axes
+    assert (out / "a-object.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    ax_a, ax_b, ax_c, ax_d = saved_figures["a-object.png"].axes
     np.testing.assert_array_equal(line_labelled(ax_a, "|f| measured").get_xdata(), log.t_s)
     np.testing.assert_array_equal(line_labelled(ax_a, "|f| measured").get_ydata(), log.force_magnitude_n)
     np.testing.assert_array_equal(line_labelled(ax_c, "z").get_ydata(), log.z)
@@ -121,14 +134,21 @@ def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(
             assert o.sensing_range_m == pytest.approx(log.gap_m[k[0]] + testbed.PROBE_RADIUS_M)
 
 
-def test_study_writes_each_result_and_resumes(tmp_path, cal):
-    # the packing of the first test (seed 1): settled once for the module
-    trials = [_spec(seed=1, trial_id="a-object"), _spec(seed=1, trial_id="a-empty", empty=True)]
+def test_study_writes_each_result_and_resumes(object_trial, cal):
+    # A study of one packing (seed 1) whose object trial was run and stored before (by the
+    # fixture): it runs the control and a trial started 5 mm from the cylinder (it touches it
+    # before the detector arms: a collision) in two worker processes, and returns all three.
+    first, out, _ = object_trial
+    close = TrialSpec(material="sand", object_x_m=0.12, start_gap_m=0.005, seed=1, trial_id="a-close", **SMALL)
+    trials = [_spec(seed=1, trial_id="a-object"), _spec(seed=1, trial_id="a-empty", empty=True), close]
     seen = []
-    res = run_study(trials, {"sand": cal}, tmp_path, workers=2, progress=False, on_result=seen.append)
-    assert {r.trial for r in res} == {"a-object", "a-empty"} and len(seen) == 2
+    res = run_study(trials, {"sand": cal}, out, workers=2, progress=False, on_result=seen.append)
+    assert [r.trial for r in res] == ["a-object", "a-empty", "a-close"]
+    assert sorted(r.trial for r in seen) == ["a-close", "a-empty"]
+    assert res[0] == first
+    assert res[2].collided and res[2].stop_index is None and res[2].samples < 100
     for t in trials:
-        stored = json.loads((tmp_path / f"{t.name()}.json").read_text())
+        stored = json.loads((out / f"{t.name()}.json").read_text())
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r.empty)
     # The control has nothing to touch: the probe runs the whole planned path (442 samples)
@@ -146,21 +166,22 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     assert len(up) == len(below_max) and up.min() >= 1
     assert empty.gap_first_below is None
     # a second run skips both (nothing is submitted: the executor is never made)
-    again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
+    again = run_study(trials, {"sand": cal}, out, workers=1, progress=False, on_result=seen.append)
     assert len(seen) == 2 and again == res
     # a stored result of another spec under the same name is stale: that trial runs again (the
-    # object trial: it ends at contact, 308 samples, where the control runs 442)
-    f = tmp_path / "a-object.json"
+    # short one)
+    f = out / "a-close.json"
     stale = json.loads(f.read_text())
     stale["spec"]["seed"] = 99
     f.write_text(json.dumps(stale))
-    again = run_study(trials, {"sand": cal}, tmp_path, workers=1, progress=False, on_result=seen.append)
-    assert [r.trial for r in seen[2:]] == ["a-object"] and json.loads(f.read_text())["spec"]["seed"] == 1
+    again = run_study(trials, {"sand": cal}, out, workers=1, progress=False, on_result=seen.append)
+    assert [r.trial for r in seen[2:]] == ["a-close"] and json.loads(f.read_text())["spec"]["seed"] == 1
+    assert again[2].samples == res[2].samples and again[2].contact_index == res[2].contact_index
     # so is one stored before results recorded what the ROC and the operating curve read
     from grains.experiments.study import _stored_result
 
     for name, key in (("a-object", "gap_first_below"), ("a-empty", "z_upcrossings")):
-        p = tmp_path / f"{name}.json"
+        p = out / f"{name}.json"
         assert _stored_result(p) is not None
         older = json.loads(p.read_text())
         del older[key]
@@ -169,7 +190,7 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
     # and one counted on another grid of detection distances or z levels: it would be misread
     for name, key in (("a-object", "detection_distances_m"), ("a-empty", "z_levels")):
         r = next(x for x in res if x.trial == name)
-        p = tmp_path / f"{name}.json"
+        p = out / f"{name}.json"
         p.write_text(json.dumps(r.to_json()))
         assert _stored_result(p) is not None
         other = json.loads(p.read_text())
@@ -178,8 +199,8 @@ def test_study_writes_each_result_and_resumes(tmp_path, cal):
         p.write_text(json.dumps(other))
         assert _stored_result(p) is None
     g = summarize(res)["sand"]
-    assert g["trials"] == 1 and g["empty_runs"] == 1
-    assert g["false_alarms"] == 0 and g["collisions"] == 0  # the object run stops in time
+    assert g["trials"] == 2 and g["empty_runs"] == 1
+    assert g["false_alarms"] == 0 and g["collisions"] == 1  # the object run stops in time
 
 
 @pytest.mark.slow  # dask is an optional extra (grains[cluster]); the process pool is tested above

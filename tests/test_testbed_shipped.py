@@ -1,8 +1,9 @@
 """The settled beds shipped with the package (issue 11, the first run of a new user).
 
-The default bed of each preset is stored in ``python/grains/testbed/beds/`` under its cache
-key, so the Quick start's first run loads it instead of settling for minutes. These tests say
-when the files no longer match the settling code (re-make them with ``./dev ship-beds``).
+The default bed of each preset and its validation bed are stored in ``python/grains/testbed/beds/``
+under their cache keys, so the Quick start's first run (and ``grains validate-bed``) loads them
+instead of settling for minutes. These tests say when the files no longer match the settling
+code (re-make them with ``./dev ship-beds``).
 """
 
 from __future__ import annotations
@@ -16,19 +17,38 @@ testbed = pytest.importorskip(
 
 from grains import _grains  # noqa: E402
 from grains.testbed import MATERIALS, GranularBed  # noqa: E402
-from grains.testbed._bed import SHIPPED_BEDS_DIR  # noqa: E402
+from grains.testbed._bed import SHIPPED_BEDS_DIR, shipped_beds  # noqa: E402
+from grains.testbed.validation import FULL, QUICK  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 
 
-@pytest.mark.parametrize("material", list(MATERIALS))
-def test_each_presets_default_bed_is_shipped_for_the_current_physics(material):
-    bed = GranularBed(material=material)
+SHIPPED = shipped_beds()
+
+
+def _label(bed: GranularBed) -> str:
+    return f"{bed.material.name}-{bed.size_m[0] * 100:g}cm"
+
+
+def test_the_shipped_set_is_each_presets_default_and_validation_bed():
+    default = {GranularBed(material=m)._cache_file_name() for m in MATERIALS}
+    for profile in (QUICK, FULL):  # both profiles settle the same bed, as validation.run_checks makes it
+        valid = {
+            GranularBed(
+                material=MATERIALS[m], size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=0
+            )._cache_file_name()
+            for m in MATERIALS
+        }
+        assert {b._cache_file_name() for b in SHIPPED} == default | valid
+    assert len(default | valid) == 2 * len(MATERIALS)
+
+
+@pytest.mark.parametrize("bed", SHIPPED, ids=_label)
+def test_each_shipped_bed_is_there_for_the_current_physics(bed):
     path = SHIPPED_BEDS_DIR / bed._cache_file_name()
-    assert path.exists(), f"no shipped bed for {material} under the current settings: run ./dev ship-beds"
+    assert path.exists(), f"no shipped bed for {_label(bed)} under the current settings: run ./dev ship-beds"
     # No stale file stays behind.
-    names = {GranularBed(material=m)._cache_file_name() for m in MATERIALS}
-    assert {p.name for p in SHIPPED_BEDS_DIR.glob("bed-*.npz")} == names
+    assert {p.name for p in SHIPPED_BEDS_DIR.glob("bed-*.npz")} == {b._cache_file_name() for b in SHIPPED}
     loaded = bed._read_bed_file(path)
     assert loaded is not None and loaded.n_grains > 1000
     # Compact: float32 grains, compressed.
@@ -51,9 +71,8 @@ def test_a_damaged_shipped_file_is_not_used(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("material", list(MATERIALS))
-def test_the_shipped_bed_is_the_settling_codes_bit_for_bit(material):
-    bed = GranularBed(material=material, cache=False)
+@pytest.mark.parametrize("bed", SHIPPED, ids=_label)
+def test_the_shipped_bed_is_the_settling_codes_bit_for_bit(bed):
     shipped = bed._read_bed_file(SHIPPED_BEDS_DIR / bed._cache_file_name())
     fresh = _grains.SettledBed.settle(**bed._spec_kwargs())
     for a, b in zip(shipped.grains(), fresh.grains(), strict=True):

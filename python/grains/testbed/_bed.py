@@ -73,8 +73,8 @@ _SETTLE_KEYS = (
 _MEMORY_CACHE: dict[str, Any] = {}
 
 
-#: Settled beds shipped with the package (the default bed of each preset, seed 0), named as
-#: in the cache: a bed whose settings or physics changed has another name and is settled anew.
+#: Settled beds shipped with the package (see :func:`shipped_beds`), named as in the cache: a
+#: bed whose settings or physics changed has another name and is settled anew.
 SHIPPED_BEDS_DIR = Path(__file__).resolve().parent / "beds"
 
 
@@ -96,11 +96,23 @@ def _write_bed_file(path: Path, bed: Any, *, compressed: bool) -> None:
     os.replace(tmp, path)
 
 
-def ship_default_bed(material: str) -> Path:
-    """Settles the default bed of ``material`` (seed 0) and writes it, compressed, into the
-    package's ``beds/`` folder (for maintainers, after a change of the physics: ``./dev
-    ship-beds``). Returns the file written."""
-    bed = GranularBed(material=material, cache=False)
+def shipped_beds() -> list[GranularBed]:
+    """The beds shipped with the package, so that a first run loads them instead of settling
+    for minutes: each preset's default bed (seed 0; the Quick start's and the study's first
+    packing) and the bed of the validation's profiles (``grains validate-bed``; seed 0)."""
+    from grains.testbed.validation import QUICK
+
+    beds = []
+    for m in MATERIALS:
+        beds.append(GranularBed(material=m, cache=False))
+        beds.append(GranularBed(material=m, size_m=QUICK.bed_size_m, fill_height_m=QUICK.fill_height_m, cache=False))
+    return beds
+
+
+def ship_bed(bed: GranularBed) -> Path:
+    """Settles ``bed`` and writes it, compressed, into the package's ``beds/`` folder (for
+    maintainers, after a change of the physics: ``./dev ship-beds`` ships :func:`shipped_beds`).
+    Returns the file written."""
     settled = _grains.SettledBed.settle(**bed._spec_kwargs())
     path = SHIPPED_BEDS_DIR / bed._cache_file_name()
     _write_bed_file(path, settled, compressed=True)

@@ -13,10 +13,27 @@ import pytest
 REALTIME_FILES = {"test_rig_devices.py", "test_rig_ur.py", "test_rig_loop.py", "test_rig_cli.py", "test_live.py"}
 
 
+#: The test files that run the test bed for minutes, longest first. ``./dev test`` gives each
+#: file to one worker (``--dist loadfile``), in the order collected: these go first, so that the
+#: short files fill the other worker meanwhile instead of one long file running alone at the
+#: end. Only the order changes, not what runs.
+LONG_FILES = (
+    "test_experiments.py",
+    "test_testbed_physics.py",
+    "test_calibration.py",
+    "test_testbed.py",
+    "test_testbed_validation.py",
+    "test_gp_vs_sklearn.py",
+    "test_rig_sim.py",
+)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
+    rank = {name: k for k, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))  # stable: in-file order kept
 
 
 def periodic_force(

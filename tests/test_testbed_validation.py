@@ -123,7 +123,15 @@ def test_the_page_names_the_bed_model_and_a_part_of_another_is_measured_again(tm
     assert main(["validate-bed", "--check", "--out", str(out)]) == 0 and measured == before
     assert "| angle of repose | 26.0° |" in out.read_text()
     assert main(["validate-bed", "--render", "--check", "--out", str(out)]) == 2
-    assert "| 6 mm | earlier (out of date) | 1 |" in text  # a grain-size run without a model
+    assert "| 6 mm | earlier (out of date) | 1 | 1.00 |" in text  # a grain-size run without a model
+
+
+def test_the_grain_size_table_gives_the_mean_ratio_and_its_error_over_packings():
+    run = {"size_m": 0.005, "sd_over_mean": 0.05, "n_grains": 10, "bed_model": testbed.BED_MODEL}
+    runs = [{**run, "seed": s, "ratios": [r, 1.0, 1.0, None, 1.0, 1.0]} for s, r in enumerate((1.2, 1.4, 1.9))]
+    (row,) = [line for line in V.render_grain_size(runs) if line.startswith("| 5 mm")]
+    # mean 1.5, sd 0.3606, standard error 0.3606 / sqrt(3) = 0.208; a bin with no data: –
+    assert row.startswith(f"| 5 mm | {testbed.BED_MODEL} | 3 | 1.50 ± 0.21 | 1.00 ± 0.00 | 1.00 ± 0.00 | – |")
 
 
 def test_the_shipped_page_matches_its_figures():

@@ -550,23 +550,30 @@ def render_grain_size(runs: Sequence[dict]) -> list[str]:
         "Sand's grains (shape, friction, contacts) at several sizes in a 13 × 7 cm bed: a rod 4 cm "
         "deep dragged at 0.03 m/s towards a buried cylinder (radius 2 cm, top 1 cm deep), and the same "
         "path in the same packing after a sham burial. Force with the cylinder over the force without it, per "
-        "gap (cm), averaged over the packings; and the empty drag's sd/mean at 62.5 Hz.",
+        "gap (cm), averaged over the packings (± its standard error over them: the packings are the independent "
+        "samples); and the empty drag's sd/mean at 62.5 Hz.",
         "",
         "| grain size | bed model | packings | " + " | ".join(bins) + " | sd/mean | grains |",
         "|---|---|---|" + "---|" * len(bins) + "---|---|",
     ]
     for size, model in sorted({(r["size_m"], r.get("bed_model")) for r in runs}, key=lambda k: (-k[0], k[1] or 0)):
         rs = [r for r in runs if r["size_m"] == size and r.get("bed_model") == model]
-        cells = []
-        for k in range(len(bins)):
-            v = [r["ratios"][k] for r in rs if r["ratios"][k] is not None]
-            cells.append(f"{np.mean(v):.2f}" if v else "–")
+        cells = [_mean_and_error([r["ratios"][k] for r in rs if r["ratios"][k] is not None]) for k in range(len(bins))]
         sd = np.mean([r["sd_over_mean"] for r in rs])
         n = int(np.mean([r["n_grains"] for r in rs]))
         lines.append(
             f"| {1000 * size:g} mm | {_model_cell(model)} | {len(rs)} | " + " | ".join(cells) + f" | {sd:.3f} | {n} |"
         )
     return [*lines, ""]
+
+
+def _mean_and_error(v: Sequence[float]) -> str:
+    """``mean ± standard error`` of ``v`` (the mean alone for one value, ``–`` for none)."""
+    if not v:
+        return "–"
+    if len(v) == 1:
+        return f"{v[0]:.2f}"
+    return f"{np.mean(v):.2f} ± {np.std(v, ddof=1) / np.sqrt(len(v)):.2f}"
 
 
 def _model_cell(model: int | None) -> str:

@@ -32,6 +32,7 @@ from grains.experiments import (  # noqa: E402
     threshold_sweep,
 )
 from grains.experiments.spec import DETECTION_DISTANCES_M, Z_LEVELS  # noqa: E402
+from grains.experiments.study import _store_result, _stored_result  # noqa: E402
 from grains.replay import replay  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
@@ -72,7 +73,7 @@ def object_trial(tmp_path_factory, cal):
     with pytest.MonkeyPatch.context() as mp:
         figures = capture_figures(mp)
         r = run_trial(_spec(seed=1, trial_id="a-object"), cal, out_dir=out, figure=True, progress=False)
-    (out / "a-object.json").write_text(json.dumps(r.to_json()))
+    _store_result(out / "a-object.json", r)
     return r, out, figures
 
 
@@ -178,8 +179,6 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
     assert [r.trial for r in seen[2:]] == ["a-close"] and json.loads(f.read_text())["spec"]["seed"] == 1
     assert again[2].samples == res[2].samples and again[2].contact_index == res[2].contact_index
     # so is one stored before results recorded what the ROC and the operating curve read
-    from grains.experiments.study import _stored_result
-
     for name, key in (("a-object", "gap_first_below"), ("a-empty", "z_upcrossings")):
         p = out / f"{name}.json"
         assert _stored_result(p) is not None
@@ -200,7 +199,8 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
         assert _stored_result(p) is None
     g = summarize(res)["sand"]
     assert g["trials"] == 2 and g["empty_runs"] == 1
-    assert g["false_alarms"] == 0 and g["collisions"] == 1  # the object run stops in time
+    # the object run stops in time; the one started 5 mm away collides
+    assert g["false_alarms"] == 0 and g["collisions"] == 1
 
 
 @pytest.mark.slow  # dask is an optional extra (grains[cluster]); the process pool is tested above

@@ -32,13 +32,8 @@ def _label(bed: GranularBed) -> str:
 
 def test_the_shipped_set_is_each_presets_default_and_validation_bed():
     default = {GranularBed(material=m)._cache_file_name() for m in MATERIALS}
-    for profile in (QUICK, FULL):  # both profiles settle the same bed, as validation.run_checks makes it
-        valid = {
-            GranularBed(
-                material=MATERIALS[m], size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=0
-            )._cache_file_name()
-            for m in MATERIALS
-        }
+    for profile in (QUICK, FULL):  # both profiles' checks probe the same bed, made as validation.run makes it
+        valid = {profile.bed(MATERIALS[m])._cache_file_name() for m in MATERIALS}
         assert {b._cache_file_name() for b in SHIPPED} == default | valid
     assert len(default | valid) == 2 * len(MATERIALS)
 

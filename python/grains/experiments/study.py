@@ -100,6 +100,13 @@ def _stored_result(path: Path) -> TrialResult | None:
     return r
 
 
+def _store_result(path: Path, result: TrialResult) -> None:
+    """Writes ``result`` to ``path`` atomically (read back by :func:`_stored_result`)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(result.to_json(), indent=1))
+    os.replace(tmp, path)
+
+
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[cf.Executor, Callable[[], None]]:
     """A ``concurrent.futures`` executor and its closer: a process pool of ``workers``
     (default: one per core), or, given a Dask ``scheduler`` address (``tcp://host:8786``), that
@@ -174,9 +181,7 @@ def run_study(
             for k, fut in enumerate(cf.as_completed(futures), 1):
                 t = futures[fut]
                 res = fut.result()
-                tmp = out / f".{t.name()}.json.tmp"
-                tmp.write_text(json.dumps(res.to_json(), indent=1))
-                os.replace(tmp, out / f"{t.name()}.json")
+                _store_result(out / f"{t.name()}.json", res)
                 results[t.name()] = res
                 if on_result is not None:
                     on_result(res)

@@ -104,8 +104,7 @@ def shipped_beds() -> list[GranularBed]:
 
     beds = []
     for m in MATERIALS:
-        beds.append(GranularBed(material=m, cache=False))
-        beds.append(GranularBed(material=m, size_m=QUICK.bed_size_m, fill_height_m=QUICK.fill_height_m, cache=False))
+        beds += [GranularBed(material=m), QUICK.bed(m)]
     return beds
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,6 +127,13 @@ class Profile:
     seeds: tuple[int, ...] = (0,)
     column_m: tuple[float, float, float] = (0.06, 0.08, 0.06)
     checks: tuple[str, ...] = tuple(BANDS)
+
+    def bed(self, material: str | Material, seed: int = 0, sim: Mapping[str, float] | None = None) -> GranularBed:
+        """The profile's bed of ``material`` (not settled yet). Seed 0 is the checks' bed, and
+        is shipped with the package (``grains.testbed._bed.shipped_beds``)."""
+        return GranularBed(
+            material=material, size_m=self.bed_size_m, fill_height_m=self.fill_height_m, seed=seed, sim=sim
+        )
 
 
 QUICK = Profile("quick", drag_length_m=0.03, depths_m=(0.025, 0.045), cylinder_packings=1)
@@ -283,7 +290,7 @@ def run(
     h = 0.04
     v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
     t0 = time.monotonic()
-    bed = GranularBed(material=mat, size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=0).settle()
+    bed = profile.bed(mat).settle()
     say(f"{mat.name}: bed of {bed.n_grains_} grains settled ({time.monotonic() - t0:.0f} s)")
     phi = packing_fraction(bed)
     settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
@@ -402,11 +409,8 @@ def run(
             # (at 1000 Hz and 16 ms steps the contacts go stale between detections and the
             # grains around the probe fluidize: SimSettings' table).
             f_hz = float(_C["contact_hz"])
-            stiff = GranularBed(
-                material=mat,
-                size_m=profile.bed_size_m,
-                fill_height_m=profile.fill_height_m,
-                seed=0,
+            stiff = profile.bed(
+                mat,
                 sim={
                     "dt_s": float(_C["dt_s"]) / 2,
                     "substeps": int(_C["substeps"]),
@@ -453,13 +457,7 @@ def run(
     if "cylinder_ratio" in names:
         ratios = []
         for s in range(profile.cylinder_packings):
-            b = (
-                bed
-                if s == 0
-                else GranularBed(
-                    material=mat, size_m=profile.bed_size_m, fill_height_m=profile.fill_height_m, seed=s
-                ).settle()
-            )
+            b = bed if s == 0 else profile.bed(mat, seed=s).settle()
             ratios.append(cylinder_ratio(b, y))
         out.append(
             Check(

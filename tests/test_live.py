@@ -3,6 +3,11 @@ fail-safe behaviour when a model does not arrive in time."""
 
 from __future__ import annotations
 
+import os
+import sys
+import threading
+import time
+
 import numpy as np
 import pytest
 
@@ -76,8 +81,26 @@ def test_settings_preprocessing_and_bad_input():
     assert live.samples_seen == 1
 
 
+def test_the_refit_worker_runs_below_the_loop_thread():
+    # On a busy machine a worker of the loop's own priority holds the core the loop needs
+    # (benchmarks/loop_under_load.py); niced, it waits for the loop.
+    live = grains.LiveDetector(detector(stride=50))
+    assert live.worker_nice == 10
+    if sys.platform.startswith("linux"):
+        mine = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        for nice, det in ((10, live), (0, grains.LiveDetector(detector(stride=50), worker_nice=0))):
+            deadline = time.monotonic() + 5.0
+            while det.worker_nice_value is None and time.monotonic() < deadline:
+                time.sleep(0.001)
+            assert det.worker_nice_value == min(mine + nice, 19)
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == mine
+    for bad in (-1, 20):
+        with pytest.raises(grains.InvalidInputError, match="worker_nice"):
+            grains.LiveDetector(detector(stride=50), worker_nice=bad)
+
+
 def test_a_wait_does_not_hold_up_another_threads_pushes():
-    """``wait_idle`` holds the detector's lock a millisecond at a time: while one thread waits
+    """``wait_idle`` takes the detector's lock only to look (every half millisecond): while one thread waits
     for a slow refit (a dense fit of 3000 points, a second or more), another thread's pushes go
     through. Holding the lock for the whole wait would keep those pushes until it ended."""
     import threading

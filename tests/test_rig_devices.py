@@ -145,6 +145,82 @@ def test_rdt_commands_scaling_and_drops(kind, cpf, cpt):
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="loopback timing measured on Linux")
+class _BufferedPort:
+    """A pyserial-like port holding bytes that have already arrived."""
+
+    timeout = 0.005
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.buf)
+
+    def read(self, n: int) -> bytes:
+        out = bytes(self.buf[:n])
+        del self.buf[:n]
+        return out
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def reset_input_buffer(self) -> None:
+        self.buf.clear()
+
+    def close(self) -> None:
+        pass
+
+
+def test_ft300_returns_a_frame_already_received_even_with_a_zero_timeout():
+    # A loop that comes back late asks with no time left: the frames waiting in the port are
+    # its answer, not silence.
+    port = _BufferedPort()
+    src = FT300Serial(port)
+    src.start()
+    port.buf += encode_frame(1.25, -0.5, 2.0, 0.0, 0.0, 0.0) + encode_frame(1.5, -0.5, 2.0, 0.0, 0.0, 0.0)
+    first, second = src.read(0.0), src.read(0.0)
+    assert first is not None and second is not None
+    assert (first.fx, second.fx) == (pytest.approx(1.25), pytest.approx(1.5))
+    assert src.read(0.0) is None  # nothing left: None, at once
+
+
+class _StallingArm(FakeArm):
+    """Holds the interpreter (no thread switch) for ``stall_s`` in servo number ``at``: a loop
+    that comes back late, and a fake sensor in this process that is held up meanwhile."""
+
+    def __init__(self, at: int, stall_s: float) -> None:
+        super().__init__()
+        self.at, self.stall_s = at, stall_s
+
+    def servo(self, xyz, dt_s):
+        if self.servos == self.at:
+            end = time.perf_counter() + self.stall_s
+            while time.perf_counter() < end:
+                pass
+        return super().servo(xyz, dt_s)
+
+
+def test_a_late_loop_is_not_read_as_a_silent_sensor():
+    pytest.importorskip("serial")
+    cal = grains.Calibration.for_material("sand")
+    n = 150
+    path = np.column_stack([np.linspace(0.1, 0.2, n), np.zeros(n)])
+    arm = _StallingArm(at=60, stall_s=0.12)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1.0)  # the stall keeps the sensor's thread from running
+    try:
+        with FakeFT300(lambda k: (1.0 + 0.001 * k, 0.5, 0, 0, 0, 0)) as dev:
+            src = FT300Serial(dev.device)
+            rig = Rig(arm=arm, source=src)
+            log = probe(rig, cal, None, None, 0.04, path_xy=path, zero_s=0.2, progress=False, max_missed_periods=20)
+    finally:
+        sys.setswitchinterval(interval)
+    # 120 ms without a frame, longer than the 80 ms bound, but the loop was the one away.
+    assert len(log) == n
+    assert log.meta["loop"]["fault"] is None and log.meta["loop"]["missed_periods"] >= 1
+
+
 def test_ft300_through_the_loop_resampled_to_62_5_hz():
     pytest.importorskip("serial")
     cal = grains.Calibration.for_material("sand")

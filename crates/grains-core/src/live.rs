@@ -23,6 +23,12 @@
 //!   first model arrives the detector is warming up, for at most one horizon after the first
 //!   window; if the first model has not arrived by then, that is a fault as well.
 //!
+//! The worker runs [`DEFAULT_WORKER_NICE`] nice levels below the thread that creates the
+//! detector (Linux; the nice value is per thread there): a refit is seconds of arithmetic, and
+//! on a busy machine a worker of the loop's own priority holds the core the loop thread needs
+//! to wake on (measured: `benchmarks/loop_under_load.py`). Below the loop it still runs at
+//! once on an idle core, and ahead of niced background work.
+//!
 //! Which model scores which sample depends on how fast the worker is, so the live mode is not
 //! deterministic; [`ProximityDetector`] (refits inside `push`, in order) is, and is what
 //! offline replays use. With [`LiveDetector::wait_idle`] after every push the two agree bit for
@@ -32,13 +38,16 @@ use crate::detector::{AlarmReason, Decision, DetectorConfig, Front, ProximityDet
 use crate::error::{GrainsError, Result};
 use crate::filter::ForcePipeline;
 use crate::refit::{FitInfo, Horizon, Refitter, Schedule};
-use std::sync::atomic::{fence, AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{fence, AtomicBool, AtomicI32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
 /// How often an idle worker looks for a refit request.
 pub const POLL: Duration = Duration::from_millis(1);
+
+/// How many nice levels below its creator the refit worker runs by default (Linux).
+pub const DEFAULT_WORKER_NICE: i32 = 10;
 
 /// What `push` and the worker share.
 #[derive(Debug)]
@@ -56,6 +65,9 @@ struct Shared {
     /// One published refit: its predictions, or why it failed.
     slot: Mutex<Horizon>,
     stop: AtomicBool,
+    /// The worker's nice value once it has lowered its priority; `i32::MIN` until then, or
+    /// where it could not (not Linux).
+    nice: AtomicI32,
 }
 
 /// The GRAINS detector for the robot loop: refits on a worker thread, `push` never waits.
@@ -77,10 +89,12 @@ pub struct LiveDetector {
     refits: usize,
     last_fit: Option<FitInfo>,
     last_refit_error: Option<GrainsError>,
+    worker_nice: i32,
 }
 
 impl LiveDetector {
-    /// A live detector with the given settings; starts its worker thread.
+    /// A live detector with the given settings; starts its worker thread
+    /// ([`DEFAULT_WORKER_NICE`] levels below the calling thread).
     pub fn new(cfg: DetectorConfig) -> Result<Self> {
         cfg.validate()?;
         if cfg.stride >= cfg.horizon {
@@ -94,7 +108,7 @@ impl LiveDetector {
                 ),
             });
         }
-        let (shared, worker) = spawn(&cfg)?;
+        let (shared, worker) = spawn(&cfg, DEFAULT_WORKER_NICE)?;
         Ok(Self {
             front: Front::new(&cfg)?,
             thread: worker.thread().clone(),
@@ -109,8 +123,31 @@ impl LiveDetector {
             refits: 0,
             last_fit: None,
             last_refit_error: None,
+            worker_nice: DEFAULT_WORKER_NICE,
             cfg,
         })
+    }
+
+    /// Runs the refit worker `nice` levels below the thread calling this (0..=19; 0: the
+    /// same priority). Starts a fresh worker, as [`LiveDetector::reset`] does: call it before
+    /// the stream. Where thread priorities are not per thread (not Linux) it changes nothing.
+    pub fn set_worker_nice(&mut self, nice: i32) -> Result<()> {
+        if !(0..=19).contains(&nice) {
+            return Err(GrainsError::InvalidArgument {
+                name: "worker_nice",
+                reason: format!("must be 0..=19 nice levels below the loop, got {nice}"),
+            });
+        }
+        self.worker_nice = nice;
+        self.reset()
+    }
+    /// How many nice levels below its creator the refit worker runs.
+    pub fn worker_nice(&self) -> i32 {
+        self.worker_nice
+    }
+    /// The worker's nice value once it has set it (Linux), else None.
+    pub fn worker_nice_value(&self) -> Option<i32> {
+        Some(self.shared.nice.load(Ordering::Acquire)).filter(|&v| v != i32::MIN)
     }
 
     /// A live detector with the settings and the preprocessing of `det` (none of its stream
@@ -182,7 +219,7 @@ impl LiveDetector {
     /// fresh one (a refit still running finishes and is discarded), so this allocates: call it
     /// between runs, not inside the loop.
     pub fn reset(&mut self) -> Result<()> {
-        let (shared, worker) = spawn(&self.cfg)?;
+        let (shared, worker) = spawn(&self.cfg, self.worker_nice)?;
         stop(&self.shared, &self.thread);
         // The old worker exits after its current refit; nothing reads its results any more.
         drop(self.worker.take());
@@ -282,7 +319,8 @@ fn stop(shared: &Shared, thread: &Thread) {
     thread.unpark();
 }
 
-fn spawn(cfg: &DetectorConfig) -> Result<(Arc<Shared>, JoinHandle<()>)> {
+fn spawn(cfg: &DetectorConfig, nice: i32) -> Result<(Arc<Shared>, JoinHandle<()>)> {
+    let creator = own_nice();
     let shared = Arc::new(Shared {
         ring: (0..cfg.window + cfg.horizon).map(|_| AtomicU64::new(0)).collect(),
         claimed: AtomicUsize::new(0),
@@ -291,13 +329,51 @@ fn spawn(cfg: &DetectorConfig) -> Result<(Arc<Shared>, JoinHandle<()>)> {
         ready: AtomicBool::new(false),
         slot: Mutex::new(Horizon::new(cfg.horizon)),
         stop: AtomicBool::new(false),
+        nice: AtomicI32::new(i32::MIN),
     });
     let (s, c) = (Arc::clone(&shared), *cfg);
     let worker = thread::Builder::new()
         .name("grains-refit".into())
-        .spawn(move || work(&s, &c))
+        .spawn(move || {
+            if let Some(v) = creator.and_then(|base| set_own_nice((base + nice).min(19))) {
+                s.nice.store(v, Ordering::Release);
+            }
+            work(&s, &c)
+        })
         .map_err(|e| GrainsError::Worker { reason: e.to_string() })?;
     Ok((shared, worker))
+}
+
+/// The calling thread's nice value (Linux: per thread), or None elsewhere.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn own_nice() -> Option<i32> {
+    // SAFETY: an integer-only system call; `who = 0` is the calling thread on Linux. Its
+    // nice value cannot be -1 and an error at once (`who = 0` always exists).
+    Some(unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) })
+}
+
+#[cfg(not(target_os = "linux"))]
+fn own_nice() -> Option<i32> {
+    None
+}
+
+/// Sets the calling thread's nice value (raising it needs no privilege); returns it as set.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn set_own_nice(value: i32) -> Option<i32> {
+    // SAFETY: integer-only system calls on the calling thread.
+    let ok = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, value) } == 0;
+    if ok {
+        own_nice()
+    } else {
+        None
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn set_own_nice(_value: i32) -> Option<i32> {
+    None
 }
 
 /// The worker: fit the newest requested window, publish, sleep until the next request.
@@ -481,5 +557,32 @@ mod tests {
         assert!(LiveDetector::new(bad).is_err());
         bad.stride = bad.horizon;
         assert!(matches!(LiveDetector::new(bad), Err(GrainsError::InvalidArgument { name: "stride", .. })));
+    }
+
+    /// The worker's nice value, once it has set it.
+    fn settled_nice(live: &LiveDetector) -> Option<i32> {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while live.worker_nice_value().is_none() && Instant::now() < deadline {
+            thread::sleep(Duration::from_millis(1));
+        }
+        live.worker_nice_value()
+    }
+
+    #[test]
+    fn the_worker_runs_below_the_loop_thread() {
+        let mut live = LiveDetector::new(cfg(false)).unwrap();
+        assert_eq!(live.worker_nice(), DEFAULT_WORKER_NICE);
+        if let Some(base) = own_nice() {
+            assert_eq!(settled_nice(&live), Some((base + DEFAULT_WORKER_NICE).min(19)));
+            live.set_worker_nice(3).unwrap();
+            assert_eq!(settled_nice(&live), Some((base + 3).min(19)));
+            assert_eq!(own_nice(), Some(base), "the loop thread keeps its priority");
+        } else {
+            assert_eq!(settled_nice(&live), None);
+        }
+        for bad in [-1, 20] {
+            assert!(matches!(live.set_worker_nice(bad), Err(GrainsError::InvalidArgument { name: "worker_nice", .. })));
+        }
+        assert_eq!(live.worker_nice(), 3, "a refused setting changes nothing");
     }
 }

@@ -406,6 +406,10 @@ fn fit_info(py: Python<'_>, info: Option<FitInfo>) -> PyResult<Option<Bound<'_, 
     Ok(Some(d))
 }
 
+// The default of `worker_nice` in the signature of `LiveDetector.__new__` (a literal, so that
+// Python shows it) is the core's.
+const _: () = assert!(grains_core::live::DEFAULT_WORKER_NICE == 10);
+
 /// The live mode of a :class:`ProximityDetector`, for the robot loop: the same settings,
 /// preprocessing, schedule and decisions, but refits run on a worker thread and ``push`` never
 /// waits for one (it does O(1) work and allocates nothing).
@@ -426,15 +430,33 @@ pub struct PyLiveDetector {
 
 #[pymethods]
 impl PyLiveDetector {
-    /// Takes the settings and preprocessing of ``detector`` (not its stream state).
+    /// Takes the settings and preprocessing of ``detector`` (not its stream state). The refit
+    /// worker runs ``worker_nice`` nice levels (0..19) below the thread that creates it, so
+    /// that on a busy machine the loop thread gets its core first (Linux; elsewhere ignored).
     #[new]
-    fn new(detector: &Bound<'_, PyAny>) -> PyResult<Self> {
+    #[pyo3(signature = (detector, *, worker_nice = 10))] // DEFAULT_WORKER_NICE, checked below
+    fn new(detector: &Bound<'_, PyAny>, worker_nice: i32) -> PyResult<Self> {
         let det = detector.cast::<PyProximityDetector>().map_err(|_| {
             let got = detector.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
             invalid_input(format!("`detector` must be a grains.ProximityDetector, got {got}"))
         })?;
-        let live = det.borrow().inner.read(|d| guarded(|| LiveDetector::from_detector(d).py()))?;
+        let mut live = det.borrow().inner.read(|d| guarded(|| LiveDetector::from_detector(d).py()))?;
+        if worker_nice != live.worker_nice() {
+            guarded(|| live.set_worker_nice(worker_nice).py())?;
+        }
         Ok(Self { inner: Shared::new(live) })
+    }
+
+    /// How many nice levels below its creator the refit worker runs.
+    #[getter]
+    fn worker_nice(&self) -> i32 {
+        self.inner.read(|d| d.worker_nice())
+    }
+
+    /// The refit worker's nice value once it has set it (Linux), else None.
+    #[getter]
+    fn worker_nice_value(&self) -> Option<i32> {
+        self.inner.read(|d| d.worker_nice_value())
     }
 
     /// Scores one sample; returns a :class:`Decision`. Never waits for a refit. A bad sample
@@ -446,8 +468,8 @@ impl PyLiveDetector {
     /// Blocks until every refit requested so far has been published (at most ``timeout_s``
     /// seconds); returns whether it finished. The next ``push`` takes the model in. For tests
     /// and paced replays, not for the robot loop. A timeout above a year is taken as a year.
-    /// Other threads' calls go on meanwhile (the wait holds the lock a millisecond at a time),
-    /// and Ctrl-C interrupts it (``KeyboardInterrupt``).
+    /// Other threads' calls go on meanwhile (the wait takes the lock only to look, every half
+    /// millisecond), and Ctrl-C interrupts it (``KeyboardInterrupt``).
     #[pyo3(signature = (timeout_s = Float(10.0)), text_signature = "($self, timeout_s=10.0)")]
     fn wait_idle(&self, py: Python<'_>, timeout_s: Float) -> PyResult<bool> {
         let timeout_s = timeout_s.0;
@@ -457,17 +479,19 @@ impl PyLiveDetector {
         // Longer waits are taken as MAX_WAIT_S: a deadline beyond what `Instant` can hold
         // (1e19 s) would panic inside the core.
         let deadline = Instant::now() + Duration::from_secs_f64(timeout_s.min(MAX_WAIT_S));
-        // Polled in short turns, the lock taken for at most a millisecond each: another
-        // thread's `push` is never held up by a wait, and Ctrl-C interrupts it.
+        // Polled: the lock is taken only to look, and the pause between looks is outside it
+        // (a lock released and taken again at once can starve another thread's `push` on a
+        // busy machine). Ctrl-C interrupts the wait.
         loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let turn = left.min(Duration::from_millis(1));
-            if self.inner.with(py, |d| d.wait_idle(turn))? {
+            if self.inner.with(py, |d| d.wait_idle(Duration::ZERO))? {
                 return Ok(true);
             }
+            let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 return Ok(false);
             }
+            let pause = left.min(Duration::from_micros(500));
+            py.detach(|| std::thread::sleep(pause));
             py.check_signals()?;
         }
     }

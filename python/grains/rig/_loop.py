@@ -131,10 +131,11 @@ def probe(
 
     Fail-safes (each stops the arm first, latched, then raises a :class:`RigFault` holding the
     log up to the stop): the source silent for more than ``source.silence_s``
-    (:class:`SensorTimeoutError`); more than ``max_missed_periods`` missed periods in a row
-    (:class:`LoopOverrunError`, real-time rigs; on those the default detector is the
-    calibration's in a :class:`grains.LiveDetector` refitting every M*/2 samples, so no push
-    waits on a refit); an arm command refused (:class:`ArmCommandError`);
+    (:class:`SensorTimeoutError`; a loop that comes back late still listens two source periods
+    before it calls the source silent, so that its own lateness is not read as silence); more
+    than ``max_missed_periods`` missed periods in a row (:class:`LoopOverrunError`, real-time
+    rigs; on those the default detector is the calibration's in a :class:`grains.LiveDetector`
+    refitting every M*/2 samples, so no push waits on a refit); an arm command refused (:class:`ArmCommandError`);
     a ``model_fault`` alarm (:class:`ModelFaultError`). Ctrl-C stops the arm and re-raises
     ``KeyboardInterrupt``. A stop is retried ``stop_retries`` times until the arm confirms it.
 
@@ -187,12 +188,16 @@ def probe(
     offset: tuple[float, ...] = (0.0, 0.0)
     stats: dict[str, Any] = {}
 
+    # A late loop (a slow arm command, a garbage collection) must not call the source silent
+    # for the time it was not listening: each read listens at least two source periods.
+    listen = 2.0 / float(src.sample_rate_hz)
+
     def next_sample() -> tuple[float, tuple[float, ...], Any]:
         """The next sample on the calibration's grid: (t, wrench values, raw Wrench)."""
         while not pending:
             now = time.monotonic()
             budget = max(silence, first_wait[0])
-            timeout = max(0.0, last_rx[0] + budget - now)
+            timeout = max(listen, last_rx[0] + budget - now)
             w = src.read(timeout)
             if w is None:
                 waited = time.monotonic() - last_rx[0]

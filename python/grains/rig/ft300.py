@@ -152,12 +152,16 @@ class _Streamed:
         raise NotImplementedError
 
     def read(self, timeout_s: float) -> Wrench | None:
+        """The next sample, waiting at most ``timeout_s``. The link is read at least once, so
+        that a sample already received is returned even with a zero timeout."""
         deadline = time.monotonic() + max(0.0, timeout_s)
+        polled = False
         while not self._q:
             left = deadline - time.monotonic()
-            if left <= 0:
+            if left <= 0 and polled:
                 break
-            self._fill(left)
+            self._fill(max(left, 0.0))
+            polled = True
         return self._q.popleft() if self._q else None
 
     def zero(self) -> bool:

@@ -82,8 +82,8 @@ def test_settings_preprocessing_and_bad_input():
 
 
 def test_the_refit_worker_runs_below_the_loop_thread():
-    # On a busy machine a worker of the loop's own priority holds the core the loop needs
-    # (benchmarks/loop_under_load.py); niced, it waits for the loop.
+    # On a busy machine a worker at the loop's own priority competes with the loop thread for
+    # its core (benchmarks/loop_under_load.py); niced, it gives way to the loop.
     live = grains.LiveDetector(detector(stride=50))
     assert live.worker_nice == 10
     if sys.platform.startswith("linux"):

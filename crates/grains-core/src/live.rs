@@ -25,9 +25,10 @@
 //!
 //! The worker runs [`DEFAULT_WORKER_NICE`] nice levels below the thread that creates the
 //! detector (Linux; the nice value is per thread there): a refit is seconds of arithmetic, and
-//! on a busy machine a worker of the loop's own priority holds the core the loop thread needs
-//! to wake on (measured: `benchmarks/loop_under_load.py`). Below the loop it still runs at
-//! once on an idle core, and ahead of niced background work.
+//! on a busy machine a worker at the loop's own priority competes with the loop thread for the
+//! core it wakes on (`benchmarks/loop_under_load.py` counts the loop's fail-safe stops both
+//! ways). Below the loop it still runs at once on an idle core, and ahead of niced background
+//! work.
 //!
 //! Which model scores which sample depends on how fast the worker is, so the live mode is not
 //! deterministic; [`ProximityDetector`] (refits inside `push`, in order) is, and is what
@@ -129,13 +130,19 @@ impl LiveDetector {
     }
 
     /// Runs the refit worker `nice` levels below the thread calling this (0..=19; 0: the
-    /// same priority). Starts a fresh worker, as [`LiveDetector::reset`] does: call it before
-    /// the stream. Where thread priorities are not per thread (not Linux) it changes nothing.
+    /// same priority). It starts a fresh worker, so it is refused once a sample has been
+    /// pushed. Where thread priorities are not per thread (not Linux) it changes nothing.
     pub fn set_worker_nice(&mut self, nice: i32) -> Result<()> {
         if !(0..=19).contains(&nice) {
             return Err(GrainsError::InvalidArgument {
                 name: "worker_nice",
                 reason: format!("must be 0..=19 nice levels below the loop, got {nice}"),
+            });
+        }
+        if self.samples_seen() > 0 {
+            return Err(GrainsError::InvalidArgument {
+                name: "worker_nice",
+                reason: "set it before the first sample: it starts a fresh worker".into(),
             });
         }
         self.worker_nice = nice;
@@ -348,8 +355,8 @@ fn spawn(cfg: &DetectorConfig, nice: i32) -> Result<(Arc<Shared>, JoinHandle<()>
 #[cfg(target_os = "linux")]
 #[allow(unsafe_code)]
 fn own_nice() -> Option<i32> {
-    // SAFETY: an integer-only system call; `who = 0` is the calling thread on Linux. Its
-    // nice value cannot be -1 and an error at once (`who = 0` always exists).
+    // SAFETY: an integer-only system call; `who = 0` is the calling thread on Linux. -1 is
+    // both a nice value and the error return, but for the calling thread it cannot fail.
     Some(unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) })
 }
 
@@ -584,5 +591,8 @@ mod tests {
             assert!(matches!(live.set_worker_nice(bad), Err(GrainsError::InvalidArgument { name: "worker_nice", .. })));
         }
         assert_eq!(live.worker_nice(), 3, "a refused setting changes nothing");
+        live.push(0.0, 1.0, 0.0).unwrap();
+        assert!(matches!(live.set_worker_nice(5), Err(GrainsError::InvalidArgument { name: "worker_nice", .. })));
+        assert_eq!((live.worker_nice(), live.samples_seen()), (3, 1), "the stream is kept");
     }
 }

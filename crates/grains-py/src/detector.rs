@@ -434,7 +434,7 @@ impl PyLiveDetector {
     /// worker runs ``worker_nice`` nice levels (0..19) below the thread that creates it, so
     /// that on a busy machine the loop thread gets its core first (Linux; elsewhere ignored).
     #[new]
-    #[pyo3(signature = (detector, *, worker_nice = 10))] // DEFAULT_WORKER_NICE, checked below
+    #[pyo3(signature = (detector, *, worker_nice = 10))] // DEFAULT_WORKER_NICE, checked above the class
     fn new(detector: &Bound<'_, PyAny>, worker_nice: i32) -> PyResult<Self> {
         let det = detector.cast::<PyProximityDetector>().map_err(|_| {
             let got = detector.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());

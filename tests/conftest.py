@@ -12,6 +12,11 @@ import pytest
 #: measure.
 REALTIME_FILES = {"test_rig_devices.py", "test_rig_ur.py", "test_rig_loop.py", "test_rig_cli.py", "test_live.py"}
 
+#: ``./dev test`` re-runs a realtime test (at most twice) that ended in a silence or overrun
+#: stop it did not inject: the machine was late, not the code. A test marked ``injects_fault``
+#: expects one particular fail-safe, so it is never re-run: another one in its place is a fault.
+NEVER_RERUN = pytest.mark.flaky(reruns=0)
+
 
 #: The test files that run the test bed for minutes, longest first. ``./dev test`` gives each
 #: file to one worker (``--dist loadfile``), in the order collected: these go first, so that the
@@ -32,6 +37,8 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
+        if item.get_closest_marker("injects_fault") is not None:
+            item.add_marker(NEVER_RERUN)
     rank = {name: k for k, name in enumerate(LONG_FILES)}
     items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))  # stable: in-file order kept
 

@@ -58,6 +58,7 @@ def test_record_a_fake_ft300_then_replay_it(tmp_path, capsys):
 
 
 @needs_serial
+@pytest.mark.injects_fault
 def test_run_fault_exit_2_and_partial_log(tmp_path, capsys):
     cal = Calibration.for_material("sand")
     path = tmp_path / "cal.toml"

@@ -80,6 +80,7 @@ def test_frame_parser_counts_what_it_drops():
     assert p.crc_errors == 1 and p.dropped_bytes >= 2 + 16 - 1
 
 
+@pytest.mark.injects_fault
 def test_ft300_silence_stops_the_loop_within_80_ms():
     pytest.importorskip("serial")
     cal = grains.Calibration.for_material("sand")
@@ -144,7 +145,6 @@ def test_rdt_commands_scaling_and_drops(kind, cpf, cpt):
     assert biased is not None and abs(biased.fy) < 0.1  # relative to the bias sample
 
 
-@pytest.mark.skipif(sys.platform != "linux", reason="loopback timing measured on Linux")
 class _BufferedPort:
     """A pyserial-like port holding bytes that have already arrived."""
 
@@ -201,6 +201,7 @@ class _StallingArm(FakeArm):
         return super().servo(xyz, dt_s)
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="loopback timing measured on Linux")
 def test_a_late_loop_is_not_read_as_a_silent_sensor():
     pytest.importorskip("serial")
     cal = grains.Calibration.for_material("sand")
@@ -221,6 +222,7 @@ def test_a_late_loop_is_not_read_as_a_silent_sensor():
     assert log.meta["loop"]["fault"] is None and log.meta["loop"]["missed_periods"] >= 1
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="loopback timing measured on Linux")
 def test_ft300_through_the_loop_resampled_to_62_5_hz():
     pytest.importorskip("serial")
     cal = grains.Calibration.for_material("sand")

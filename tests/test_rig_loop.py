@@ -80,6 +80,7 @@ def _quick_cal() -> Calibration:
     return _cal(window=200, horizon=100)
 
 
+@pytest.mark.injects_fault
 def test_sensor_silence_stops():
     f = _live_force(400)
     arm = FakeArm()
@@ -90,6 +91,7 @@ def test_sensor_silence_stops():
     assert len(e.value.log) == 30 and e.value.log.meta["loop"]["fault"] == "sensor_silent"
 
 
+@pytest.mark.injects_fault
 def test_missed_periods_stop():
     class Slow:
         threshold = 3.9
@@ -112,6 +114,7 @@ def test_missed_periods_stop():
     assert arm.stops >= 1
 
 
+@pytest.mark.injects_fault
 def test_arm_refusal_stops_with_a_typed_error():
     arm = FakeArm(realtime=False, fail_at=20)
     src = ReplaySource(_live_force(400))
@@ -121,6 +124,7 @@ def test_arm_refusal_stops_with_a_typed_error():
     assert arm.calls[-1] == ("stop", None)
 
 
+@pytest.mark.injects_fault
 def test_stop_is_retried_until_confirmed_and_latched():
     arm = FakeArm(realtime=False, fail_at=5, stop_failures=2)
     src = ReplaySource(_live_force(50))
@@ -134,6 +138,7 @@ def test_stop_is_retried_until_confirmed_and_latched():
         probe(Rig(arm=arm, source=ReplaySource(_live_force(50))), _quick_cal(), None, None, 0.04, path_xy=_path(50))
 
 
+@pytest.mark.injects_fault
 def test_model_fault_stops():
     class Faulty:
         threshold = 3.9

@@ -57,6 +57,7 @@ def test_rtde_receive_serves_exact_samples_at_62_5_hz(fake_controller):
 
 
 @pytest.mark.parametrize("fake_controller", [{"drop_after": 20}], indirect=True)
+@pytest.mark.injects_fault
 def test_rtde_server_dropping_mid_stream_is_a_grains_error(fake_controller):
     rr = rtde_receive.RTDEReceiveInterface("127.0.0.1", 62.5, RECEIVE_VARIABLES)
     try:
@@ -133,6 +134,7 @@ def test_ur_arm_one_servoL_per_tick_and_the_stop_in_the_alarm_tick():
     assert names[-1] in ("moveL", "getAsyncOperationProgress", "kickWatchdog")  # retract after the stop
 
 
+@pytest.mark.injects_fault
 def test_ur_servoL_false_stops_with_an_error():
     c = _control(servo_returns=[True] * 10 + [False] * 100)
     arm = _ur_arm(c)
@@ -142,6 +144,7 @@ def test_ur_servoL_false_stops_with_an_error():
     assert c.servoL.call_count == 11
 
 
+@pytest.mark.injects_fault
 def test_ur_watchdog_false_is_a_refusal():
     c = _control()
     c.kickWatchdog.side_effect = [True] * 5 + [False] * 100
@@ -152,6 +155,7 @@ def test_ur_watchdog_false_is_a_refusal():
     c.servoStop.assert_called()
 
 
+@pytest.mark.injects_fault
 def test_ur_moveL_false_before_streaming_is_an_error():
     c = _control()
     c.moveL.return_value = False

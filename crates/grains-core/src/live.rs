@@ -23,12 +23,13 @@
 //!   first model arrives the detector is warming up, for at most one horizon after the first
 //!   window; if the first model has not arrived by then, that is a fault as well.
 //!
-//! The worker runs [`DEFAULT_WORKER_NICE`] nice levels below the thread that creates the
-//! detector (Linux; the nice value is per thread there): a refit is seconds of arithmetic, and
-//! on a busy machine a worker at the loop's own priority competes with the loop thread for the
-//! core it wakes on (`benchmarks/loop_under_load.py` counts the loop's fail-safe stops both
-//! ways). Below the loop it still runs at once on an idle core, and ahead of niced background
-//! work.
+//! The worker runs [`DEFAULT_WORKER_NICE`] nice levels below the thread that starts it (the
+//! one calling `new`, `reset` or `set_worker_nice`; Linux, where the nice value is per thread),
+//! under the normal time-sharing policy even when that thread has a real-time one: a refit is
+//! seconds of arithmetic, and it should not take a busy core's time from the loop thread. The
+//! intent is the usual one for a control loop; `benchmarks/loop_under_load.py` counts the
+//! loop's fail-safe stops both ways and, on the development machine, finds no significant
+//! difference. Below the loop it still runs at once on an idle core.
 //!
 //! Which model scores which sample depends on how fast the worker is, so the live mode is not
 //! deterministic; [`ProximityDetector`] (refits inside `push`, in order) is, and is what
@@ -47,7 +48,8 @@ use std::time::{Duration, Instant};
 /// How often an idle worker looks for a refit request.
 pub const POLL: Duration = Duration::from_millis(1);
 
-/// How many nice levels below its creator the refit worker runs by default (Linux).
+/// How many nice levels below the thread that starts it the refit worker runs by default
+/// (Linux).
 pub const DEFAULT_WORKER_NICE: i32 = 10;
 
 /// What `push` and the worker share.
@@ -95,7 +97,7 @@ pub struct LiveDetector {
 
 impl LiveDetector {
     /// A live detector with the given settings; starts its worker thread
-    /// ([`DEFAULT_WORKER_NICE`] levels below the calling thread).
+    /// ([`DEFAULT_WORKER_NICE`] nice levels below the calling thread).
     pub fn new(cfg: DetectorConfig) -> Result<Self> {
         cfg.validate()?;
         if cfg.stride >= cfg.horizon {
@@ -148,7 +150,7 @@ impl LiveDetector {
         self.worker_nice = nice;
         self.reset()
     }
-    /// How many nice levels below its creator the refit worker runs.
+    /// How many nice levels below the thread that started it the refit worker runs.
     pub fn worker_nice(&self) -> i32 {
         self.worker_nice
     }
@@ -342,6 +344,7 @@ fn spawn(cfg: &DetectorConfig, nice: i32) -> Result<(Arc<Shared>, JoinHandle<()>
     let worker = thread::Builder::new()
         .name("grains-refit".into())
         .spawn(move || {
+            leave_real_time_policy();
             if let Some(v) = creator.and_then(|base| set_own_nice((base + nice).min(19))) {
                 s.nice.store(v, Ordering::Release);
             }
@@ -382,6 +385,27 @@ fn set_own_nice(value: i32) -> Option<i32> {
 fn set_own_nice(_value: i32) -> Option<i32> {
     None
 }
+
+/// A thread inherits its creator's scheduling policy: under a real-time one (a loop thread run
+/// with SCHED_FIFO or SCHED_RR) the nice value counts for nothing and the worker would share
+/// the loop's real-time priority. The worker moves itself to the normal policy (leaving a
+/// real-time policy needs no privilege).
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn leave_real_time_policy() {
+    // SAFETY: `sched_getscheduler`/`sched_setscheduler` on the calling thread (pid 0), the
+    // latter reading a local, initialised `sched_param`.
+    unsafe {
+        let policy = libc::sched_getscheduler(0);
+        if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
+            let param = libc::sched_param { sched_priority: 0 };
+            libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn leave_real_time_policy() {}
 
 /// The worker: fit the newest requested window, publish, sleep until the next request.
 fn work(shared: &Shared, cfg: &DetectorConfig) {
@@ -594,5 +618,47 @@ mod tests {
         live.push(0.0, 1.0, 0.0).unwrap();
         assert!(matches!(live.set_worker_nice(5), Err(GrainsError::InvalidArgument { name: "worker_nice", .. })));
         assert_eq!((live.worker_nice(), live.samples_seen()), (3, 1), "the stream is kept");
+    }
+
+    /// The scheduling policy (field 41 of /proc/self/task/TID/stat) of every refit worker.
+    #[cfg(target_os = "linux")]
+    fn worker_policies() -> Vec<u32> {
+        let mut out = Vec::new();
+        for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+            let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
+            if comm.trim() != "grains-refit" {
+                continue;
+            }
+            let Ok(stat) = std::fs::read_to_string(task.path().join("stat")) else { continue };
+            // Fields after the command name, which is in parentheses: field 3 is the first.
+            let rest = &stat[stat.rfind(')').unwrap() + 2..];
+            out.push(rest.split(' ').nth(41 - 3).unwrap().parse().unwrap());
+        }
+        out
+    }
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    #[allow(unsafe_code)]
+    fn a_worker_started_by_a_real_time_thread_runs_under_the_normal_policy() {
+        let handle = thread::spawn(|| {
+            // SAFETY: the calling thread's policy, from a local, initialised parameter.
+            let param = libc::sched_param { sched_priority: 1 };
+            if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+                return None; // not permitted here (no CAP_SYS_NICE): nothing to check
+            }
+            let live = LiveDetector::new(cfg(false)).unwrap();
+            let nice = settled_nice(&live);
+            let policies = worker_policies();
+            drop(live);
+            Some((nice, policies))
+        });
+        let Some((nice, policies)) = handle.join().unwrap() else {
+            eprintln!("SCHED_FIFO not permitted: the real-time case is not checked");
+            return;
+        };
+        assert!(nice.is_some(), "the worker set its nice value");
+        assert!(!policies.is_empty());
+        assert!(policies.iter().all(|&p| p == libc::SCHED_OTHER as u32), "{policies:?}");
     }
 }

@@ -431,8 +431,10 @@ pub struct PyLiveDetector {
 #[pymethods]
 impl PyLiveDetector {
     /// Takes the settings and preprocessing of ``detector`` (not its stream state). The refit
-    /// worker runs ``worker_nice`` nice levels (0..19) below the thread that creates it, so
-    /// that on a busy machine the loop thread gets its core first (Linux; elsewhere ignored).
+    /// worker runs ``worker_nice`` nice levels (0..19) below the thread that creates the
+    /// detector (or calls ``reset``), under the normal policy even when that thread has a
+    /// real-time one, so that a refit gives way to the loop on a busy core (Linux; elsewhere
+    /// ignored).
     #[new]
     #[pyo3(signature = (detector, *, worker_nice = 10))] // DEFAULT_WORKER_NICE, checked above the class
     fn new(detector: &Bound<'_, PyAny>, worker_nice: i32) -> PyResult<Self> {
@@ -447,7 +449,7 @@ impl PyLiveDetector {
         Ok(Self { inner: Shared::new(live) })
     }
 
-    /// How many nice levels below its creator the refit worker runs.
+    /// How many nice levels below the thread that started it the refit worker runs.
     #[getter]
     fn worker_nice(&self) -> i32 {
         self.inner.read(|d| d.worker_nice())

@@ -131,8 +131,9 @@ def probe(
 
     Fail-safes (each stops the arm first, latched, then raises a :class:`RigFault` holding the
     log up to the stop): the source silent for more than ``source.silence_s``
-    (:class:`SensorTimeoutError`; a loop that comes back late still listens two source periods
-    before it calls the source silent, so that its own lateness is not read as silence); more
+    (:class:`SensorTimeoutError`; a loop that comes back late still listens two source periods,
+    at most half the bound, before it calls the source silent, so that its own lateness is not
+    read as silence: the stop then comes that much after the bound); more
     than ``max_missed_periods`` missed periods in a row (:class:`LoopOverrunError`, real-time
     rigs; on those the default detector is the calibration's in a :class:`grains.LiveDetector`
     refitting every M*/2 samples, so no push waits on a refit); an arm command refused (:class:`ArmCommandError`);
@@ -189,8 +190,9 @@ def probe(
     stats: dict[str, Any] = {}
 
     # A late loop (a slow arm command, a garbage collection) must not call the source silent
-    # for the time it was not listening: each read listens at least two source periods.
-    listen = 2.0 / float(src.sample_rate_hz)
+    # for the time it was not listening: each read listens at least two source periods, at most
+    # half the bound (so a silent source is a stop within 1.5 bounds of its last sample).
+    listen = min(2.0 / float(src.sample_rate_hz), 0.5 * silence)
 
     def next_sample() -> tuple[float, tuple[float, ...], Any]:
         """The next sample on the calibration's grid: (t, wrench values, raw Wrench)."""

@@ -201,37 +201,34 @@ class _StallingArm(FakeArm):
         return super().servo(xyz, dt_s)
 
 
+def _probe_a_fake_ft300(n: int, arm: FakeArm, **kw):
+    """The loop along a straight path of ``n`` samples, the FT 300 streaming a slow ramp."""
+    cal = grains.Calibration.for_material("sand")
+    path = np.column_stack([np.linspace(0.1, 0.2, n), np.zeros(n)])
+    with FakeFT300(lambda k: (1.0 + 0.001 * k, 0.5, 0, 0, 0, 0)) as dev:
+        rig = Rig(arm=arm, source=FT300Serial(dev.device))
+        return probe(rig, cal, None, None, 0.04, path_xy=path, zero_s=0.2, progress=False, **kw)
+
+
 @pytest.mark.skipif(sys.platform != "linux", reason="loopback timing measured on Linux")
 def test_a_late_loop_is_not_read_as_a_silent_sensor():
     pytest.importorskip("serial")
-    cal = grains.Calibration.for_material("sand")
-    n = 150
-    path = np.column_stack([np.linspace(0.1, 0.2, n), np.zeros(n)])
-    arm = _StallingArm(at=60, stall_s=0.12)
     interval = sys.getswitchinterval()
     sys.setswitchinterval(1.0)  # the stall keeps the sensor's thread from running
     try:
-        with FakeFT300(lambda k: (1.0 + 0.001 * k, 0.5, 0, 0, 0, 0)) as dev:
-            src = FT300Serial(dev.device)
-            rig = Rig(arm=arm, source=src)
-            log = probe(rig, cal, None, None, 0.04, path_xy=path, zero_s=0.2, progress=False, max_missed_periods=20)
+        log = _probe_a_fake_ft300(150, _StallingArm(at=60, stall_s=0.12), max_missed_periods=20)
     finally:
         sys.setswitchinterval(interval)
     # 120 ms without a frame, longer than the 80 ms bound, but the loop was the one away.
-    assert len(log) == n
+    assert len(log) == 150
     assert log.meta["loop"]["fault"] is None and log.meta["loop"]["missed_periods"] >= 1
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="loopback timing measured on Linux")
 def test_ft300_through_the_loop_resampled_to_62_5_hz():
     pytest.importorskip("serial")
-    cal = grains.Calibration.for_material("sand")
-    n = 120
-    path = np.column_stack([np.linspace(0.1, 0.2, n), np.zeros(n)])
-    with FakeFT300(lambda k: (1.0 + 0.001 * k, 0.5, 0, 0, 0, 0)) as dev:
-        src = FT300Serial(dev.device)
-        log = probe(Rig(arm=FakeArm(), source=src), cal, None, None, 0.04, path_xy=path, zero_s=0.2, progress=False)
-    assert len(log) == n
+    log = _probe_a_fake_ft300(120, FakeArm())
+    assert len(log) == 120
     loop = log.meta["loop"]
     assert loop["resampled"] and loop["source_rate_hz"] == 100.0
     assert loop["missed_periods"] <= 3

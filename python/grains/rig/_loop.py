@@ -133,10 +133,11 @@ def probe(
     log up to the stop): the source silent for more than ``source.silence_s``
     (:class:`SensorTimeoutError`; a loop that comes back late still listens two source periods,
     at most half the bound, before it calls the source silent, so that its own lateness is not
-    read as silence: the stop then comes that much after the bound); more
-    than ``max_missed_periods`` missed periods in a row (:class:`LoopOverrunError`, real-time
-    rigs; on those the default detector is the calibration's in a :class:`grains.LiveDetector`
-    refitting every M*/2 samples, so no push waits on a refit); an arm command refused (:class:`ArmCommandError`);
+    read as silence: the stop then comes that much after the bound); more than
+    ``max_missed_periods`` missed periods in a row (:class:`LoopOverrunError`, real-time rigs;
+    on those the default detector is the calibration's in a :class:`grains.LiveDetector`
+    refitting every M*/2 samples, so no push waits on a refit); an arm command refused
+    (:class:`ArmCommandError`);
     a ``model_fault`` alarm (:class:`ModelFaultError`). Ctrl-C stops the arm and re-raises
     ``KeyboardInterrupt``. A stop is retried ``stop_retries`` times until the arm confirms it.
 

@@ -155,13 +155,10 @@ class _Streamed:
         """The next sample, waiting at most ``timeout_s``. The link is read at least once, so
         that a sample already received is returned even with a zero timeout."""
         deadline = time.monotonic() + max(0.0, timeout_s)
-        polled = False
         while not self._q:
-            left = deadline - time.monotonic()
-            if left <= 0 and polled:
+            self._fill(max(deadline - time.monotonic(), 0.0))
+            if time.monotonic() >= deadline:
                 break
-            self._fill(max(left, 0.0))
-            polled = True
         return self._q.popleft() if self._q else None
 
     def zero(self) -> bool:

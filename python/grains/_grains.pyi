@@ -21,6 +21,8 @@ __all__ = [
     "testbed_constants",
     "testbed_material",
     "testbed_material_names",
+    "testbed_set_threads",
+    "testbed_threads",
     "testbed_validate",
     "Zeroing",
 ]
@@ -277,6 +279,8 @@ class ForcePipeline:
 def testbed_material_names() -> list[str]: ...
 def testbed_material(name: str) -> dict[str, Any]: ...
 def testbed_constants() -> dict[str, Any]: ...
+def testbed_set_threads(n: int) -> None: ...
+def testbed_threads() -> int: ...
 def testbed_validate(
     *,
     material: dict[str, Any],

@@ -1148,6 +1148,10 @@ def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, 
     rest and raises."""
     import subprocess
 
+    from grains.testbed._threads import THREADS_ENV, share_of_cores
+
+    # Each worker steps its bed on its share of the cores (the physics is the same on any number).
+    env = {**os.environ, THREADS_ENV: str(share_of_cores(n_parallel))}
     pending = list(jobs)
     running: dict[str, tuple[subprocess.Popen[bytes], Any]] = {}
     try:
@@ -1155,7 +1159,10 @@ def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, 
             while pending and len(running) < n_parallel:
                 name, job = pending.pop(0)
                 err = open(job.with_suffix(".err"), "w+b")  # noqa: SIM115 - closed when the worker ends
-                running[name] = (subprocess.Popen([*cmd, str(job)], stdout=subprocess.DEVNULL, stderr=err), err)
+                running[name] = (
+                    subprocess.Popen([*cmd, str(job)], stdout=subprocess.DEVNULL, stderr=err, env=env),
+                    err,
+                )
             for name, (proc, err) in list(running.items()):
                 if proc.poll() is None:
                     continue

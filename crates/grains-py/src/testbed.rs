@@ -159,6 +159,19 @@ fn testbed_constants<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
+/// Sets the threads every bed of this process steps on from now on (1 to 256; raises
+/// InvalidInputError). The physics is the same on any number of them.
+#[pyfunction]
+fn testbed_set_threads(py: Python<'_>, n: usize) -> PyResult<()> {
+    tb::set_threads(n).map_err(|e| to_pyerr(py, e))
+}
+
+/// The threads the next bed steps on.
+#[pyfunction]
+fn testbed_threads() -> usize {
+    tb::threads()
+}
+
 /// Checks a bed spec without settling it (raises InvalidInputError).
 #[pyfunction]
 #[pyo3(signature = (*, material, size_m, fill_height_m, seed, objects, sim = None))]
@@ -562,5 +575,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(testbed_material, m)?)?;
     m.add_function(wrap_pyfunction!(testbed_constants, m)?)?;
     m.add_function(wrap_pyfunction!(testbed_validate, m)?)?;
+    m.add_function(wrap_pyfunction!(testbed_set_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(testbed_threads, m)?)?;
     Ok(())
 }

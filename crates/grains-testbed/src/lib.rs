@@ -16,6 +16,7 @@ mod bed;
 pub mod material;
 pub mod object;
 pub mod rng;
+pub mod threads;
 
 pub use bed::probe::{ProbeRun, RunOptions, SampleReading};
 pub use bed::{
@@ -23,6 +24,7 @@ pub use bed::{
 };
 pub use material::{ClumpShape, GrainShape, Material, SHAPE_LIBRARY_SIZE};
 pub use object::{ObjectShape, ObjectSpec, PlacedObject};
+pub use threads::{set_threads, threads};
 
 /// Everything that can go wrong building or driving a bed: bad input, or an interruption.
 #[derive(Debug, thiserror::Error, PartialEq)]

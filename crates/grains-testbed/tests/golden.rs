@@ -4,6 +4,9 @@
 //! grains with soft contacts at 500 Hz (bed model 5); any change to the physics, or to the order
 //! of its floating-point operations, changes them.
 //!
+//! The same hashes on one, two and three threads ([`grains_testbed::set_threads`]): the number
+//! of threads is a speed setting only.
+//!
 //! The hashes are of the exact bits, so they hold for one platform's floating point and libm
 //! (recorded on x86_64 Linux, glibc). To record them again after a deliberate change of the
 //! physics, run this test and copy the values it prints on failure.
@@ -100,7 +103,21 @@ const GOLDEN: [(&str, u64); 4] = [
 ];
 
 #[test]
-fn settling_burial_and_a_probe_run_are_bit_for_bit_the_recorded_ones() {
+fn settling_burial_and_a_probe_run_are_bit_for_bit_the_recorded_ones_on_any_number_of_threads() {
+    for threads in [1, 2, 3] {
+        grains_testbed::set_threads(threads).unwrap();
+        assert_eq!(grains_testbed::threads(), if cfg!(feature = "parallel") { threads } else { 1 });
+        let got = settle_bury_and_probe();
+        let report: String =
+            GOLDEN.iter().zip(&got).map(|((name, _), g)| format!("    (\"{name}\", {g:#018x}),\n")).collect();
+        for ((name, want), g) in GOLDEN.iter().zip(&got) {
+            assert_eq!(g, want, "{name} changed on {threads} thread(s); now:\n{report}");
+        }
+    }
+}
+
+/// The hashes of the settled bed, the buried bed, the samples and the run's state.
+fn settle_bury_and_probe() -> [u64; 4] {
     let cylinder = ObjectSpec {
         shape: ObjectShape::Cylinder {
             center_xy_m: [0.058, 0.012],
@@ -147,10 +164,5 @@ fn settling_burial_and_a_probe_run_are_bit_for_bit_the_recorded_ones() {
     let mean_fx = samples[10..].iter().map(|s| s.force_n[0]).sum::<f64>() / 20.0;
     assert!(mean_fx < -0.02, "{mean_fx}");
 
-    let got = [hash_bed(&bed), hash_bed(&buried), hash_samples(&samples), hash_run(&run)];
-    let report: String =
-        GOLDEN.iter().zip(&got).map(|((name, _), g)| format!("    (\"{name}\", {g:#018x}),\n")).collect();
-    for ((name, want), g) in GOLDEN.iter().zip(&got) {
-        assert_eq!(g, want, "{name} changed; now:\n{report}");
-    }
+    [hash_bed(&bed), hash_bed(&buried), hash_samples(&samples), hash_run(&run)]
 }

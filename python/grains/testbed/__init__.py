@@ -17,7 +17,9 @@ real (simulated) granular physics::
 
 Names: :class:`GranularBed`, :class:`BuriedCylinder`, :class:`BuriedBox`,
 :class:`BuriedSphere`, :class:`ProbeLog` (from :mod:`grains.probelog`), :data:`MATERIALS`,
-:func:`spiral_towards`. Figures of a run are in :mod:`grains.plots`.
+:func:`spiral_towards`. Figures of a run are in :mod:`grains.plots`. A bed steps on every
+core the process may use; :func:`set_threads` (or the environment variable
+``GRAINS_TESTBED_THREADS``) sets how many, and the physics is the same on any number.
 
 The bed needs the extension built with the cargo feature ``testbed``.
 """
@@ -48,6 +50,9 @@ from grains.testbed._objects import (  # noqa: E402
     BuriedSphere,
     Material,
 )
+from grains.testbed._threads import THREADS_ENV, _from_environment, set_threads, threads  # noqa: E402
+
+_from_environment()
 
 __all__ = [
     "BED_MODEL",
@@ -62,5 +67,8 @@ __all__ = [
     "PROBE_RADIUS_M",
     "ProbeLog",
     "SAMPLE_RATE_HZ",
+    "THREADS_ENV",
+    "set_threads",
     "spiral_towards",
+    "threads",
 ]

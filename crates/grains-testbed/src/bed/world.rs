@@ -39,6 +39,10 @@ impl World {
         // back, which the virtual F/T sensor reads (the simplified model keeps only one per
         // manifold and does not report it).
         p.friction_model = FrictionModel::Coulomb;
+        #[cfg(feature = "parallel")]
+        if let Some(pool) = crate::threads::pool() {
+            w.set_thread_pool(Some(pool));
+        }
         World { w, shapes: spec.material.shapes() }
     }
 

@@ -1,0 +1,95 @@
+//! The threads a bed steps on: Rapier's parallel pipeline (rayon), on one pool per process.
+//!
+//! The physics does not depend on the number: settling, burial and a probe run are bit for
+//! bit the same on one thread and on several (`tests/golden.rs` checks both), so the number is
+//! a speed setting, not a bed setting. Measured with `examples/probe_speed.rs` (sand, the
+//! validation's 16 x 12 cm bed, 100 samples at MV 0.2, 2 cores): 1135 ms a sample on the
+//! serial build, 624 ms on two threads, with the same CPU time (225 and 215 s).
+//!
+//! The default is every core the process may use. Where several processes step beds at once
+//! (a calibration's or a study's workers, a test run on several workers), each should use its
+//! share: [`set_threads`].
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+#[cfg(feature = "parallel")]
+use std::sync::{Arc, Mutex};
+
+use crate::TestbedError;
+
+/// The most threads [`set_threads`] accepts.
+pub const MAX_THREADS: usize = 256;
+
+/// The number asked for; 0 until [`set_threads`] is called (then the default applies).
+static WANTED: AtomicUsize = AtomicUsize::new(0);
+
+/// The pool in use: (threads, the process that built it, the pool).
+#[cfg(feature = "parallel")]
+static POOL: Mutex<Option<(usize, u32, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
+
+/// Every core this process may use (its affinity mask), at least 1; 1 in a build without the
+/// `parallel` feature.
+fn default_threads() -> usize {
+    if cfg!(feature = "parallel") {
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(MAX_THREADS)
+    } else {
+        1
+    }
+}
+
+/// Sets the number of threads every bed of this process steps on from now on (1 to
+/// [`MAX_THREADS`]). Worlds already built keep their pool until they are dropped. A build
+/// without the `parallel` feature accepts the number and steps on one thread.
+pub fn set_threads(n: usize) -> Result<(), TestbedError> {
+    if n == 0 || n > MAX_THREADS {
+        return Err(TestbedError::InvalidOption { what: format!("threads must be 1 to {MAX_THREADS}, got {n}") });
+    }
+    WANTED.store(n, Ordering::Relaxed);
+    Ok(())
+}
+
+/// The number of threads the next bed steps on.
+pub fn threads() -> usize {
+    match WANTED.load(Ordering::Relaxed) {
+        0 => default_threads(),
+        _ if !cfg!(feature = "parallel") => 1,
+        n => n,
+    }
+}
+
+/// The pool of [`threads`] threads, built on first use and again when the number changes, or
+/// in a child of a fork (the parent's pool threads do not exist there: its pool would never
+/// run a job). None if the pool cannot be built (then Rapier uses rayon's global pool).
+#[cfg(feature = "parallel")]
+pub(crate) fn pool() -> Option<Arc<rayon::ThreadPool>> {
+    let n = threads();
+    let pid = std::process::id();
+    let mut slot = POOL.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((k, owner, p)) = slot.as_ref() {
+        if *k == n && *owner == pid {
+            return Some(p.clone());
+        }
+    }
+    if let Some((_, owner, old)) = slot.take() {
+        if owner != pid {
+            // Dropping it would wait for threads that were not forked: leak it instead.
+            std::mem::forget(old);
+        }
+    }
+    let p = Arc::new(
+        rayon::ThreadPoolBuilder::new().num_threads(n).thread_name(|i| format!("grains-bed-{i}")).build().ok()?,
+    );
+    *slot = Some((n, pid, p.clone()));
+    Some(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_number_is_checked_and_kept() {
+        assert!(set_threads(0).is_err());
+        assert!(set_threads(MAX_THREADS + 1).is_err());
+        assert!(threads() >= 1);
+    }
+}

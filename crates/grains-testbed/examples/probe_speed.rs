@@ -1,7 +1,7 @@
-//! Wall time of probing on the pure-Rust test bed, for comparing engine builds (e.g. with
-//! Rapier's `parallel` feature: `cargo run --release --example probe_speed --features parallel`).
+//! Wall time of probing on the pure-Rust test bed, for comparing engine builds and thread counts
+//! (a reach of 0 keeps the default region; `--no-default-features` builds the serial engine).
 //!
-//!     cargo run --release -p grains-testbed --example probe_speed [material] [samples] [reach_m]
+//!     cargo run --release -p grains-testbed --example probe_speed [material] [samples] [reach_m] [threads]
 //!
 //! Settles a 16 x 12 cm bed filled to 6.5 cm (seed 0), drags the probe 4 cm deep along x at
 //! 0.0179 m/s (MV 0.2) and prints the settling time, the dynamic grains and the milliseconds per
@@ -23,11 +23,15 @@ fn main() {
         objects: vec![],
         sim: SimSettings::default(),
     };
+    // Optional fourth argument: the threads the bed steps on (default: every core).
+    if let Some(n) = args.get(4).and_then(|s| s.parse().ok()) {
+        grains_testbed::set_threads(n).expect("1 to 256 threads");
+    }
     let t0 = Instant::now();
     let bed = SettledBed::settle(&spec).expect("settles");
     let settle_s = t0.elapsed().as_secs_f64();
     // Optional third argument: the dynamic region's reach ahead of the probe, m.
-    let reach: Option<f64> = args.get(3).and_then(|s| s.parse().ok());
+    let reach: Option<f64> = args.get(3).and_then(|s| s.parse().ok()).filter(|r: &f64| *r > 0.0);
     let opts = RunOptions { depth_m: 0.04, start_xy_m: [0.04, 0.06], active_radius_m: reach, ..RunOptions::default() };
     let mut run = ProbeRun::new(&bed, opts).expect("inserts");
     let t1 = Instant::now();
@@ -38,10 +42,10 @@ fn main() {
     }
     let per = t1.elapsed().as_secs_f64() / samples as f64;
     println!(
-        "{material}: {} grains settled in {settle_s:.1} s; {dynamic} dynamic; {:.1} ms per sample ({} samples); parallel feature: {}",
+        "{material}: {} grains settled in {settle_s:.1} s; {dynamic} dynamic; {:.1} ms per sample ({} samples); threads: {}",
         bed.grains.len(),
         1e3 * per,
         samples,
-        cfg!(feature = "parallel")
+        grains_testbed::threads()
     );
 }

@@ -4,7 +4,8 @@
 //! bit the same on one thread and on several (`tests/golden.rs` checks both), so the number is
 //! a speed setting, not a bed setting. Measured with `examples/probe_speed.rs` (sand, the
 //! validation's 16 x 12 cm bed, 100 samples at MV 0.2, 2 cores): 1135 ms a sample on the
-//! serial build, 624 ms on two threads, with the same CPU time (225 and 215 s).
+//! serial build, 624 ms on two threads, with the same CPU time (225 and 215 s); in the default
+//! sand bed (`benchmarks/testbed_speed.py`, 625 samples) 1332 and 926 ms, for 16 % more CPU.
 //!
 //! The default is every core the process may use. Where several processes step beds at once
 //! (a calibration's or a study's workers, a test run on several workers), each should use its

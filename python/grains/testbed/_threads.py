@@ -1,8 +1,9 @@
 """The threads the test bed steps on (Rapier's parallel pipeline).
 
-The physics is the same, bit for bit, on any number of threads (the Rust determinism test
-runs one bed on one, two and three), so the number is a speed setting, never part of a bed.
-On two cores a probe run takes about 0.55 of its one-thread wall time, for the same CPU time.
+The physics is the same, bit for bit, on any number of threads (the Rust determinism test and
+``tests/test_testbed_threads.py`` run one bed on one and on two), so the number is a speed
+setting, never part of a bed. On two cores a probe run takes 0.55-0.70 of its one-thread wall
+time, for up to 16 % more CPU time.
 """
 
 from __future__ import annotations

@@ -12,9 +12,9 @@ import pytest
 testbed = pytest.importorskip("grains.testbed", reason="the extension was built without the testbed feature")
 
 from grains import InvalidInputError  # noqa: E402
+from grains._threads import share_of_cores  # noqa: E402
 from grains.experiments.study import make_executor  # noqa: E402
 from grains.testbed import GranularBed  # noqa: E402
-from grains.testbed._threads import share_of_cores  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 

@@ -1148,7 +1148,7 @@ def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, 
     rest and raises."""
     import subprocess
 
-    from grains.testbed._threads import THREADS_ENV, share_of_cores
+    from grains._threads import THREADS_ENV, share_of_cores
 
     # Each worker steps its bed on its share of the cores (the physics is the same on any number).
     env = {**os.environ, THREADS_ENV: str(share_of_cores(n_parallel))}

@@ -2,10 +2,11 @@
 //!
 //! The physics does not depend on the number: settling, burial and a probe run are bit for
 //! bit the same on one thread and on several (`tests/golden.rs` checks both), so the number is
-//! a speed setting, not a bed setting. Measured with `examples/probe_speed.rs` (sand, the
-//! validation's 16 x 12 cm bed, 100 samples at MV 0.2, 2 cores): 1135 ms a sample on the
-//! serial build, 624 ms on two threads, with the same CPU time (225 and 215 s); in the default
-//! sand bed (`benchmarks/testbed_speed.py`, 625 samples) 1332 and 926 ms, for 16 % more CPU.
+//! a speed setting, not a bed setting. Measured on 2 cores, one run each: the first 100 samples
+//! at MV 0.2 in the validation's 16 x 12 cm sand bed (`examples/probe_speed.rs`) 701 ms a
+//! sample on one thread, 624 ms on two (the engine built without the feature: 1135 ms); 625
+//! samples in the default sand bed (`benchmarks/testbed_speed.py`) 1332 and 926 ms, for 16 %
+//! more CPU time.
 //!
 //! The default is every core the process may use. Where several processes step beds at once
 //! (a calibration's or a study's workers, a test run on several workers), each should use its

@@ -122,7 +122,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> t
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise InvalidInputError(f"workers must be >= 1, got {workers}")
-    from grains.testbed._threads import set_threads, share_of_cores
+    from grains._threads import set_threads, share_of_cores
 
     # Each worker steps its beds on its share of the cores (the physics is the same on any number).
     ex = cf.ProcessPoolExecutor(max_workers=n, initializer=set_threads, initargs=(share_of_cores(n),))

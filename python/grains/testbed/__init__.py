@@ -33,6 +33,7 @@ if not hasattr(_grains, "SettledBed"):  # pragma: no cover
         "grains.testbed needs the extension built with the 'testbed' feature: maturin develop --release -F testbed"
     )
 
+from grains._threads import THREADS_ENV, _from_environment, set_threads, threads  # noqa: E402
 from grains.probelog import ProbeLog  # noqa: E402
 from grains.testbed._bed import (  # noqa: E402
     BED_MODEL,
@@ -50,7 +51,6 @@ from grains.testbed._objects import (  # noqa: E402
     BuriedSphere,
     Material,
 )
-from grains.testbed._threads import THREADS_ENV, _from_environment, set_threads, threads  # noqa: E402
 
 _from_environment()
 

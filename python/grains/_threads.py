@@ -1,8 +1,9 @@
-"""The threads the test bed steps on (Rapier's parallel pipeline).
+"""The threads the test bed steps on (Rapier's parallel pipeline); the bottom layer, so that the
+calibration's and the study's worker pools can give each worker its share.
 
 The physics is the same, bit for bit, on any number of threads (the Rust determinism test and
 ``tests/test_testbed_threads.py`` run one bed on one and on two), so the number is a speed
-setting, never part of a bed. On two cores a probe run takes 0.55-0.70 of its one-thread wall
+setting, never part of a bed. On two cores a probe run takes 0.70-0.89 of its one-thread wall
 time, for up to 16 % more CPU time.
 """
 
@@ -40,13 +41,16 @@ def _checked(n: object, where: str) -> int:
 def set_threads(n: int) -> None:
     """Sets the threads every bed of this process steps on from now on (1 to 256; default every
     core the process may use, or :data:`THREADS_ENV`). Where several processes probe at once,
-    give each its share (:func:`share_of_cores`): more threads than cores slow every one."""
-    _grains.testbed_set_threads(_checked(n, "threads"))
+    give each its share (:func:`share_of_cores`): more threads than cores slow every one. Without
+    the test bed in the extension there is nothing to set, and the number is only checked."""
+    k = _checked(n, "threads")
+    if hasattr(_grains, "testbed_set_threads"):
+        _grains.testbed_set_threads(k)
 
 
 def threads() -> int:
-    """The threads the next bed steps on."""
-    return int(_grains.testbed_threads())
+    """The threads the next bed steps on (1 without the test bed in the extension)."""
+    return int(_grains.testbed_threads()) if hasattr(_grains, "testbed_threads") else 1
 
 
 def share_of_cores(processes: int) -> int:

@@ -3,8 +3,8 @@ calibration's and the study's worker pools can give each worker its share.
 
 The physics is the same, bit for bit, on any number of threads (the Rust determinism test and
 ``tests/test_testbed_threads.py`` run one bed on one and on two), so the number is a speed
-setting, never part of a bed. On two cores a probe run takes 0.70-0.89 of its one-thread wall
-time, for up to 16 % more CPU time.
+setting, never part of a bed. What two threads gain is measured in the README (*The simulated
+test bed*).
 """
 
 from __future__ import annotations

@@ -28,14 +28,9 @@ static WANTED: AtomicUsize = AtomicUsize::new(0);
 #[cfg(feature = "parallel")]
 static POOL: Mutex<Option<(usize, u32, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
 
-/// Every core this process may use (its affinity mask), at least 1; 1 in a build without the
-/// `parallel` feature.
+/// Every core this process may use (its affinity mask), at least 1.
 fn default_threads() -> usize {
-    if cfg!(feature = "parallel") {
-        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(MAX_THREADS)
-    } else {
-        1
-    }
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(MAX_THREADS)
 }
 
 /// Sets the number of threads every bed of this process steps on from now on (1 to
@@ -49,11 +44,13 @@ pub fn set_threads(n: usize) -> Result<(), TestbedError> {
     Ok(())
 }
 
-/// The number of threads the next bed steps on.
+/// The number of threads the next bed steps on (1 in a build without the `parallel` feature).
 pub fn threads() -> usize {
+    if !cfg!(feature = "parallel") {
+        return 1;
+    }
     match WANTED.load(Ordering::Relaxed) {
         0 => default_threads(),
-        _ if !cfg!(feature = "parallel") => 1,
         n => n,
     }
 }

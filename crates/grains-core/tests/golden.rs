@@ -107,6 +107,10 @@ fn stop_text(stop: Option<(usize, AlarmReason)>) -> String {
 fn detector_case(optimize: bool, engine: Engine, stride: usize, seed: u64, preprocess: bool) -> (Hash, String) {
     let mut c = DetectorConfig::new(4.0, Hyper::new(0.3, 1.0, 80.0, 0.01).unwrap()).unwrap();
     (c.window, c.horizon, c.stride, c.optimize) = (400, 200, stride, optimize);
+    // No wall-time budget: an output that depends on the clock is no golden (a tuned dense
+    // refit once went over the default 10 s on a 2-core machine, and that case stopped with a
+    // model fault at sample 1000). The budget has its own tests in detector.rs.
+    c.refit_budget_s = None;
     c.gp.engine = engine;
     let n = if stride == 1 { 700 } else { 1400 };
     let (t, fx, fy) = stream(n, 80.0, n - 350, 0.01, seed);

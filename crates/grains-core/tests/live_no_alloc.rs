@@ -55,21 +55,24 @@ fn push_allocates_nothing_after_warm_up() {
     let mut cfg = DetectorConfig::new(1e9, Hyper::new(0.3, 1.0, 80.0, 0.01).unwrap()).unwrap();
     (cfg.window, cfg.horizon, cfg.stride) = (400, 200, 50);
     let mut live = LiveDetector::new(cfg).unwrap();
-    let mut push = |i: usize| {
+    let push = |live: &mut LiveDetector, i: usize| {
         let (fx, fy) = force(i);
         live.push(i as f64 / 62.5, fx, fy).unwrap()
     };
     for i in 0..450 {
-        push(i);
+        push(&mut live, i);
     }
     TRACKED.with(|t| t.set(true));
     let mut scored = 0;
     for i in 450..2000 {
-        // Paced so that refits arrive and are swapped in on this thread's pushes.
-        let d = push(i);
+        // Paced so that refits arrive and are swapped in on this thread's pushes: after each
+        // scheduled refit (every 50 samples) the worker is given the time it takes, however
+        // slow the machine (a fixed 2 ms pause was too short on a loaded 2-core machine: only
+        // 930 of 1550 samples were scored in one run of three).
+        let d = push(&mut live, i);
         scored += usize::from(d.z.is_finite());
         if i % 50 == 1 {
-            std::thread::sleep(Duration::from_millis(2));
+            assert!(live.wait_idle(Duration::from_secs(30)), "a refit took over 30 s");
         }
     }
     TRACKED.with(|t| t.set(false));

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -60,13 +64,47 @@ def periodic_force(
     return t, y
 
 
+#: Settled beds that the tests outside ``slow`` use, named by their cache keys as the package's
+#: own shipped beds are (``python/grains/testbed/beds``): each module's fresh cache starts with a
+#: copy of them, so that a test run does not pour and settle them again (a third of a CI run
+#: on a 2-core machine). A change of the physics or of a test's bed gives other keys, so a stale
+#: file is never read: that test settles its bed again (slower, the same result), and
+#: ``./dev test-beds`` stores the new set. ``tests/test_testbed_shipped.py`` checks one of them
+#: against the settling code bit for bit.
+TEST_BEDS_DIR = Path(__file__).parent / "beds"
+
+#: Set by ``./dev test-beds``: each module's cache is stored back into :data:`TEST_BEDS_DIR`
+#: (compressed) when the module ends.
+RECORD_TEST_BEDS_ENV = "GRAINS_RECORD_TEST_BEDS"
+
+
 @pytest.fixture(scope="module")
 def isolated_bed_cache(tmp_path_factory):
-    """Points the test bed's cache of settled beds at a fresh folder for one test module."""
+    """Points the test bed's cache of settled beds at a fresh folder for one test module, which
+    starts with a copy of the stored test beds (:data:`TEST_BEDS_DIR`)."""
+    root = tmp_path_factory.mktemp("grains-cache")
+    cache = root / "testbed"
+    cache.mkdir()
+    for f in TEST_BEDS_DIR.glob("bed-*.npz"):
+        shutil.copyfile(f, cache / f.name)  # a copy: some tests damage cache files on purpose
     mp = pytest.MonkeyPatch()
-    mp.setenv("GRAINS_CACHE_DIR", str(tmp_path_factory.mktemp("grains-cache")))
+    mp.setenv("GRAINS_CACHE_DIR", str(root))
     yield
     mp.undo()
+    if os.environ.get(RECORD_TEST_BEDS_ENV):
+        for f in cache.glob("bed-*.npz"):
+            if not (TEST_BEDS_DIR / f.name).exists():
+                store_compressed(f, TEST_BEDS_DIR / f.name)
+
+
+def store_compressed(src: Path, dst: Path) -> None:
+    """Writes the bed file ``src`` to ``dst`` compressed, atomically (the same arrays)."""
+    with np.load(src, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_suffix(f".tmp{os.getpid()}.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, dst)
 
 
 def capture_figures(monkeypatch) -> dict[str, object]:

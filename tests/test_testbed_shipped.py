@@ -74,3 +74,19 @@ def test_the_shipped_bed_is_the_settling_codes_bit_for_bit(bed):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(shipped.shapes(), fresh.shapes())
     assert shipped.settle_steps == fresh.settle_steps
+
+
+def test_a_stored_test_bed_is_the_settling_codes_bit_for_bit():
+    # The tests load the beds they use from tests/beds (conftest.TEST_BEDS_DIR). Their names are
+    # their cache keys, so after a change of the physics none is found here: store them again.
+    from conftest import TEST_BEDS_DIR
+
+    bed = GranularBed(material="sand", size_m=(0.08, 0.06, 0.05), fill_height_m=0.035)  # test_testbed's SMALL
+    path = TEST_BEDS_DIR / bed._cache_file_name()
+    assert path.exists(), "the test beds were stored for other physics: run ./dev test-beds"
+    stored = bed._read_bed_file(path)
+    fresh = _grains.SettledBed.settle(**bed._spec_kwargs())
+    for a, b in zip(stored.grains(), fresh.grains(), strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(stored.shapes(), fresh.shapes())
+    assert (stored.settle_steps, stored.final_max_speed_m_s) == (fresh.settle_steps, fresh.final_max_speed_m_s)

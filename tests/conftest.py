@@ -107,6 +107,27 @@ def store_compressed(src: Path, dst: Path) -> None:
     os.replace(tmp, dst)
 
 
+def stored_calibration(bed, **kwargs):
+    """``grains.calibrate(bed, progress=False, **kwargs).calibration``, stored in
+    :data:`TEST_BEDS_DIR` by ``./dev test-beds`` and loaded from there (a toy calibration on a
+    small bed takes minutes of probing). The file is named by the bed's cache key and the
+    settings, so a change of the physics or of the settings is never read from a stale file:
+    it is made again. A slow test in the module that uses it re-makes it and compares."""
+    import hashlib
+    import json
+
+    from grains import Calibration, calibrate
+
+    blob = json.dumps({"bed": bed._key(), "kwargs": kwargs}, sort_keys=True, default=list)
+    path = TEST_BEDS_DIR / f"cal-{hashlib.sha256(blob.encode()).hexdigest()[:24]}.toml"
+    if path.exists():
+        return Calibration.load(path, material=bed.material.name)
+    cal = calibrate(bed, progress=False, **kwargs).calibration
+    if os.environ.get(RECORD_TEST_BEDS_ENV):
+        cal.save(path)
+    return cal
+
+
 def capture_figures(monkeypatch) -> dict[str, object]:
     """Every matplotlib Figure saved while ``monkeypatch`` holds, by file name: the package's
     plots write PNGs and return paths, so a test reads what a figure shows from the Figure

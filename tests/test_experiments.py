@@ -13,7 +13,7 @@ testbed = pytest.importorskip(
 )
 
 import grains  # noqa: E402
-from conftest import capture_figures, line_labelled, vertical_lines  # noqa: E402
+from conftest import capture_figures, line_labelled, stored_calibration, vertical_lines  # noqa: E402
 from grains import InvalidInputError, calibrate  # noqa: E402
 from grains.experiments import (  # noqa: E402
     FixedAlarm,
@@ -41,23 +41,34 @@ pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.03}
 
 
+#: The toy calibration's settings: one speed, 4 loops, so two 2-loop patterns and one scored.
+TOY_CAL = {
+    "speed_fractions": (0.7,),
+    "advance_total_m": 0.04,
+    "pattern_loops": 2,
+    "depth_m": 0.03,
+    "threshold_rule": "paper_max",
+}
+
+
+def _toy_bed() -> testbed.GranularBed:
+    return testbed.GranularBed(material="sand", size_m=SMALL["bed_size_m"], fill_height_m=SMALL["fill_height_m"])
+
+
 @pytest.fixture(scope="module")
 def cal() -> grains.Calibration:
-    """A calibration made on the small bed itself: one speed, 4 loops, so two 2-loop patterns and
-    one scored (a toy: its z̄, 3.62 on bed model 5, is the largest z of 250 samples, so the
-    detector stops at the first high z after it arms). One-loop patterns are no shorter way: a GP fitted on one
-    loop of this smooth drag predicts the next with a tiny noise level, and z̄ comes out at 50."""
-    bed = testbed.GranularBed(material="sand", size_m=SMALL["bed_size_m"], fill_height_m=SMALL["fill_height_m"])
-    rep = calibrate(
-        bed,
-        speed_fractions=(0.7,),
-        advance_total_m=0.04,
-        pattern_loops=2,
-        depth_m=0.03,
-        progress=False,
-        threshold_rule="paper_max",
-    )
-    return rep.calibration
+    """A calibration made on the small bed itself (:data:`TOY_CAL`; a toy: its z̄, 3.62 on bed
+    model 5, is the largest z of 250 samples, so the detector stops at the first high z after it
+    arms). One-loop patterns are no shorter way: a GP fitted on one loop of this smooth drag
+    predicts the next with a tiny noise level, and z̄ comes out at 50. Stored with the test
+    beds (``./dev test-beds``; 500 samples of probing otherwise), and re-made by the slow
+    :func:`test_the_stored_toy_calibration_is_what_calibrate_makes`."""
+    return stored_calibration(_toy_bed(), **TOY_CAL)
+
+
+@pytest.mark.slow  # 500 samples of probing
+def test_the_stored_toy_calibration_is_what_calibrate_makes(cal):
+    assert calibrate(_toy_bed(), progress=False, **TOY_CAL).calibration == cal
 
 
 def _spec(**kw) -> TrialSpec:

@@ -63,28 +63,44 @@ def test_failure_wedge_reaches_the_passive_wedges_distance(short_bed):
     assert 1.2 * h <= reach <= 2.3 * h
 
 
-def _spiral_forces(bed: GranularBed, loops: float) -> tuple[np.ndarray, float]:
-    """The forces of a spiral at MV 0.7 (T = 125 samples), 3 cm deep, over ``loops`` loops, the
-    first half loop (the probe starting from rest) left out; and T."""
-    traj = grains.SpiralTrajectory(circle_radius_m=0.02, advance_m=0.01, speed_fraction=0.7)
+def _spiral_forces(
+    bed: GranularBed, loops: float, depth_m: float = 0.03, circle_radius_m: float = 0.02
+) -> tuple[np.ndarray, float]:
+    """The forces of a spiral at MV 0.7 (T = 125 samples; 63 for a circle of 1 cm, the advance
+    half the radius), ``depth_m`` deep, over ``loops`` loops, the first half loop (the probe
+    starting from rest) left out; and T."""
+    traj = grains.SpiralTrajectory(circle_radius_m=circle_radius_m, advance_m=circle_radius_m / 2, speed_fraction=0.7)
     period = traj.period_samples
     path = np.asarray(traj.sample_positions((0.03, Y), (0.13, Y)))[: int(loops * period)]
-    log = bed.run_probe(path, depth_m=0.03, progress=False)
+    log = bed.run_probe(path, depth_m=depth_m, progress=False)
     return log.force_xy_n[int(0.5 * period) :], period
 
 
-def test_spiral_force_period_is_the_trajectory_period(short_bed):
-    # MV 0.7: T = 125 samples, so three loops fit a short test (MV 0.2, T = 439, is the slow one).
-    # The period is the path's, not the depth's: 3 cm deep, the probe moves fewer grains than
-    # at 4 cm (a region of 2.5 depths), and the test takes half the time. The force turns with
-    # the probe, so each component repeats with the loop; its magnitude, the detector's signal,
-    # repeats too but carries less of the pattern against the grains' fluctuation (sd/mean 0.19
-    # here): over these 2.5 loops its peak fell at 145 samples, over 5.5 at 125 (the slow test).
-    f, period = _spiral_forces(short_bed, 3.0)
+def _check_components_repeat_with_the_loop(f: np.ndarray, period: float, label: str) -> None:
     lags = [C.signal_autocorrelation_peak(f[:, k], period) for k in (0, 1)]
-    print(f"\nspiral MV 0.7: autocorrelation peaks of fx, fy at {lags} samples, T = {period:.1f}")
+    print(f"\n{label}: autocorrelation peaks of fx, fy at {lags} samples, T = {period:.1f}")
     for lag in lags:
         assert abs(lag - period) <= 0.05 * period
+
+
+def test_spiral_force_period_is_the_trajectory_period(short_bed):
+    # The force turns with the probe, so each component repeats with the loop. A small spiral
+    # (CR 1 cm, T = 63 samples at MV 0.7) 2 cm deep, three loops: 190 samples, a fifth of the
+    # probing of the full-size spiral below (bed model 5: peaks at 63 and 61 samples).
+    f, period = _spiral_forces(short_bed, 3.0, depth_m=0.02, circle_radius_m=0.01)
+    _check_components_repeat_with_the_loop(f, period, "spiral CR 1 cm, MV 0.7, 2 cm deep")
+
+
+@pytest.mark.slow  # 375 samples 3 cm deep: four minutes on a 2-core machine
+def test_full_size_spiral_force_period_is_the_trajectory_period(short_bed):
+    # MV 0.7: T = 125 samples, so three loops fit a short test (MV 0.2, T = 439, is the slow one).
+    # The period is the path's, not the depth's: 3 cm deep, the probe moves fewer grains than
+    # at 4 cm (a region of 2.5 depths), and the test takes half the time. Its magnitude, the
+    # detector's signal, repeats too but carries less of the pattern against the grains'
+    # fluctuation (sd/mean 0.19 here): over these 2.5 loops its peak fell at 145 samples, over
+    # 5.5 at 125 (the slow test below).
+    f, period = _spiral_forces(short_bed, 3.0)
+    _check_components_repeat_with_the_loop(f, period, "spiral MV 0.7")
 
 
 @pytest.mark.slow

@@ -98,13 +98,12 @@ def isolated_bed_cache(tmp_path_factory):
 
 
 def store_compressed(src: Path, dst: Path) -> None:
-    """Writes the bed file ``src`` to ``dst`` compressed, atomically (the same arrays)."""
+    """Writes the bed file ``src`` to ``dst`` compressed (the same arrays)."""
+    from grains.testbed._bed import _write_bed_arrays
+
     with np.load(src, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dst.with_suffix(f".tmp{os.getpid()}.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, dst)
+    _write_bed_arrays(dst, arrays, compressed=True)
 
 
 def stored_calibration(bed, **kwargs):

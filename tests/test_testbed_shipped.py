@@ -68,12 +68,18 @@ def test_a_damaged_shipped_file_is_not_used(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("bed", SHIPPED, ids=_label)
 def test_the_shipped_bed_is_the_settling_codes_bit_for_bit(bed):
-    shipped = bed._read_bed_file(SHIPPED_BEDS_DIR / bed._cache_file_name())
+    _assert_settled_anew_bit_for_bit(bed, bed._read_bed_file(SHIPPED_BEDS_DIR / bed._cache_file_name()))
+
+
+def _assert_settled_anew_bit_for_bit(bed, stored):
+    """The settled bed ``stored`` is what settling ``bed`` now gives, grain for grain; returns
+    the fresh one."""
     fresh = _grains.SettledBed.settle(**bed._spec_kwargs())
-    for a, b in zip(shipped.grains(), fresh.grains(), strict=True):
+    for a, b in zip(stored.grains(), fresh.grains(), strict=True):
         np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(shipped.shapes(), fresh.shapes())
-    assert shipped.settle_steps == fresh.settle_steps
+    np.testing.assert_array_equal(stored.shapes(), fresh.shapes())
+    assert stored.settle_steps == fresh.settle_steps
+    return fresh
 
 
 def test_a_stored_test_bed_is_the_settling_codes_bit_for_bit():
@@ -85,8 +91,5 @@ def test_a_stored_test_bed_is_the_settling_codes_bit_for_bit():
     path = TEST_BEDS_DIR / bed._cache_file_name()
     assert path.exists(), "the test beds were stored for other physics: run ./dev test-beds"
     stored = bed._read_bed_file(path)
-    fresh = _grains.SettledBed.settle(**bed._spec_kwargs())
-    for a, b in zip(stored.grains(), fresh.grains(), strict=True):
-        np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(stored.shapes(), fresh.shapes())
-    assert (stored.settle_steps, stored.final_max_speed_m_s) == (fresh.settle_steps, fresh.final_max_speed_m_s)
+    fresh = _assert_settled_anew_bit_for_bit(bed, stored)
+    assert stored.final_max_speed_m_s == fresh.final_max_speed_m_s

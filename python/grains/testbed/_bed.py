@@ -81,18 +81,25 @@ SHIPPED_BEDS_DIR = Path(__file__).resolve().parent / "beds"
 def _write_bed_file(path: Path, bed: Any, *, compressed: bool) -> None:
     """Stores a settled bed's grains (float32: Rapier's own precision, so exact) atomically."""
     p, r, d = bed.grains()
+    _write_bed_arrays(
+        path,
+        {
+            "positions": p.astype(np.float32),
+            "rotations": r.astype(np.float32),
+            "diameters": d.astype(np.float32),
+            "shapes": bed.shapes().astype(np.uint16),
+            "settle_steps": bed.settle_steps,
+            "final_max_speed_m_s": bed.final_max_speed_m_s,
+        },
+        compressed=compressed,
+    )
+
+
+def _write_bed_arrays(path: Path, arrays: dict[str, Any], *, compressed: bool) -> None:
+    """Writes a bed file's arrays to ``path`` atomically (a temporary file, then a rename)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
-    save = np.savez_compressed if compressed else np.savez
-    save(
-        tmp,
-        positions=p.astype(np.float32),
-        rotations=r.astype(np.float32),
-        diameters=d.astype(np.float32),
-        shapes=bed.shapes().astype(np.uint16),
-        settle_steps=bed.settle_steps,
-        final_max_speed_m_s=bed.final_max_speed_m_s,
-    )
+    (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
     os.replace(tmp, path)
 
 

@@ -37,8 +37,9 @@ from grains.replay import replay  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 
-# A small bed and a fast spiral (MV 0.7, window 2 loops) so that a trial takes seconds.
-SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.03}
+# A small bed, a fast spiral (MV 0.7, window 2 loops) and a probe 2 cm deep (half the time a
+# sample of 3 cm takes) so that a trial takes seconds.
+SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.02}
 
 
 #: The toy calibration's settings: one speed, 4 loops, so two 2-loop patterns and one scored.
@@ -46,7 +47,7 @@ TOY_CAL = {
     "speed_fractions": (0.7,),
     "advance_total_m": 0.04,
     "pattern_loops": 2,
-    "depth_m": 0.03,
+    "depth_m": 0.02,
     "threshold_rule": "paper_max",
 }
 
@@ -57,10 +58,11 @@ def _toy_bed() -> testbed.GranularBed:
 
 @pytest.fixture(scope="module")
 def cal() -> grains.Calibration:
-    """A calibration made on the small bed itself (:data:`TOY_CAL`; a toy: its z̄, 3.62 on bed
+    """A calibration made on the small bed itself (:data:`TOY_CAL`; a toy: its z̄, 3.73 on bed
     model 5, is the largest z of 250 samples, so the detector stops at the first high z after it
-    arms). One-loop patterns are no shorter way: a GP fitted on one loop of this smooth drag
-    predicts the next with a tiny noise level, and z̄ comes out at 50. Stored with the test
+    arms, and a longer run exceeds it about half the time). One-loop patterns are no shorter
+    way: a GP fitted on one loop of this smooth drag predicts the next with a tiny noise level,
+    and z̄ comes out at 50. Stored with the test
     beds (``./dev test-beds``; 500 samples of probing otherwise), and re-made by the slow
     :func:`test_the_stored_toy_calibration_is_what_calibrate_makes`."""
     return stored_calibration(_toy_bed(), **TOY_CAL)
@@ -68,7 +70,8 @@ def cal() -> grains.Calibration:
 
 @pytest.mark.slow  # 500 samples of probing
 def test_the_stored_toy_calibration_is_what_calibrate_makes(cal):
-    assert calibrate(_toy_bed(), progress=False, **TOY_CAL).calibration == cal
+    made = calibrate(_toy_bed(), progress=False, **TOY_CAL).calibration
+    assert dataclasses.replace(made, created_utc=cal.created_utc) == cal
 
 
 def _spec(**kw) -> TrialSpec:
@@ -91,13 +94,13 @@ def object_trial(tmp_path_factory, cal):
 def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(object_trial, cal):
     r, out, saved_figures = object_trial
     # Seeded and deterministic: this packing's run stops before contact. GRAINS arms at sample
-    # 264 (the window of 251 after a lead-in of 13) and alarms at 295, 12 samples before the
-    # probe reaches the cylinder (sample 307), with ζ = 1.58 cm (bed model 5; on model 4 it
-    # alarmed at 268 with ζ = 3.89 cm); the band is ±2 mm, two samples of the probe's travel at
-    # MV 0.7.
+    # 264 (the window of 251 after a lead-in of 13) and alarms at 298, 9 samples before the
+    # probe reaches the cylinder (sample 307), with ζ = 1.28 cm (bed model 5, the probe 2 cm
+    # deep; 3 cm deep it alarmed at 295 with ζ = 1.58 cm); the band is ±2 mm, two samples of the
+    # probe's travel at MV 0.7.
     assert r.stop_index is not None and not r.collided
     assert r.stop_index < r.contact_index
-    assert r.sensing_range_m == pytest.approx(0.0158, abs=0.002)
+    assert r.sensing_range_m == pytest.approx(0.0128, abs=0.002)
     assert r.sensing_range_m == pytest.approx(r.gap_at_stop_m + testbed.PROBE_RADIUS_M)
     # What is returned is what is stored, and reads back equal.
     assert TrialResult.from_json(json.loads(json.dumps(r.to_json()))) == r
@@ -146,6 +149,24 @@ def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(
             assert o.sensing_range_m == pytest.approx(log.gap_m[k[0]] + testbed.PROBE_RADIUS_M)
 
 
+def test_a_trial_told_to_stop_at_the_alarm_ends_there(object_trial, cal, tmp_path):
+    # The object trial again, with a force threshold at half its median drag so that the alarm
+    # comes within the first samples, and stop_on_alarm (the demo's run): the probe stops at
+    # the alarm, and what it measured up to there is the unstopped run's, bit for bit.
+    _, out, _ = object_trial
+    full = testbed.ProbeLog.load(out / "a-object.npz")
+    f_alarm = 0.5 * float(np.median(full.force_magnitude_n))
+    expected = int(np.flatnonzero(full.force_magnitude_n >= f_alarm)[0])
+    spec = _spec(seed=1, trial_id="a-stopped", detector="force", force_threshold_n=f_alarm)
+    r = run_trial(spec, cal, out_dir=tmp_path, progress=False, stop_on_alarm=True)
+    assert r.stop_index == expected and r.samples == expected + 1 < r.planned_samples
+    assert r.contact_index is None and not r.collided
+    assert r.sensing_range_m == pytest.approx(full.gap_m[expected] + testbed.PROBE_RADIUS_M)
+    log = testbed.ProbeLog.load(r.log)
+    np.testing.assert_array_equal(log.force_xy_n, full.force_xy_n[: r.samples])
+    np.testing.assert_array_equal(log.xy_m, full.xy_m[: r.samples])
+
+
 def test_study_writes_each_result_and_resumes(object_trial, cal):
     # A study of one packing (seed 1) whose object trial was run and stored before (by the
     # fixture): it runs the control and a trial started 5 mm from the cylinder (it touches it
@@ -164,13 +185,14 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r.empty)
     # The control has nothing to touch: the probe runs the whole planned path (442 samples)
-    # through the sham-buried packing and, in this one, raises no alarm: its largest z, 3.25, is
-    # below the toy calibration's z̄ of 3.62 (bed model 5; on model 4 it alarmed 18 samples after
-    # arming, above a z̄ of 1.36).
+    # through the sham-buried packing, and on past its alarm: a false alarm at sample 281, 17
+    # after arming, its largest z 5.06 above the toy z̄ of 3.73 (bed model 5, 2 cm deep; 3 cm
+    # deep it raised none, its largest z 3.25 below a z̄ of 3.62): the paper's rule, z̄ the
+    # largest z of one calibration run, is exceeded by a run as long about half the time.
     assert empty.spec.sham and not empty.collided and empty.contact_index is None
     assert empty.samples == empty.planned_samples == 442
-    assert not empty.false_alarm and empty.stop_index is None
-    assert 1.0 < empty.max_z < empty.threshold
+    assert empty.false_alarm and empty.stop_index == 281 and empty.sensing_range_m is None
+    assert empty.max_z > empty.threshold
     # its crossings of each z level (for the operating curve): one or more at every level up to
     # its largest z, none above it (left out)
     up = np.asarray(empty.z_upcrossings)
@@ -210,8 +232,8 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
         assert _stored_result(p) is None
     g = summarize(res)["sand"]
     assert g["trials"] == 2 and g["empty_runs"] == 1
-    # the object run stops in time; the one started 5 mm away collides
-    assert g["false_alarms"] == 0 and g["collisions"] == 1
+    # the object run stops in time; the one started 5 mm away collides; the control alarmed
+    assert g["false_alarms"] == 1 and g["collisions"] == 1
 
 
 @pytest.mark.slow  # dask is an optional extra (grains[cluster]); the process pool is tested above
@@ -220,11 +242,11 @@ def test_study_on_a_dask_local_cluster(tmp_path, cal):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
         res = run_study([_spec(seed=3, trial_id="d-object")], {"sand": cal}, tmp_path, scheduler=lc.scheduler_address)
     assert res[0].trial == "d-object" and (tmp_path / "d-object.json").exists()
-    # Seeded: this packing's run stops before contact, at sample 299 of 307, with ζ = 1.18 cm
-    # (band ±2 mm, two samples of travel at MV 0.7).
+    # Seeded: this packing's run stops before contact, at sample 291 of 307, with ζ = 1.98 cm
+    # (band ±2 mm, two samples of travel at MV 0.7; the probe 3 cm deep: 299, 1.18 cm).
     d = res[0]
     assert d.stop_index is not None and not d.collided and d.stop_index < d.contact_index
-    assert d.sensing_range_m == pytest.approx(0.0118, abs=0.002)
+    assert d.sensing_range_m == pytest.approx(0.0198, abs=0.002)
 
 
 def test_bad_trials():

@@ -202,10 +202,14 @@ def test_quick_start_demo(tmp_path, saved_figures):
     # The shipped sand calibration was made on the previous bed (issue 11 re-makes it): the
     # demo must run to a decision, a stop before contact or a collision, and record it.
     assert r.stop_index is not None or r.collided
-    if r.stop_index is not None and not r.collided:
-        assert r.stop_index < r.contact_index and r.sensing_range_m > 0
-    # The figure shows the run: the force and z of its log, the stop line at the stop's time.
     log = testbed.ProbeLog.load(r.log)
+    if r.stop_index is not None:
+        # The probe stops at the alarm, as the arm would: the run ends there, short of the
+        # cylinder (no contact after the stop).
+        assert not r.collided and r.contact_index is None
+        assert len(log) == r.samples == r.stop_index + 1 < r.planned_samples
+        assert r.sensing_range_m > 0 and log.gap_m[-1] > 0
+    # The figure shows the run: the force and z of its log, the stop line at the stop's time.
     ax_a, ax_b, ax_c, ax_d = saved_figures["demo_sand.png"].axes
     np.testing.assert_array_equal(line_labelled(ax_a, "|f| measured").get_ydata(), log.force_magnitude_n)
     np.testing.assert_array_equal(line_labelled(ax_c, "z").get_ydata(), log.z)

@@ -125,7 +125,7 @@ def testbed_demo(
     seed: int = 0,
     material: str = "sand",
     calibration: Calibration | None = None,
-    start_gap_m: float = 0.06,
+    start_gap_m: float = 0.045,
     progress: bool | None = None,
 ) -> TrialResult:
     """Runs the demo; returns the trial's result (``sensing_range_m``, ``collided``,
@@ -137,11 +137,11 @@ def testbed_demo(
     print(
         f"GRAINS demo: {material}, D = {{MV*: {cal.speed_fraction:g}, T*: {cal.period_samples:.0f}, "
         f"z̄: {cal.threshold:.2f}}}; the probe spirals 4 cm deep towards a cylinder (radius 2 cm, top 1 cm "
-        f"deep) from {100 * start_gap_m:.0f} cm away (the bed settles once, then it is cached) ...",
+        f"deep) from {100 * start_gap_m:g} cm away (the bed settles once, then it is cached) ...",
         file=sys.stderr,
     )
     t0 = time.monotonic()
-    result = run_trial(spec, cal, out_dir=out_dir, figure=True, progress=progress)
+    result = run_trial(spec, cal, out_dir=out_dir, figure=True, progress=progress, stop_on_alarm=True)
     sr = result.sensing_range_m
     print(f"probed {result.samples / result.sample_rate_hz:.1f} s of motion in {time.monotonic() - t0:.0f} s wall")
     if result.stop_index is not None and sr is not None:

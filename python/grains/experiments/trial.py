@@ -112,9 +112,16 @@ def run_trial(
     out_dir: str | os.PathLike[str] | None = None,
     figure: bool = False,
     progress: bool | None = None,
+    stop_on_alarm: bool = False,
 ) -> TrialResult:
     """Runs one trial and returns its result. With ``out_dir`` it also saves the run's
-    ProbeLog, and with ``figure`` a Fig. 6-like PNG (needs matplotlib)."""
+    ProbeLog, and with ``figure`` a Fig. 6-like PNG (needs matplotlib).
+
+    By default the probe runs on past the alarm, to contact or the end of its path, so that the
+    result holds the outcome at any other threshold too (what a study needs). With
+    ``stop_on_alarm`` it stops at the first alarm, as the arm would (the demo): the run and its
+    records then end there, with no contact after it, so such a result answers only for its own
+    threshold and is no study's trial."""
     calibration.check_compatible(material=spec.material)
     t0 = time.monotonic()
     bed_kw: dict[str, Any] = {"material": spec.material, "seed": spec.seed}
@@ -150,11 +157,13 @@ def run_trial(
     # path goes 1 cm further so an undetected cylinder is hit. An empty run takes the same path.
     x_end = x_start + spec.start_gap_m + PATH_OVERSHOOT_M
     path = np.asarray(traj.sample_positions((x_start, y), (x_end, y)))
-    # The probe runs on past the alarm to contact or the end of the path: the detector is
-    # deterministic and the alarm does not act on the physics before it, so the stop the arm
-    # would make is the first alarm, and the rest of the run gives the outcome at any other
-    # threshold (z or force) from the same run.
-    log = bed.run_probe(path, depth_m=spec.depth_m, detector=detector, stop_on_alarm=False, progress=progress)
+    # Unless told to stop at the alarm, the probe runs on past it to contact or the end of the
+    # path: the detector is deterministic and the alarm does not act on the physics before it,
+    # so the stop the arm would make is the first alarm, and the rest of the run gives the
+    # outcome at any other threshold (z or force) from the same run.
+    log = bed.run_probe(
+        path, depth_m=spec.depth_m, detector=detector, stop_on_alarm=bool(stop_on_alarm), progress=progress
+    )
     wall = time.monotonic() - t0
     z = np.asarray(log.z)
     contact = log.contact_index

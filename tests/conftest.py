@@ -27,9 +27,9 @@ NEVER_RERUN = pytest.mark.flaky(reruns=0)
 #: short files fill the other worker meanwhile instead of one long file running alone at the
 #: end. Only the order changes, not what runs.
 LONG_FILES = (
-    "test_experiments.py",
-    "test_testbed_physics.py",
-    "test_calibration.py",
+    "test_testbed_physics.py",  # about 200 s of one worker on the 2-core EPYC
+    "test_experiments.py",  # 150 s
+    "test_calibration.py",  # 130 s
     "test_testbed.py",
     "test_testbed_validation.py",
     "test_gp_vs_sklearn.py",

@@ -12,7 +12,7 @@
 //!   `push/sync_stride1_fixed_hyperparameters` — a refit at every push from the sliding window;
 //!
 //! The live detector's `push` latency and the one-hour replay are in `benches/live.rs`.
-//! `cargo bench -p grains-core` runs both (about three minutes here); the comparison with
+//! `cargo bench -p grains-core --features bench` runs both (about three minutes here); the comparison with
 //! scikit-learn on the same data is `benchmarks/gp_vs_sklearn.py`.
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};

@@ -4,7 +4,7 @@
 //! * one hour of stream (225 000 samples) through `ProximityDetector::run` at the paper's
 //!   settings (window 2000, horizon = stride 1000, tuned refits).
 //!
-//! `cargo bench -p grains-core --bench live` (about a minute).
+//! `cargo bench -p grains-core --features bench --bench live` (about a minute).
 
 use grains_core::detector::{Detector, DetectorConfig, ProximityDetector};
 use grains_core::kernel::Hyper;

@@ -374,7 +374,7 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
         "speed_fractions": (0.6, 0.7),
         "advance_total_m": 0.03,
         "pattern_loops": 2,
-        "depth_m": 0.02,  # 2 cm: half the grains of 3 cm to move, half the time
+        "depth_m": 0.015,  # 1.5 cm (2.5 grains): 75 s here instead of 114 s at 2 cm
         "threshold_rule": "paper_max",
         **small,
     }
@@ -398,7 +398,7 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
     # first 60 samples of a run are those of a run along the path's first 60 points)
     traj = grains.SpiralTrajectory(speed_fraction=0.7, **small)
     path = np.asarray(traj.sample_positions(*_planned(bed, 0.03, circle_radius_m=0.01)))[:60]
-    assert np.array_equal(rep.streams[0.7][:60], bed.run_probe(path, depth_m=0.02, progress=False).force_xy_n)
+    assert np.array_equal(rep.streams[0.7][:60], bed.run_probe(path, depth_m=0.015, progress=False).force_xy_n)
 
     # run again with the folder: resumed from it, nothing probed
     class NoProbing(testbed.GranularBed):
@@ -410,7 +410,7 @@ def test_short_testbed_calibration_yields_a_table_and_a_valid_file(tmp_path):
     assert resumed.rows == rep.rows
     # another depth is another stream: not taken from the folder
     with pytest.raises(AssertionError, match="probed again"):
-        calibrate(again, progress=False, work_dir=tmp_path / "parts", **{**kw, "depth_m": 0.025})
+        calibrate(again, progress=False, work_dir=tmp_path / "parts", **{**kw, "depth_m": 0.02})
     with pytest.raises(InvalidInputError, match="empty container"):
         calibrate(
             testbed.GranularBed(

@@ -33,7 +33,9 @@ def short_bed():
 
 
 def test_drag_grows_as_depth_squared(short_bed):
-    depths = [0.025, 0.035, 0.045]
+    # Two depths, as the validation measures it: a third in between (3.5 cm) moved the fitted
+    # exponent from 1.944 to 1.941 (bed model 5; F = 0.785, 1.490, 2.461 N) and cost a third more.
+    depths = [0.025, 0.045]
     alpha, forces = C.depth_exponent(short_bed, depths, 0.04, 0.04, 0.04, Y)
     print(f"\ndepth exponent: alpha = {alpha:.3f}, F = {np.round(forces, 3)} N at h = {depths} m")
     assert 1.7 <= alpha <= 2.3

@@ -200,7 +200,7 @@ def test_quick_start_demo(tmp_path, saved_figures):
     from grains.demo import testbed_demo
 
     r = testbed_demo(tmp_path, progress=False)
-    print(f"\ndemo: z̄ = {r['threshold']:.2f}, ζ = {r['sensing_range_m']}, collided = {r['collided']}")
+    print(f"\ndemo: z̄ = {r.threshold:.2f}, ζ = {r.sensing_range_m}, collided = {r.collided}")
     # The shipped sand calibration was made on the previous bed (issue 11 re-makes it): the
     # demo must run to a decision, a stop before contact or a collision, and record it.
     assert r.stop_index is not None or r.collided

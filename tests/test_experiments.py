@@ -42,12 +42,13 @@ pytestmark = pytest.mark.usefixtures("isolated_bed_cache")
 SMALL = {"bed_size_m": (0.16, 0.09, 0.07), "fill_height_m": 0.045, "depth_m": 0.02}
 
 
-#: The toy calibration's settings: one speed, 4 loops, so two 2-loop patterns and one scored.
+#: The toy calibration's settings: one speed, 4 loops, so two 2-loop patterns and one scored,
+#: at the trials' depth.
 TOY_CAL = {
     "speed_fractions": (0.7,),
     "advance_total_m": 0.04,
     "pattern_loops": 2,
-    "depth_m": 0.02,
+    "depth_m": SMALL["depth_m"],
     "threshold_rule": "paper_max",
 }
 
@@ -62,8 +63,8 @@ def cal() -> grains.Calibration:
     model 5, is the largest z of 250 samples, so the detector stops at the first high z after it
     arms, and a longer run exceeds it about half the time). One-loop patterns are no shorter
     way: a GP fitted on one loop of this smooth drag predicts the next with a tiny noise level,
-    and z̄ comes out at 50. Stored with the test
-    beds (``./dev test-beds``; 500 samples of probing otherwise), and re-made by the slow
+    and z̄ comes out at 50. Stored with the test beds (``./dev test-beds``; 500 samples of
+    probing otherwise), and re-made by the slow
     :func:`test_the_stored_toy_calibration_is_what_calibrate_makes`."""
     return stored_calibration(_toy_bed(), **TOY_CAL)
 

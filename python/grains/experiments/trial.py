@@ -161,9 +161,7 @@ def run_trial(
     # path: the detector is deterministic and the alarm does not act on the physics before it,
     # so the stop the arm would make is the first alarm, and the rest of the run gives the
     # outcome at any other threshold (z or force) from the same run.
-    log = bed.run_probe(
-        path, depth_m=spec.depth_m, detector=detector, stop_on_alarm=bool(stop_on_alarm), progress=progress
-    )
+    log = bed.run_probe(path, depth_m=spec.depth_m, detector=detector, stop_on_alarm=stop_on_alarm, progress=progress)
     wall = time.monotonic() - t0
     z = np.asarray(log.z)
     contact = log.contact_index

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -73,6 +74,18 @@ def test_materials_presets():
     assert MATERIALS["cat_litter"].friction >= MATERIALS["sand"].friction >= MATERIALS["cassia_seed"].friction
 
 
+def test_a_core_is_part_of_the_bed_and_no_core_leaves_the_cache_name_as_it_was():
+    sand = MATERIALS["sand"]
+    key = GranularBed(material=sand)._key()
+    # A material without a core names its settled bed as it did before the field existed.
+    assert "core" not in dataclasses.replace(sand, core=None)._spec()
+    assert GranularBed(material=dataclasses.replace(sand, core=None))._key() == key
+    assert GranularBed(material=dataclasses.replace(sand, core=0.0))._key() == key
+    cored = dataclasses.replace(sand, roundness=0.4, core=0.3)
+    assert cored._spec()["core"] == 0.3
+    assert GranularBed(material=cored)._key() != GranularBed(material=dataclasses.replace(sand, roundness=0.4))._key()
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
@@ -87,6 +100,8 @@ def test_materials_presets():
         ({"size_m": (0.3, float("nan"), 0.09)}, "finite"),
         ({"seed": -1}, "seed"),
         ({"objects": ["cylinder"]}, "objects\\[0\\]"),
+        ({"material": dataclasses.replace(MATERIALS["sand"], roundness=0.4, core=0.1)}, "core"),
+        ({"material": dataclasses.replace(MATERIALS["sand"], core=float("nan"))}, "core"),
     ],
 )
 def test_bad_bed_is_value_error(kwargs, match):

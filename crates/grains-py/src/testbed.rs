@@ -50,6 +50,7 @@ fn material_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::Material> {
     let aspect: Option<f64> = get_opt(d, "clump_aspect")?;
     let angular: Option<(u32, u32)> = get_opt(d, "angular_spheres")?;
     let roundness: Option<f64> = get_opt(d, "roundness")?;
+    let core: Option<f64> = get_opt(d, "core")?;
     Ok(tb::Material {
         name: get(d, "name")?,
         grain_diameter_m: get(d, "grain_diameter_m")?,
@@ -60,7 +61,12 @@ fn material_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::Material> {
         angular_damping: get(d, "angular_damping")?,
         shape: match (angular, aspect) {
             (Some((min_spheres, max_spheres)), _) => {
-                tb::GrainShape::Angular { min_spheres, max_spheres, roundness: roundness.unwrap_or(0.6) }
+                tb::GrainShape::Angular {
+                    min_spheres,
+                    max_spheres,
+                    roundness: roundness.unwrap_or(0.6),
+                    core: core.unwrap_or(0.0),
+                }
             }
             (None, None) => tb::GrainShape::Sphere,
             (None, Some(aspect)) => tb::GrainShape::Clump { aspect },
@@ -81,12 +87,14 @@ fn material_to_dict<'py>(py: Python<'py>, m: &tb::Material) -> PyResult<Bound<'p
     d.set_item("clump_aspect", py.None())?;
     d.set_item("angular_spheres", py.None())?;
     d.set_item("roundness", py.None())?;
+    d.set_item("core", py.None())?;
     match m.shape {
         tb::GrainShape::Sphere => {}
         tb::GrainShape::Clump { aspect } => d.set_item("clump_aspect", aspect)?,
-        tb::GrainShape::Angular { min_spheres, max_spheres, roundness } => {
+        tb::GrainShape::Angular { min_spheres, max_spheres, roundness, core } => {
             d.set_item("angular_spheres", (min_spheres, max_spheres))?;
             d.set_item("roundness", roundness)?;
+            d.set_item("core", core)?;
         }
     }
     d.set_item("coarse_grain_factor", m.coarse_grain_factor)?;

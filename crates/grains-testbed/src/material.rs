@@ -31,6 +31,11 @@ pub enum GrainShape {
         max_spheres: u32,
         /// Sphere diameter over the grain's size, in [0.4, 0.9]: lower is more angular.
         roundness: f64,
+        /// Diameter of a central sphere over the grain's size, 0 for none, else in
+        /// (1 - 2 roundness, 0.9], and grown where recentring moved a lobe out of its reach:
+        /// every lobe overlaps it, so the clump is one connected body even where its lobes
+        /// stand apart (some do below roundness 0.5).
+        core: f64,
     },
 }
 
@@ -103,7 +108,7 @@ impl Material {
                 friction: 0.6,
                 restitution: 0.1,
                 angular_damping: 0.5,
-                shape: GrainShape::Angular { min_spheres: 2, max_spheres: 3, roundness: 0.6 },
+                shape: GrainShape::Angular { min_spheres: 2, max_spheres: 3, roundness: 0.6, core: 0.0 },
                 coarse_grain_factor: 4.5,
             },
             "cat_litter" => Material {
@@ -114,7 +119,7 @@ impl Material {
                 friction: 0.9,
                 restitution: 0.1,
                 angular_damping: 0.5,
-                shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5 },
+                shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5, core: 0.0 },
                 coarse_grain_factor: 1.1,
             },
             "cassia_seed" => Material {
@@ -172,12 +177,15 @@ impl Material {
                     return bad("clump aspect must be in [1, 3]");
                 }
             }
-            GrainShape::Angular { min_spheres, max_spheres, roundness } => {
+            GrainShape::Angular { min_spheres, max_spheres, roundness, core } => {
                 if !(2 <= min_spheres && min_spheres <= max_spheres && max_spheres <= 6) {
                     return bad("angular grains need 2 <= min_spheres <= max_spheres <= 6");
                 }
                 if !(roundness.is_finite() && (0.4..=0.9).contains(&roundness)) {
                     return bad("angular roundness must be in [0.4, 0.9]");
+                }
+                if !(core == 0.0 || (core.is_finite() && core > 1.0 - 2.0 * roundness && core <= 0.9)) {
+                    return bad("angular core must be 0 or in (1 - 2 roundness, 0.9], so that every lobe overlaps it");
                 }
             }
         }
@@ -197,12 +205,12 @@ impl Material {
                     volume: self.grain_volume(1.0),
                 }]
             }
-            GrainShape::Angular { min_spheres, max_spheres, roundness } => {
+            GrainShape::Angular { min_spheres, max_spheres, roundness, core } => {
                 let mut rng = SplitMix64::new(0x5EED_C1A5, 3);
                 (0..SHAPE_LIBRARY_SIZE)
                     .map(|_| {
                         let k = min_spheres + (rng.next_u64() % (max_spheres - min_spheres + 1) as u64) as u32;
-                        angular_clump(&mut rng, k as usize, roundness)
+                        angular_clump(&mut rng, k as usize, roundness, core)
                     })
                     .collect()
             }
@@ -249,10 +257,11 @@ impl Material {
 
 /// A random clump of `k` spheres of diameter `roundness` whose centres lie (1 - roundness) / 2
 /// from the origin in directions at least 60° apart (drawn by rejection; the last draw is kept
-/// after 1000 tries), recentred on the centroid of the sphere centres and scaled back into the
-/// unit sphere if that pushed it out. Its volume is a
+/// after 1000 tries), recentred on the centroid of the sphere centres, with a sphere of diameter
+/// `core` (or larger, so that it overlaps every lobe) at that centroid if `core` > 0, and scaled back into the unit sphere if recentring
+/// pushed a lobe out. Its volume is a
 /// Monte Carlo estimate over 20 000 points (0.4 % standard error).
-fn angular_clump(rng: &mut SplitMix64, k: usize, roundness: f64) -> ClumpShape {
+fn angular_clump(rng: &mut SplitMix64, k: usize, roundness: f64, core: f64) -> ClumpShape {
     let r = roundness / 2.0;
     let reach = 0.5 - r;
     let unit = |rng: &mut SplitMix64| loop {
@@ -288,7 +297,14 @@ fn angular_clump(rng: &mut SplitMix64, k: usize, roundness: f64) -> ClumpShape {
     // Recentring may push a sphere past the unit grain's bounding sphere: scale back into it.
     let bound = centres.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() + r).fold(0.0, f64::max);
     let s = if bound > 0.5 { 0.5 / bound } else { 1.0 };
-    let balls: Vec<([f64; 3], f64)> = centres.into_iter().map(|p| ([p[0] * s, p[1] * s, p[2] * s], r * s)).collect();
+    let mut balls: Vec<([f64; 3], f64)> =
+        centres.into_iter().map(|p| ([p[0] * s, p[1] * s, p[2] * s], r * s)).collect();
+    if core > 0.0 {
+        // Recentring can move a lobe farther out than (1 - roundness) / 2: the core then grows
+        // until it overlaps that lobe by a tenth of the lobe's radius too.
+        let far = balls.iter().map(|(p, _)| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).fold(0.0, f64::max);
+        balls.push(([0.0; 3], (core / 2.0 * s).max(far - 0.9 * r * s)));
+    }
     let n = 20_000;
     let inside = (0..n)
         .filter(|_| {
@@ -338,10 +354,48 @@ mod tests {
         // Distinct shapes.
         assert!(shapes.windows(2).all(|w| w[0] != w[1]));
         let bad =
-            Material { shape: GrainShape::Angular { min_spheres: 1, max_spheres: 4, roundness: 0.5 }, ..m.clone() };
+            Material { shape: GrainShape::Angular { min_spheres: 1, max_spheres: 4, roundness: 0.5, core: 0.0 }, ..m.clone() };
         assert!(bad.validate().is_err());
-        let bad = Material { shape: GrainShape::Angular { min_spheres: 2, max_spheres: 4, roundness: 0.2 }, ..m };
+        let bad = Material { shape: GrainShape::Angular { min_spheres: 2, max_spheres: 4, roundness: 0.2, core: 0.0 }, ..m };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn a_core_joins_lobes_that_stand_apart() {
+        let sand = Material::preset("sand").unwrap();
+        let lobed = |core: f64| Material {
+            shape: GrainShape::Angular { min_spheres: 2, max_spheres: 3, roundness: 0.4, core },
+            ..sand.clone()
+        };
+        let touch = |a: &([f64; 3], f64), b: &([f64; 3], f64)| {
+            let d = ((a.0[0] - b.0[0]).powi(2) + (a.0[1] - b.0[1]).powi(2) + (a.0[2] - b.0[2]).powi(2)).sqrt();
+            d < a.1 + b.1
+        };
+        // Without a core, lobes 0.4 wide whose directions are far apart do not touch: some
+        // clumps of the library are two or three loose balls.
+        let loose = lobed(0.0).shapes().iter().filter(|s| s.balls.iter().skip(1).any(|b| !touch(&s.balls[0], b))).count();
+        assert!(loose > 0, "roundness 0.4 leaves some lobes apart");
+        // With one, every lobe overlaps the central sphere, which is the last ball, at the
+        // clump's centre, and every clump still fits the grain's size.
+        let m = lobed(0.25);
+        m.validate().unwrap();
+        for s in m.shapes() {
+            let (core, lobes) = s.balls.split_last().unwrap();
+            assert_eq!(core.0, [0.0; 3]);
+            assert!(lobes.iter().all(|b| touch(core, b)), "a lobe is off the core: {:?}", s.balls);
+            for (p, r) in &s.balls {
+                assert!((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() + r <= 0.5 + 1e-9);
+            }
+        }
+        // The lobes are the same with and without the core: only the central sphere is added.
+        for (a, b) in lobed(0.0).shapes().iter().zip(&m.shapes()) {
+            assert_eq!(a.balls[..], b.balls[..b.balls.len() - 1]);
+            assert!(b.volume >= a.volume);
+        }
+        // A core too small to reach the lobes, or too large, is refused.
+        assert!(lobed(0.19).validate().is_err());
+        assert!(lobed(0.95).validate().is_err());
+        assert!(lobed(f64::NAN).validate().is_err());
     }
 
     #[test]

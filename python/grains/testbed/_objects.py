@@ -142,6 +142,10 @@ class Material:
         ``clump_aspect``. ``None`` and no ``clump_aspect``: spheres.
     roundness : float or None
         Angular grains: sphere diameter over grain size, 0.4–0.9 (lower is more angular).
+    core : float or None
+        Angular grains: diameter of a central sphere over grain size (0 or ``None``: none),
+        above 1 − 2 × roundness (and grown where a lobe would miss it), so that every lobe
+        overlaps it and the clump is one connected body even where its lobes stand apart.
     """
 
     name: str
@@ -155,6 +159,7 @@ class Material:
     coarse_grain_factor: float
     angular_spheres: tuple[int, int] | None = None
     roundness: float | None = None
+    core: float | None = None
 
     def __post_init__(self) -> None:
         if self.angular_spheres is not None:
@@ -172,7 +177,12 @@ class Material:
         return "clump" if self.clump_aspect is not None else "sphere"
 
     def _spec(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        # No core is the default: left out, so that the settled beds of materials without one
+        # keep the cache names they had before the field existed.
+        if not d["core"]:
+            del d["core"]
+        return d
 
 
 #: The presets for the paper's four granules, by name: ``"sand"`` (angular clumps of 2–3

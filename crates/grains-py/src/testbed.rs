@@ -60,14 +60,12 @@ fn material_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::Material> {
         restitution: get(d, "restitution")?,
         angular_damping: get(d, "angular_damping")?,
         shape: match (angular, aspect) {
-            (Some((min_spheres, max_spheres)), _) => {
-                tb::GrainShape::Angular {
-                    min_spheres,
-                    max_spheres,
-                    roundness: roundness.unwrap_or(0.6),
-                    core: core.unwrap_or(0.0),
-                }
-            }
+            (Some((min_spheres, max_spheres)), _) => tb::GrainShape::Angular {
+                min_spheres,
+                max_spheres,
+                roundness: roundness.unwrap_or(0.6),
+                core: core.unwrap_or(0.0),
+            },
             (None, None) => tb::GrainShape::Sphere,
             (None, Some(aspect)) => tb::GrainShape::Clump { aspect },
         },

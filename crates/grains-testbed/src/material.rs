@@ -353,10 +353,13 @@ mod tests {
         assert!(counts.len() > 1, "both 3- and 4-sphere clumps are drawn: {counts:?}");
         // Distinct shapes.
         assert!(shapes.windows(2).all(|w| w[0] != w[1]));
-        let bad =
-            Material { shape: GrainShape::Angular { min_spheres: 1, max_spheres: 4, roundness: 0.5, core: 0.0 }, ..m.clone() };
+        let bad = Material {
+            shape: GrainShape::Angular { min_spheres: 1, max_spheres: 4, roundness: 0.5, core: 0.0 },
+            ..m.clone()
+        };
         assert!(bad.validate().is_err());
-        let bad = Material { shape: GrainShape::Angular { min_spheres: 2, max_spheres: 4, roundness: 0.2, core: 0.0 }, ..m };
+        let bad =
+            Material { shape: GrainShape::Angular { min_spheres: 2, max_spheres: 4, roundness: 0.2, core: 0.0 }, ..m };
         assert!(bad.validate().is_err());
     }
 
@@ -373,7 +376,8 @@ mod tests {
         };
         // Without a core, lobes 0.4 wide whose directions are far apart do not touch: some
         // clumps of the library are two or three loose balls.
-        let loose = lobed(0.0).shapes().iter().filter(|s| s.balls.iter().skip(1).any(|b| !touch(&s.balls[0], b))).count();
+        let loose =
+            lobed(0.0).shapes().iter().filter(|s| s.balls.iter().skip(1).any(|b| !touch(&s.balls[0], b))).count();
         assert!(loose > 0, "roundness 0.4 leaves some lobes apart");
         // With one, every lobe overlaps the central sphere, which is the last ball, at the
         // clump's centre, and every clump still fits the grain's size.

@@ -123,6 +123,12 @@ def test_bad_rig_files_are_exit_2(tmp_path, capsys):
         ("[arm]\nkind = 'ur'\nhots = 'x'\n", "unknown key"),
         ("not toml [", "not a TOML rig file"),
         ("[arm]\nkind = 'fake'\n", "needs a sensor"),
+        # A bound that is not a finite positive time would never call a dead sensor silent.
+        ("[arm]\nkind = 'fake'\n[sensor]\nkind = 'ft300'\nport = 'x'\nsilence_ms = nan\n", "silence_ms"),
+        ("[arm]\nkind = 'fake'\n[sensor]\nkind = 'ft300'\nport = 'x'\nsilence_ms = -5\n", "silence_ms"),
+        ("[arm]\nkind = 'fake'\n[sensor]\nkind = 'ft300'\nport = 'x'\nsilence_ms = 'soon'\n", "silence_ms"),
+        ("[arm]\nkind = 'fake'\n[probe]\nmax_missed_periods = 2.5\n", "max_missed_periods"),
+        ("[arm]\nkind = 'fake'\n[probe]\nmax_missed_periods = -1\n", "max_missed_periods"),
     ):
         rig = tmp_path / "rig.toml"
         rig.write_text(text)
@@ -132,6 +138,31 @@ def test_bad_rig_files_are_exit_2(tmp_path, capsys):
         assert code == 2 and msg in err and "Traceback" not in err, (text, err)
     code = cli.main(["run", "--ft", "ft300:/dev/null"])
     assert code == 2 and "--rig" in capsys.readouterr().err
+    for flags, msg in (
+        (["--rig", "sim:sand", "--silence-ms", "80"], "for a real arm"),
+        (["--max-missed-periods", "5"], "for a real arm"),
+        (["--rig", "fake", "--ft", "ft300:/dev/null", "--silence-ms", "inf"], "silence_ms"),
+        (["--rig", "fake", "--ft", "ft300:/dev/null", "--silence-ms", "0"], "silence_ms"),
+        (["--rig", "fake", "--ft", "ft300:/dev/null", "--max-missed-periods", "-2"], "max_missed_periods"),
+        (["--rig", "fake", "--silence-ms", "80"], "needs a sensor"),
+    ):
+        code = cli.main(["run", *flags, "--calibration", "x.toml", "--start", "0,0", "--end", "1,0"])
+        err = capsys.readouterr().err
+        assert code == 2 and msg in err and "Traceback" not in err, (flags, err)
+
+
+@needs_serial
+@pytest.mark.injects_fault
+def test_run_silence_ms_flag_sets_the_sensors_bound(tmp_path, capsys):
+    cal_path = tmp_path / "cal.toml"
+    Calibration.for_material("sand").save(cal_path)
+    # The sensor falls silent after 80 frames: with a 150 ms bound the stop names that bound.
+    with FakeFT300(lambda k: (1.0, 0.5, 0, 0, 0, 0), silence_after=80) as dev:
+        argv = ["run", "--rig", "fake", "--ft", f"ft300:{dev.device}", "--calibration", str(cal_path)]
+        argv += ["--start", "0.4,-0.1", "--end", "0.5,-0.1", "--zero-s", "0.2", "--out", str(tmp_path)]
+        code = cli.main([*argv, "--silence-ms", "150", "--max-missed-periods", "6"])
+    err = capsys.readouterr().err
+    assert code == 2 and "silent" in err and "bound 150 ms" in err, err
 
 
 def test_calibrate_json(tmp_path, capsys):

@@ -91,6 +91,26 @@ def test_sensor_silence_stops():
     assert len(e.value.log) == 30 and e.value.log.meta["loop"]["fault"] == "sensor_silent"
 
 
+@pytest.mark.parametrize("silence_s", [float("nan"), float("inf"), 0.0, -0.05, "80"])
+def test_a_silence_bound_that_could_never_fire_is_refused_before_the_arm_moves(silence_s):
+    arm = FakeArm()
+    src = ReplaySource(_live_force(50), realtime=True)
+    src.silence_s = silence_s
+    with pytest.raises(grains.InvalidInputError, match="silence_s"):
+        probe(Rig(arm=arm, source=src), _quick_cal(), None, None, 0.04, path_xy=_path(50), zero_s=0.1)
+    assert arm.calls == []
+    with pytest.raises(grains.InvalidInputError, match="max_missed_periods"):
+        probe(
+            Rig(arm=arm, source=ReplaySource(_live_force(50))),
+            _quick_cal(),
+            None,
+            None,
+            0.04,
+            path_xy=_path(50),
+            max_missed_periods=1.5,
+        )
+
+
 @pytest.mark.injects_fault
 def test_missed_periods_stop():
     class Slow:

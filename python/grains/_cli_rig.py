@@ -83,6 +83,19 @@ def add_run_options(r: argparse.ArgumentParser) -> None:
     g.add_argument("--surface-z", type=float, metavar="M", help="height of the granular surface in the base frame, m")
     g.add_argument("--depth-cm", type=float, metavar="CM", help="probe depth below the surface, cm (default 4)")
     g.add_argument("--zero-s", type=float, metavar="S", help="still period for zeroing at rest, s (default 2)")
+    g.add_argument(
+        "--silence-ms",
+        type=float,
+        metavar="MS",
+        help="longest gap between the sensor's samples before a fail-safe stop, ms (default: the sensor's own, "
+        "or [sensor] silence_ms)",
+    )
+    g.add_argument(
+        "--max-missed-periods",
+        type=int,
+        metavar="N",
+        help="loop periods missed in a row before a fail-safe stop (default 3, or [probe] max_missed_periods)",
+    )
     add_json_option(r)
 
 
@@ -413,14 +426,34 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
     """``grains run --rig ...``: None for the test bed (``cli.py`` runs its own path, with
     ``args.material`` set from ``sim:MATERIAL``), else the exit code of the real-arm run."""
     from grains.rig import RigFault, open_rig, parse_rig, probe
+    from grains.rig._config import _missed_periods, _silence_s
 
+    real_arm_only = args.silence_ms is not None or args.max_missed_periods is not None
     if args.rig is None:
+        if real_arm_only:
+            raise grains.InvalidInputError(
+                "--silence-ms and --max-missed-periods are for a real arm (--rig ur:HOST, fake or a rig file): "
+                "the test bed's virtual sensor never falls silent"
+            )
         if args.ft is not None:
             raise grains.InvalidInputError(
                 "--ft needs --rig ur:HOST (or fake, or a rig file): the test bed has its own sensor"
             )
         return None
     spec = parse_rig(args.rig, args.ft)
+    if spec.is_sim and real_arm_only:
+        raise grains.InvalidInputError(
+            "--silence-ms and --max-missed-periods are for a real arm: the test bed's virtual sensor never falls silent"
+        )
+    if args.silence_ms is not None:
+        # A UR arm without --ft reads its own wrist sensor.
+        sensor = spec.sensor or ({"kind": "ur"} if spec.arm.get("kind") == "ur" else {})
+        spec.sensor = {**sensor, "silence_ms": args.silence_ms}
+        if "kind" not in spec.sensor:
+            raise grains.InvalidInputError("--silence-ms needs a sensor: --ft SENSOR or [sensor] in the rig file")
+        _silence_s(args.silence_ms)
+    if args.max_missed_periods is not None:
+        spec.probe["max_missed_periods"] = _missed_periods(args.max_missed_periods)
     if spec.is_sim:
         m = spec.arm.get("material", "sand")
         if args.material not in ("sand", m):  # "sand": --material's default
@@ -462,7 +495,7 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
             end,
             depth,
             zero_s=zero_s,
-            max_missed_periods=int(p.get("max_missed_periods", 3)),
+            max_missed_periods=_missed_periods(p.get("max_missed_periods", 3)),
             progress=False if args.quiet else None,
         )
     except RigFault as e:

@@ -95,10 +95,28 @@ pub struct LiveDetector {
     worker_nice: i32,
 }
 
+fn check_worker_nice(nice: i32) -> Result<()> {
+    if (0..=19).contains(&nice) {
+        Ok(())
+    } else {
+        Err(GrainsError::InvalidArgument {
+            name: "worker_nice",
+            reason: format!("must be 0..=19 nice levels below the loop, got {nice}"),
+        })
+    }
+}
+
 impl LiveDetector {
     /// A live detector with the given settings; starts its worker thread
     /// ([`DEFAULT_WORKER_NICE`] nice levels below the calling thread).
     pub fn new(cfg: DetectorConfig) -> Result<Self> {
+        Self::with_worker_nice(cfg, DEFAULT_WORKER_NICE)
+    }
+
+    /// [`LiveDetector::new`] with its worker `nice` levels below the calling thread (as
+    /// [`LiveDetector::set_worker_nice`], but the worker is started once, at that level).
+    pub fn with_worker_nice(cfg: DetectorConfig, nice: i32) -> Result<Self> {
+        check_worker_nice(nice)?;
         cfg.validate()?;
         if cfg.stride >= cfg.horizon {
             return Err(GrainsError::InvalidArgument {
@@ -111,7 +129,7 @@ impl LiveDetector {
                 ),
             });
         }
-        let (shared, worker) = spawn(&cfg, DEFAULT_WORKER_NICE)?;
+        let (shared, worker) = spawn(&cfg, nice)?;
         Ok(Self {
             front: Front::new(&cfg)?,
             thread: worker.thread().clone(),
@@ -126,7 +144,7 @@ impl LiveDetector {
             refits: 0,
             last_fit: None,
             last_refit_error: None,
-            worker_nice: DEFAULT_WORKER_NICE,
+            worker_nice: nice,
             cfg,
         })
     }
@@ -135,12 +153,7 @@ impl LiveDetector {
     /// same priority). It starts a fresh worker, so it is refused once a sample has been
     /// pushed. Where thread priorities are not per thread (not Linux) it changes nothing.
     pub fn set_worker_nice(&mut self, nice: i32) -> Result<()> {
-        if !(0..=19).contains(&nice) {
-            return Err(GrainsError::InvalidArgument {
-                name: "worker_nice",
-                reason: format!("must be 0..=19 nice levels below the loop, got {nice}"),
-            });
-        }
+        check_worker_nice(nice)?;
         if self.samples_seen() > 0 {
             return Err(GrainsError::InvalidArgument {
                 name: "worker_nice",
@@ -162,7 +175,12 @@ impl LiveDetector {
     /// A live detector with the settings and the preprocessing of `det` (none of its stream
     /// state: the preprocessing starts afresh).
     pub fn from_detector(det: &ProximityDetector) -> Result<Self> {
-        let mut live = Self::new(*det.config())?;
+        Self::from_detector_with_worker_nice(det, DEFAULT_WORKER_NICE)
+    }
+
+    /// [`LiveDetector::from_detector`] with its worker `nice` levels below the calling thread.
+    pub fn from_detector_with_worker_nice(det: &ProximityDetector, nice: i32) -> Result<Self> {
+        let mut live = Self::with_worker_nice(*det.config(), nice)?;
         if let Some(p) = det.preprocess() {
             let mut p = p.clone();
             crate::filter::Stage::reset(&mut p);
@@ -588,6 +606,12 @@ mod tests {
         assert!(LiveDetector::new(bad).is_err());
         bad.stride = bad.horizon;
         assert!(matches!(LiveDetector::new(bad), Err(GrainsError::InvalidArgument { name: "stride", .. })));
+        // A worker started at its own nice level, which is checked before any thread starts.
+        assert_eq!(LiveDetector::with_worker_nice(cfg(false), 3).unwrap().worker_nice(), 3);
+        for nice in [-1, 20] {
+            let err = LiveDetector::with_worker_nice(cfg(false), nice).err();
+            assert!(matches!(err, Some(GrainsError::InvalidArgument { name: "worker_nice", .. })), "{nice}");
+        }
     }
 
     /// The worker's nice value, once it has set it.

@@ -442,10 +442,11 @@ impl PyLiveDetector {
             let got = detector.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
             invalid_input(format!("`detector` must be a grains.ProximityDetector, got {got}"))
         })?;
-        let mut live = det.borrow().inner.read(|d| guarded(|| LiveDetector::from_detector(d).py()))?;
-        if worker_nice != live.worker_nice() {
-            guarded(|| live.set_worker_nice(worker_nice).py())?;
-        }
+        // One worker, started at its nice level (not a default one replaced by a second).
+        let live = det
+            .borrow()
+            .inner
+            .read(|d| guarded(|| LiveDetector::from_detector_with_worker_nice(d, worker_nice).py()))?;
         Ok(Self { inner: Shared::new(live) })
     }
 

@@ -20,6 +20,7 @@ A rig file (TOML) has the tables ``[arm]`` (``kind``, ``host``, ``frequency_hz``
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -120,8 +121,18 @@ def load_rig_file(path: str | os.PathLike[str]) -> RigSpec:
         _check_keys(sensor, _SENSOR_KEYS, f"{p} [sensor]")
         if sensor.get("kind") not in SENSOR_KINDS:
             raise RigConfigError(f"{p} [sensor]: kind must be one of {', '.join(SENSOR_KINDS)}")
+        if "silence_ms" in sensor:
+            try:
+                _silence_s(sensor["silence_ms"])
+            except RigConfigError as e:
+                raise RigConfigError(f"{p} [sensor]: {e}") from None
     probe = dict(doc.get("probe", {}))
     _check_keys(probe, _PROBE_KEYS, f"{p} [probe]")
+    if "max_missed_periods" in probe:
+        try:
+            _missed_periods(probe["max_missed_periods"])
+        except RigConfigError as e:
+            raise RigConfigError(f"{p} [probe]: {e}") from None
     return RigSpec(arm=arm, sensor=sensor, probe=probe, log=dict(doc.get("log", {})))
 
 
@@ -186,8 +197,27 @@ def open_source(sensor: dict[str, Any], *, control: Any = None, receive: Any = N
     else:
         raise RigConfigError(f"unknown sensor kind {kind!r}")
     if silence is not None:
-        src.silence_s = float(silence) / 1000
+        src.silence_s = _silence_s(silence)
     return src
+
+
+def _silence_s(silence_ms: Any) -> float:
+    """``silence_ms`` (a rig file's or ``--silence-ms``) in seconds: a finite time > 0, else a
+    :class:`RigConfigError` (NaN or inf would never call a dead sensor silent)."""
+    try:
+        ms = float(silence_ms)
+    except (TypeError, ValueError):
+        ms = math.nan
+    if isinstance(silence_ms, bool) or not (math.isfinite(ms) and ms > 0):
+        raise RigConfigError(f"silence_ms must be a finite time > 0 ms, got {silence_ms!r}")
+    return ms / 1000
+
+
+def _missed_periods(value: Any) -> int:
+    """``max_missed_periods`` (a rig file's or ``--max-missed-periods``): an integer >= 0."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise RigConfigError(f"max_missed_periods must be an integer >= 0, got {value!r}")
+    return value
 
 
 def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:

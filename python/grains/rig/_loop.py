@@ -156,7 +156,15 @@ def probe(
         path = np.asarray(path_xy, dtype=np.float64)
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1 or not np.isfinite(path).all():
         raise InvalidInputError(f"the path must be a finite (N, 2) array with N >= 1, got shape {path.shape}")
+    if isinstance(max_missed_periods, bool) or not isinstance(max_missed_periods, int) or max_missed_periods < 0:
+        raise InvalidInputError(f"max_missed_periods must be an integer >= 0, got {max_missed_periods!r}")
     arm, src = rig.arm, rig.source
+    silence = getattr(src, "silence_s", 0.08)
+    # A bound that is not a finite positive time (NaN, inf) would never call the source silent:
+    # a dead sensor must stop the arm, not leave it waiting.
+    if not (isinstance(silence, int | float) and math.isfinite(silence) and silence > 0):
+        raise InvalidInputError(f"the force source's silence_s must be a finite time > 0 s, got {silence!r}")
+    silence = float(silence)
     realtime = bool(getattr(arm, "realtime", True))
     if detector is None:
         if realtime:  # refits on a worker thread (stride M*/2: each refit has M*/2 samples to arrive)
@@ -166,7 +174,6 @@ def probe(
         else:
             detector = make_detector(calibration)
     resampler = Resampler(float(src.sample_rate_hz), fs)
-    silence = float(getattr(src, "silence_s", 0.08))
     stopper = _Stopper(arm, stop_retries)
     z_up = rig.surface_z_m + rig.clearance_m
     z_down = rig.surface_z_m - float(depth_m)

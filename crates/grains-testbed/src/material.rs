@@ -98,6 +98,27 @@ impl Material {
     ///
     /// Angular damping (0.5 s⁻¹) only drains the last rattling; the grains' shape, not a damping,
     /// gives their resistance to rolling.
+    ///
+    /// Why sand and cat litter are not more angular (bed model 5; the slump test of
+    /// `grains validate-bed`, a 6 × 8 × 6 cm column, packing seed 0, then 1 where given):
+    ///
+    /// | grain (6 mm across, the sand preset otherwise) | friction | repose |
+    /// |---|---|---|
+    /// | 2–3 lobes of roundness 0.6 (the preset) | 0.3, 0.6, 0.9 | 23.6°, 23.5° (24.5°), 23.1° |
+    /// | 3–4 lobes of roundness 0.5 | 0.6 | 24.1° |
+    /// | 2–3 lobes of roundness 0.45 | 0.6 | 27.3° |
+    /// | 2–3 lobes of roundness 0.4, some standing apart | 0.6 | 30.5° |
+    /// | 2–3 lobes of 0.4 around a core of 0.4 | 0.6 | 25.9° (26.1°) |
+    /// | 3–4 lobes of 0.4 around a core of 0.25 | 0.8 | 30.1° (29.4°) |
+    /// | 3–4 lobes of 0.4 around a core of 0.25 | 0.9 | 30.3° (29.9°) |
+    /// | cat litter, 3–4 lobes of 0.4 around a core of 0.25 | 0.9, 1.1 | 31.1–31.3°, 33.1° |
+    ///
+    /// The preset's slope does not move with the friction: its grains fail by rolling, as
+    /// spheres do. Connected lobed grains (a `core`) reach sand's band (30–35°) only with a
+    /// friction of 0.8–0.9, and at a cost: they nest into each other, so the validation bed
+    /// holds 34 088 of them instead of 15 447, a drag there took 3.2 times as long, and its
+    /// force rose from 1.80 to 4.46 N at MV 0.2 (η ≈ 18 at the preset's bulk density, far
+    /// outside the 4–10 band; the lobed bed's density was not measured).
     pub fn preset(name: &str) -> Result<Material, TestbedError> {
         let m = match name {
             "sand" => Material {

@@ -697,6 +697,8 @@ def _describe(m: Material) -> str:
     if m.shape == "angular":
         lo, hi = m.angular_spheres or (0, 0)
         shape = f"angular clumps of {lo}–{hi} spheres (roundness {m.roundness:g})"
+        if m.core:
+            shape = f"{shape} around a core of {m.core:g}"
     elif m.shape == "clump":
         shape = f"two-sphere clumps of aspect {m.clump_aspect:g}"
     else:

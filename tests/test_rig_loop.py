@@ -91,7 +91,7 @@ def test_sensor_silence_stops():
     assert len(e.value.log) == 30 and e.value.log.meta["loop"]["fault"] == "sensor_silent"
 
 
-@pytest.mark.parametrize("silence_s", [float("nan"), float("inf"), 0.0, -0.05, "80"])
+@pytest.mark.parametrize("silence_s", [float("nan"), float("inf"), 0.0, -0.05, "80", True])
 def test_a_silence_bound_that_could_never_fire_is_refused_before_the_arm_moves(silence_s):
     arm = FakeArm()
     src = ReplaySource(_live_force(50), realtime=True)

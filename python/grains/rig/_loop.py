@@ -162,7 +162,7 @@ def probe(
     silence = getattr(src, "silence_s", 0.08)
     # A bound that is not a finite positive time (NaN, inf) would never call the source silent:
     # a dead sensor must stop the arm, not leave it waiting.
-    if not (isinstance(silence, int | float) and math.isfinite(silence) and silence > 0):
+    if isinstance(silence, bool) or not (isinstance(silence, int | float) and math.isfinite(silence) and silence > 0):
         raise InvalidInputError(f"the force source's silence_s must be a finite time > 0 s, got {silence!r}")
     silence = float(silence)
     realtime = bool(getattr(arm, "realtime", True))

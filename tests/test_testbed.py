@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import signal
+import time
 
 import numpy as np
 import pytest
@@ -340,3 +343,33 @@ def test_sham_bury_digs_and_refills_the_same_hole_without_the_object():
     assert np.isinf(log.gap_m).all() and not log.collided
     with pytest.raises(InvalidInputError, match="objects\\[0\\]"):
         bed.sham_bury("cylinder")
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork is POSIX")
+def test_a_run_started_before_a_fork_steps_in_the_child_as_in_the_parent():
+    # The parent's pool threads are not forked: a world built before the fork must move to the
+    # child's own pool, not wait for them for ever.
+    bed = GranularBed(seed=1, **SMALL)
+    run = bed.start_run((0.03, 0.03), depth_m=0.02)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            os.write(w, repr(run.advance(0.031, 0.03)).encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    deadline = time.monotonic() + 120
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if done[0] == 0:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        pytest.fail("the child hung stepping a world built before the fork")
+    assert os.waitstatus_to_exitcode(done[1]) == 0
+    with os.fdopen(r) as f:
+        child = f.read()
+    # The same step in the parent gives the same reading, bit for bit.
+    assert child == repr(run.advance(0.031, 0.03))

@@ -215,14 +215,14 @@ impl ProbeRun {
             run.tip_z = z;
             run.update_region();
             run.move_probe([x0, y0], z);
-            run.world.w.step();
+            run.world.step();
             run.steps += 1;
         }
         run.tip_z = tip_z;
         let rest_steps = (run.opts.rest_s / dt).round() as usize;
         for _ in 0..rest_steps {
             run.move_probe([x0, y0], tip_z);
-            run.world.w.step();
+            run.world.step();
             run.steps += 1;
         }
         Ok(run)
@@ -341,7 +341,7 @@ impl ProbeRun {
             let f = k as f64 / n as f64;
             let p = [from[0] + (xy[0] - from[0]) * f, from[1] + (xy[1] - from[1]) * f];
             self.move_probe(p, self.tip_z);
-            self.world.w.step();
+            self.world.step();
             self.steps += 1;
             impulse += self.probe_impulse();
         }

@@ -335,7 +335,7 @@ pub(super) fn settle_loop(
     let mut vmax = f64::INFINITY;
     let speed = |world: &World, h: &RigidBodyHandle| world.w.bodies[*h].linvel().length() as f64;
     while steps < max_steps {
-        world.w.step();
+        world.step();
         steps += 1;
         if steps % 25 == 0 && !keep_going(steps, max_steps) {
             return Err(TestbedError::Interrupted);

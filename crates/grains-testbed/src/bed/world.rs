@@ -11,6 +11,11 @@ pub(super) struct World {
     pub(super) w: PhysicsWorld,
     /// The material's grain shapes at unit size ([`Material::shapes`]).
     shapes: Vec<ClumpShape>,
+    /// The process whose thread pool the world steps on, and that pool.
+    #[cfg(feature = "parallel")]
+    pid: u32,
+    #[cfg(feature = "parallel")]
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 
 pub(super) fn v3(x: f64, y: f64, z: f64) -> Vector {
@@ -40,10 +45,34 @@ impl World {
         // manifold and does not report it).
         p.friction_model = FrictionModel::Coulomb;
         #[cfg(feature = "parallel")]
-        if let Some(pool) = crate::threads::pool() {
-            w.set_thread_pool(Some(pool));
+        let pool = crate::threads::pool();
+        #[cfg(feature = "parallel")]
+        if let Some(pool) = &pool {
+            w.set_thread_pool(Some(pool.clone()));
         }
-        World { w, shapes: spec.material.shapes() }
+        World {
+            w,
+            shapes: spec.material.shapes(),
+            #[cfg(feature = "parallel")]
+            pid: std::process::id(),
+            #[cfg(feature = "parallel")]
+            pool,
+        }
+    }
+
+    /// One physics step. In the child of a fork the world first moves to that process's
+    /// pool: the parent's pool threads were not forked, and a step on its pool would wait for
+    /// them for ever.
+    pub(super) fn step(&mut self) {
+        #[cfg(feature = "parallel")]
+        if std::process::id() != self.pid {
+            // Dropping the parent's pool here could wait for its threads: leak it instead.
+            std::mem::forget(self.pool.take());
+            self.pool = crate::threads::pool();
+            self.w.set_thread_pool(self.pool.clone());
+            self.pid = std::process::id();
+        }
+        self.w.step();
     }
 
     /// The floor and four walls, fixed.

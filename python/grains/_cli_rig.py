@@ -428,23 +428,18 @@ def run_on_rig(args: argparse.Namespace) -> int | None:
     from grains.rig import RigFault, open_rig, parse_rig, probe
     from grains.rig._config import _missed_periods, _silence_s
 
-    real_arm_only = args.silence_ms is not None or args.max_missed_periods is not None
-    if args.rig is None:
-        if real_arm_only:
-            raise grains.InvalidInputError(
-                "--silence-ms and --max-missed-periods are for a real arm (--rig ur:HOST, fake or a rig file): "
-                "the test bed's virtual sensor never falls silent"
-            )
+    spec = None if args.rig is None else parse_rig(args.rig, args.ft)
+    if (spec is None or spec.is_sim) and (args.silence_ms is not None or args.max_missed_periods is not None):
+        raise grains.InvalidInputError(
+            "--silence-ms and --max-missed-periods are for a real arm (--rig ur:HOST, fake or a rig file): "
+            "the test bed's virtual sensor never falls silent"
+        )
+    if spec is None:
         if args.ft is not None:
             raise grains.InvalidInputError(
                 "--ft needs --rig ur:HOST (or fake, or a rig file): the test bed has its own sensor"
             )
         return None
-    spec = parse_rig(args.rig, args.ft)
-    if spec.is_sim and real_arm_only:
-        raise grains.InvalidInputError(
-            "--silence-ms and --max-missed-periods are for a real arm: the test bed's virtual sensor never falls silent"
-        )
     if args.silence_ms is not None:
         # A UR arm without --ft reads its own wrist sensor.
         sensor = spec.sensor or ({"kind": "ur"} if spec.arm.get("kind") == "ur" else {})

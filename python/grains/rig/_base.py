@@ -77,6 +77,14 @@ class RigConfigError(InvalidInputError):
     """A bad rig description: an unknown scheme, a bad host or port, a bad TOML file."""
 
 
+def missed_periods_bound(value: Any) -> int:
+    """``max_missed_periods`` as the loop takes it: an integer >= 0 (a bool is not one), else
+    :class:`InvalidInputError`."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise InvalidInputError(f"max_missed_periods must be an integer >= 0, got {value!r}")
+    return value
+
+
 class SourceRateError(InvalidInputError):
     """A force source slower than the calibration's sample rate (resampling cannot add
     information: calibrate at the source's rate instead)."""

@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grains.rig._base import RigConfigError
+from grains._errors import InvalidInputError
+from grains.rig._base import RigConfigError, missed_periods_bound
 
 __all__ = ["RigSpec", "parse_rig", "open_rig", "open_source", "parse_endpoint", "ARM_KINDS", "SENSOR_KINDS"]
 
@@ -214,10 +215,12 @@ def _silence_s(silence_ms: Any) -> float:
 
 
 def _missed_periods(value: Any) -> int:
-    """``max_missed_periods`` (a rig file's or ``--max-missed-periods``): an integer >= 0."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise RigConfigError(f"max_missed_periods must be an integer >= 0, got {value!r}")
-    return value
+    """``max_missed_periods`` (a rig file's or ``--max-missed-periods``): the loop's own check
+    (:func:`missed_periods_bound`), as a :class:`RigConfigError`."""
+    try:
+        return missed_periods_bound(value)
+    except InvalidInputError as e:
+        raise RigConfigError(str(e)) from None
 
 
 def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:

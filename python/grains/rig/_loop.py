@@ -24,6 +24,7 @@ from grains.rig._base import (
     Rig,
     RigFault,
     SensorTimeoutError,
+    missed_periods_bound,
 )
 from grains.rig._resample import Resampler
 
@@ -156,8 +157,7 @@ def probe(
         path = np.asarray(path_xy, dtype=np.float64)
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1 or not np.isfinite(path).all():
         raise InvalidInputError(f"the path must be a finite (N, 2) array with N >= 1, got shape {path.shape}")
-    if isinstance(max_missed_periods, bool) or not isinstance(max_missed_periods, int) or max_missed_periods < 0:
-        raise InvalidInputError(f"max_missed_periods must be an integer >= 0, got {max_missed_periods!r}")
+    max_missed_periods = missed_periods_bound(max_missed_periods)
     arm, src = rig.arm, rig.source
     silence = getattr(src, "silence_s", 0.08)
     # A bound that is not a finite positive time (NaN, inf) would never call the source silent:

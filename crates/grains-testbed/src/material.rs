@@ -278,10 +278,10 @@ impl Material {
 
 /// A random clump of `k` spheres of diameter `roundness` whose centres lie (1 - roundness) / 2
 /// from the origin in directions at least 60° apart (drawn by rejection; the last draw is kept
-/// after 1000 tries), recentred on the centroid of the sphere centres, with a sphere of diameter
-/// `core` (or larger, so that it overlaps every lobe) at that centroid if `core` > 0, and scaled back into the unit sphere if recentring
-/// pushed a lobe out. Its volume is a
-/// Monte Carlo estimate over 20 000 points (0.4 % standard error).
+/// after 1000 tries), recentred on the centroid of the sphere centres, and scaled back into the
+/// unit sphere if recentring pushed a lobe out; if `core` > 0, with a sphere of diameter `core`
+/// (or larger, so that it overlaps every lobe) at that centroid. Its volume is a Monte Carlo
+/// estimate over 20 000 points (0.4 % standard error).
 fn angular_clump(rng: &mut SplitMix64, k: usize, roundness: f64, core: f64) -> ClumpShape {
     let r = roundness / 2.0;
     let reach = 0.5 - r;
@@ -316,14 +316,15 @@ fn angular_clump(rng: &mut SplitMix64, k: usize, roundness: f64, core: f64) -> C
         }
     }
     // Recentring may push a sphere past the unit grain's bounding sphere: scale back into it.
-    let bound = centres.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() + r).fold(0.0, f64::max);
+    let norm = |p: &[f64; 3]| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    let bound = centres.iter().map(|p| norm(p) + r).fold(0.0, f64::max);
     let s = if bound > 0.5 { 0.5 / bound } else { 1.0 };
     let mut balls: Vec<([f64; 3], f64)> =
         centres.into_iter().map(|p| ([p[0] * s, p[1] * s, p[2] * s], r * s)).collect();
     if core > 0.0 {
         // Recentring can move a lobe farther out than (1 - roundness) / 2: the core then grows
         // until it overlaps that lobe by a tenth of the lobe's radius too.
-        let far = balls.iter().map(|(p, _)| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).fold(0.0, f64::max);
+        let far = balls.iter().map(|(p, _)| norm(p)).fold(0.0, f64::max);
         balls.push(([0.0; 3], (core / 2.0 * s).max(far - 0.9 * r * s)));
     }
     let n = 20_000;

@@ -77,16 +77,37 @@ def test_materials_presets():
     assert MATERIALS["cat_litter"].friction >= MATERIALS["sand"].friction >= MATERIALS["cassia_seed"].friction
 
 
-def test_a_core_is_part_of_the_bed_and_no_core_leaves_the_cache_name_as_it_was():
+def test_a_core_or_rolling_friction_is_part_of_the_bed_and_none_leaves_the_cache_name_as_it_was():
     sand = MATERIALS["sand"]
     key = GranularBed(material=sand)._key()
-    # A material without a core names its settled bed as it did before the field existed.
+    # A material without a core or rolling friction names its settled bed as it did before the
+    # fields existed.
     assert "core" not in dataclasses.replace(sand, core=None)._spec()
+    assert "rolling_friction" not in sand._spec()
+    rolling = dataclasses.replace(sand, rolling_friction=0.2)
+    assert rolling._spec()["rolling_friction"] == 0.2 and GranularBed(material=rolling)._key() != key
     assert GranularBed(material=dataclasses.replace(sand, core=None))._key() == key
     assert GranularBed(material=dataclasses.replace(sand, core=0.0))._key() == key
     cored = dataclasses.replace(sand, roundness=0.4, core=0.3)
     assert cored._spec()["core"] == 0.3
     assert GranularBed(material=cored)._key() != GranularBed(material=dataclasses.replace(sand, roundness=0.4))._key()
+
+
+@pytest.mark.slow  # two small columns settled and slumped: about a minute each
+def test_rolling_friction_lets_a_slumped_column_rest_and_run_out_less_far():
+    # A 6 x 5 cm column of 3 cm of sand released onto a 6 cm run-out. With rolling friction the
+    # grains must come to rest before the step limit (a plain velocity lock left piles creeping)
+    # and run out less far: about 6.9 cm without and 6.5 cm with (the front: the 95th
+    # percentile of x, so that one grain bouncing ahead does not count).
+    def run_out(mu_r: float) -> float:
+        m = dataclasses.replace(MATERIALS["sand"], rolling_friction=mu_r)
+        bed = GranularBed(material=m, size_m=(0.06, 0.05, 0.05), fill_height_m=0.03, seed=2).settle()
+        p, steps, vmax = bed._settled.slump(0.06, 1500)
+        assert steps < 1500 and vmax < 0.002, (mu_r, steps, vmax)
+        return float(np.percentile(p[:, 0], 95))
+
+    free, held = run_out(0.0), run_out(0.3)
+    assert held < free - 0.003, (free, held)
 
 
 @pytest.mark.parametrize(
@@ -105,12 +126,21 @@ def test_a_core_is_part_of_the_bed_and_no_core_leaves_the_cache_name_as_it_was()
         ({"objects": ["cylinder"]}, "objects\\[0\\]"),
         ({"material": dataclasses.replace(MATERIALS["sand"], roundness=0.4, core=0.1)}, "core"),
         ({"material": dataclasses.replace(MATERIALS["sand"], core=float("nan"))}, "core"),
+        ({"material": dataclasses.replace(MATERIALS["sand"], rolling_friction=-0.1)}, "rolling_friction"),
+        ({"material": dataclasses.replace(MATERIALS["sand"], rolling_friction=float("inf"))}, "rolling_friction"),
     ],
 )
 def test_bad_bed_is_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match) as e:
         GranularBed(**kwargs)
     assert isinstance(e.value, InvalidInputError)
+
+
+@pytest.mark.parametrize("field", ["rolling_friction", "friction", "core"])
+def test_a_bool_for_a_material_number_is_refused(field):
+    # True would otherwise pass as 1.0 (a bool is an int in Python).
+    with pytest.raises(InvalidInputError, match=field):
+        dataclasses.replace(MATERIALS["sand"], **{field: True})
 
 
 def test_bad_run_is_value_error():

@@ -69,6 +69,11 @@ pub struct Material {
     pub restitution: f64,
     /// Angular damping, 1/s: stands in for rolling resistance.
     pub angular_damping: f64,
+    /// Rolling friction coefficient μ_r in [0, 1] (0: none): each pair of touching bodies
+    /// resists rolling and twisting on each other with an elastic-plastic torque of at most
+    /// μ_r R F_n, R the reduced radius of the touching spheres and F_n their normal force in
+    /// the last step (the bed's world solves it as a joint per touching pair).
+    pub rolling_friction: f64,
     /// Grain shape.
     pub shape: GrainShape,
     /// Simulated size over the real granule's size (1 = true size).
@@ -119,6 +124,27 @@ impl Material {
     /// holds 34 088 of them instead of 15 447, a drag there took 3.2 times as long, and its
     /// force rose from 1.80 to 4.46 N at MV 0.2 (η ≈ 18 at the preset's bulk density, far
     /// outside the 4–10 band; the lobed bed's density was not measured).
+    ///
+    /// Rolling friction (`rolling_friction`, elastic-plastic, bed model 5 otherwise; the same
+    /// slump test, packing 0 then 1) lifts sand, cassia seed and soybean into their bands, but
+    /// not cat litter, and sand and cat litter then slump alike:
+    ///
+    /// | preset | μ_r | repose | band | rested after |
+    /// |---|---|---|---|---|
+    /// | sand | 0.3 | 30.8° (29.9°) | 30–35° | 1199 (724) steps |
+    /// | sand | 0.5 | 30.9° | 30–35° | 1824 steps |
+    /// | cat litter | 0.3 | 30.6° | 33–40° | 2474 steps |
+    /// | cassia seed | 0.1 | 26.1° | 25–30° | 124 steps |
+    /// | soybean | 0.1 | 26.2° | 23–29° | 199 steps |
+    ///
+    /// It is not in the presets yet. In the validation bed (the quick profile, one packing),
+    /// sand at μ_r 0.3 keeps η in its band (7.99; 7.13 without), and its wedge reach (1.25 ×
+    /// theory, from 1.45) and cylinder ratio (1.12, from 0.90) move towards theirs. But its
+    /// speed dependence grows from 13.8 % to 32 % and its depth exponent falls from 1.77 to
+    /// 1.54; its settling took 4.6 times as long (1130 s; 247 s for another packing of the
+    /// preset) and a drag 1.3 times as long; and the drag is not converged in the rolling
+    /// spring's damping (a damping ratio of 0.2 instead of 1 gave 2.245 N instead of 1.937 N
+    /// at MV 0.2, and 2.851 N instead of 2.685 N at MV 0.7).
     pub fn preset(name: &str) -> Result<Material, TestbedError> {
         let m = match name {
             "sand" => Material {
@@ -129,6 +155,7 @@ impl Material {
                 friction: 0.6,
                 restitution: 0.1,
                 angular_damping: 0.5,
+                rolling_friction: 0.0,
                 shape: GrainShape::Angular { min_spheres: 2, max_spheres: 3, roundness: 0.6, core: 0.0 },
                 coarse_grain_factor: 4.5,
             },
@@ -140,6 +167,7 @@ impl Material {
                 friction: 0.9,
                 restitution: 0.1,
                 angular_damping: 0.5,
+                rolling_friction: 0.0,
                 shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5, core: 0.0 },
                 coarse_grain_factor: 1.1,
             },
@@ -151,6 +179,7 @@ impl Material {
                 friction: 0.4,
                 restitution: 0.1,
                 angular_damping: 0.5,
+                rolling_friction: 0.0,
                 shape: GrainShape::Clump { aspect: 1.6 },
                 coarse_grain_factor: 1.6,
             },
@@ -162,6 +191,7 @@ impl Material {
                 friction: 0.4,
                 restitution: 0.1,
                 angular_damping: 0.5,
+                rolling_friction: 0.0,
                 shape: GrainShape::Clump { aspect: 1.25 },
                 coarse_grain_factor: 1.0,
             },
@@ -190,6 +220,9 @@ impl Material {
         }
         if !(self.angular_damping.is_finite() && self.angular_damping >= 0.0) {
             return bad("angular_damping must be >= 0");
+        }
+        if !(self.rolling_friction.is_finite() && (0.0..=1.0).contains(&self.rolling_friction)) {
+            return bad("rolling_friction must be in [0, 1]");
         }
         match self.shape {
             GrainShape::Sphere => {}

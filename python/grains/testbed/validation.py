@@ -705,7 +705,9 @@ def _describe(m: Material) -> str:
         shape = "spheres"
     return (
         f"{shape}, size {m.grain_diameter_m * 1000:g} mm ± {100 * m.diameter_spread:g} %, "
-        f"friction {m.friction:g}, density {m.density_kg_m3:g} kg/m³, coarse-grained ×{m.coarse_grain_factor:g}."
+        f"friction {m.friction:g}"
+        + (f", rolling friction {m.rolling_friction:g}" if m.rolling_friction else "")
+        + f", density {m.density_kg_m3:g} kg/m³, coarse-grained ×{m.coarse_grain_factor:g}."
     )
 
 

@@ -1,5 +1,7 @@
 //! The Rapier world of a bed: engine settings, the box, the buried objects and the grains.
 
+use std::collections::BTreeMap;
+
 use rapier3d::prelude::*;
 
 use super::{BedSpec, Grain};
@@ -16,6 +18,36 @@ pub(super) struct World {
     pid: u32,
     #[cfg(feature = "parallel")]
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    /// Rolling friction coefficient (0: none) and its joints, one per touching body pair.
+    rolling_friction: Real,
+    /// The rolling springs' angular frequencies (rad/s) against a dynamic and a fixed body,
+    /// and their damping ratio ([`rolling_omega`]).
+    rolling_omega: [Real; 2],
+    rolling_zeta: Real,
+    rolling: BTreeMap<(u64, u64), Rolling>,
+}
+
+/// The rolling-friction joint of a pair of touching bodies, and its spring's stiffness, N m/rad.
+struct Rolling {
+    joint: ImpulseJointHandle,
+    stiffness: Real,
+}
+
+const ANG_AXES: [JointAxis; 3] = [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ];
+
+/// The rolling spring's angular frequency over the contact's ([`rolling_omega`]).
+pub(super) const ROLLING_OVER_CONTACT_FREQUENCY: f64 = 0.2;
+
+/// The angular frequency (rad/s) of the rolling spring of a contact whose normal spring has
+/// natural frequency `contact_hz`: [`ROLLING_OVER_CONTACT_FREQUENCY`] of it (100 Hz at the
+/// default 500 Hz). Ai et al. (2011, Powder Technol. 206, model C) take a stiffer spring,
+/// k_r = 2.25 μ_r² R² k_n, which for spheres is ω_r ≈ 2.37 μ_r ω_n (356 Hz at μ_r 0.3), but
+/// with it a slumped sand column (μ_r 0.3, 6 × 8 × 6 cm, packing 0) was still moving at
+/// 3.6 mm/s after 2500 steps (30.5°), where at 100 Hz it came to rest after 1199 steps (30.8°;
+/// packing 1: 724 steps, 29.9°). The spring's stiffness only sets how far a pair turns before
+/// it rolls plastically; the cap sets the torque.
+pub(super) fn rolling_omega(contact_hz: f64) -> f64 {
+    ROLLING_OVER_CONTACT_FREQUENCY * 2.0 * std::f64::consts::PI * contact_hz
 }
 
 pub(super) fn v3(x: f64, y: f64, z: f64) -> Vector {
@@ -57,12 +89,16 @@ impl World {
             pid: std::process::id(),
             #[cfg(feature = "parallel")]
             pool,
+            rolling_friction: spec.material.rolling_friction as Real,
+            rolling_omega: [spec.sim.contact_hz, spec.sim.static_contact_hz].map(|hz| rolling_omega(hz) as Real),
+            rolling_zeta: spec.sim.contact_damping_ratio as Real,
+            rolling: BTreeMap::new(),
         }
     }
 
-    /// One physics step. In the child of a fork the world first moves to that process's
-    /// pool: the parent's pool threads were not forked, and a step on its pool would wait for
-    /// them for ever.
+    /// One physics step, with the rolling friction of the last step's contacts. In the child
+    /// of a fork the world first moves to that process's pool: the parent's pool threads were
+    /// not forked, and a step on its pool would wait for them for ever.
     pub(super) fn step(&mut self) {
         #[cfg(feature = "parallel")]
         if std::process::id() != self.pid {
@@ -72,7 +108,123 @@ impl World {
             self.w.set_thread_pool(self.pool.clone());
             self.pid = std::process::id();
         }
+        if self.rolling_friction > 0.0 {
+            self.update_rolling();
+        }
         self.w.step();
+    }
+
+    /// Rolling friction, which Rapier lacks, as an elastic-plastic spring-dashpot between
+    /// each pair of touching bodies (at least one dynamic, neither kinematic: not the probe),
+    /// in the manner of Ai et al. (2011)'s model C. Each pair gets a joint that locks nothing:
+    /// three angular position motors pull the pair's relative orientation back to an anchor
+    /// (spring and damper, [`rolling_omega`]), with a torque capped at μ_r R F_n (R the touching
+    /// spheres' reduced radius, F_n the normal force of the last step). Once the spring is
+    /// stretched past the cap, the anchor slips with the pair: the pair rolls on against a
+    /// constant torque and stores no more than the cap's worth of spring to push it back. The
+    /// motors are solved in every substep with the contacts; twisting is resisted like
+    /// rolling. Pairs that stopped touching lose their joint; a new contact starts with an
+    /// unstretched spring.
+    fn update_rolling(&mut self) {
+        let dt = self.w.integration_parameters.dt;
+        let mut want: BTreeMap<(u64, u64), (RigidBodyHandle, RigidBodyHandle, Real)> = BTreeMap::new();
+        let key = |h: RigidBodyHandle| {
+            let (i, g) = h.into_raw_parts();
+            ((g as u64) << 32) | i as u64
+        };
+        for pair in self.w.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let (Some(c1), Some(c2)) = (self.w.colliders.get(pair.collider1), self.w.colliders.get(pair.collider2))
+            else {
+                continue;
+            };
+            let (Some(b1), Some(b2)) = (c1.parent(), c2.parent()) else { continue };
+            let (r1, r2) = (&self.w.bodies[b1], &self.w.bodies[b2]);
+            if r1.is_kinematic() || r2.is_kinematic() || !(r1.is_dynamic() || r2.is_dynamic()) {
+                continue;
+            }
+            let radius = |c: &Collider| c.shape().as_ball().map(|b| b.radius);
+            let reduced = match (radius(c1), radius(c2)) {
+                (Some(a), Some(b)) => a * b / (a + b),
+                (Some(a), None) | (None, Some(a)) => a,
+                (None, None) => continue,
+            };
+            let jn: Real = pair.manifolds().iter().flat_map(|m| m.points.iter()).map(|p| p.data.impulse).sum();
+            if jn <= 0.0 {
+                continue;
+            }
+            let torque = self.rolling_friction * reduced * jn / dt;
+            let (k1, k2) = (key(b1), key(b2));
+            let (k, a, b) = if k1 < k2 { ((k1, k2), b1, b2) } else { ((k2, k1), b2, b1) };
+            want.entry(k).or_insert((a, b, 0.0)).2 += torque;
+        }
+        // Joints of pairs that no longer touch go first, then the rest are updated or made.
+        let gone: Vec<(u64, u64)> = self.rolling.keys().filter(|k| !want.contains_key(k)).copied().collect();
+        for k in gone {
+            if let Some(r) = self.rolling.remove(&k) {
+                self.w.impulse_joints.remove(r.joint, false);
+            }
+        }
+        let zeta = self.rolling_zeta;
+        for (k, (a, b, torque)) in want {
+            let (qa, qb) = (*self.w.bodies[a].rotation(), *self.w.bodies[b].rotation());
+            if let Some(r) = self.rolling.get(&k) {
+                if let Some(joint) = self.w.impulse_joints.get_mut(r.joint, false) {
+                    // The plastic slip: the anchor is moved so that the spring's angle is at
+                    // most the cap over the stiffness, about the axis it is stretched along.
+                    let err = qa.inverse() * qb * joint.data.local_frame2.rotation;
+                    let err = if err.w < 0.0 { -err } else { err };
+                    let theta = err.to_scaled_axis();
+                    let max_twist = torque / r.stiffness;
+                    let t = theta.length();
+                    if t > max_twist {
+                        let capped = Rotation::from_scaled_axis(theta * (max_twist / t));
+                        joint.data.set_local_frame2(Pose::from_parts(Vector::ZERO, qb.inverse() * qa * capped));
+                    }
+                    for ax in ANG_AXES {
+                        joint.data.set_motor_max_force(ax, torque);
+                    }
+                    continue;
+                }
+            }
+            // A spring-dashpot about the pair's relative orientation now: frame 2 is body a's
+            // orientation expressed in body b, so the frames coincide at creation. Its
+            // stiffness and damping are the pair's reduced moment of inertia (about a mean
+            // axis) times ω² and 2ζω.
+            let inertia = |h: RigidBodyHandle| {
+                let rb = &self.w.bodies[h];
+                if rb.is_dynamic() {
+                    let i = rb.mass_properties().local_mprops.principal_inertia();
+                    (i.x + i.y + i.z) / 3.0
+                } else {
+                    Real::INFINITY
+                }
+            };
+            let (ia, ib) = (inertia(a), inertia(b));
+            let reduced = if ia.is_infinite() {
+                ib
+            } else if ib.is_infinite() {
+                ia
+            } else {
+                ia * ib / (ia + ib)
+            };
+            let omega = self.rolling_omega[usize::from(ia.is_infinite() || ib.is_infinite())];
+            let stiffness = reduced * omega * omega;
+            let damping = 2.0 * zeta * reduced * omega;
+            let mut g = GenericJointBuilder::new(JointAxesMask::empty())
+                .contacts_enabled(true)
+                .local_frame2(Pose::from_parts(Vector::ZERO, qb.inverse() * qa));
+            for ax in ANG_AXES {
+                g = g
+                    .motor_model(ax, MotorModel::ForceBased)
+                    .motor_position(ax, 0.0, stiffness, damping)
+                    .motor_max_force(ax, torque);
+            }
+            let joint = self.w.impulse_joints.insert(a, b, g.build(), false);
+            self.rolling.insert(k, Rolling { joint, stiffness });
+        }
     }
 
     /// The floor and four walls, fixed.
@@ -179,4 +331,47 @@ pub(super) fn grain_of(rb: &RigidBody, g: &Grain) -> Grain {
     let p = rb.translation();
     let q = rb.rotation();
     Grain { position: [p.x, p.y, p.z], rotation: [q.x, q.y, q.z, q.w], ..*g }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tiny;
+    use super::*;
+    use crate::material::GrainShape;
+
+    /// How far (m) a ball of 6 mm rolls in 0.6 s from rest on a plane tilted by `deg`, with
+    /// sliding friction high enough that it cannot slide, and rolling friction `mu_r`.
+    fn roll_on_incline(deg: f32, mu_r: f64) -> f32 {
+        let mut spec = tiny(0);
+        spec.material.shape = GrainShape::Sphere;
+        spec.material.friction = 2.0;
+        spec.material.angular_damping = 0.0;
+        spec.material.rolling_friction = mu_r;
+        let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, 0.02);
+        let th = deg.to_radians();
+        let plane = world.w.insert_body(RigidBodyBuilder::fixed().rotation(Vector::Y * th));
+        let col = ColliderBuilder::cuboid(0.2, 0.2, 0.01).translation(Vector::new(0.0, 0.0, -0.01)).friction(2.0);
+        world.w.insert_collider(col, Some(plane));
+        let n = Vector::new(th.sin(), 0.0, th.cos());
+        let p = n * 0.003;
+        let g = Grain { position: [p.x, p.y, p.z], rotation: [0.0, 0.0, 0.0, 1.0], diameter: 0.006, shape: 0 };
+        let h = world.add_grain(&spec.material, &g, true);
+        let x0 = world.w.bodies[h].translation();
+        for _ in 0..150 {
+            world.step();
+        }
+        (world.w.bodies[h].translation() - x0).length()
+    }
+
+    #[test]
+    fn rolling_friction_holds_a_ball_on_a_slope_below_its_angle() {
+        // A ball rests on a slope while tan θ <= μ_r (the torque μ_r R F_n about the contact
+        // balances the weight's, m g R sin θ against μ_r R m g cos θ): tan 10° = 0.18.
+        let free = roll_on_incline(10.0, 0.0);
+        assert!(free > 0.05, "with no rolling friction the ball rolls away: {free} m");
+        let held = roll_on_incline(10.0, 0.3);
+        assert!(held < 1e-4, "μ_r = 0.3 holds it on 10°: {held} m");
+        let weak = roll_on_incline(10.0, 0.1);
+        assert!(weak > 0.01, "μ_r = 0.1 does not hold it on 10°: {weak} m");
+    }
 }

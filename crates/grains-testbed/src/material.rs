@@ -131,20 +131,23 @@ impl Material {
     ///
     /// | preset | μ_r | repose | band | rested after |
     /// |---|---|---|---|---|
-    /// | sand | 0.3 | 30.8° (29.9°) | 30–35° | 1199 (724) steps |
-    /// | sand | 0.5 | 30.9° | 30–35° | 1824 steps |
-    /// | cat litter | 0.3 | 30.6° | 33–40° | 2474 steps |
-    /// | cassia seed | 0.1 | 26.1° | 25–30° | 124 steps |
-    /// | soybean | 0.1 | 26.2° | 23–29° | 199 steps |
+    /// | sand | 0.3 | 30.2° (31.6°) | 30–35° | 724 (549) steps |
+    /// | cat litter | 0.3 | 30.6° (28.7°)* | 33–40° | 2474 (2199) steps |
+    /// | cassia seed | 0.1 | 25.8° | 25–30° | 124 steps |
+    /// | soybean | 0.1 | 23.9° | 23–29° | 199 steps |
     ///
-    /// It is not in the presets yet. In the validation bed (the quick profile, one packing),
-    /// sand at μ_r 0.3 keeps η in its band (7.99; 7.13 without), and its wedge reach (1.25 ×
+    /// *Measured with the damper on while a pair slips too, which gave sand 30.8° (29.9°),
+    /// and 30.9° at μ_r 0.5: past about 0.3 the sliding friction decides.
+    ///
+    /// It is not in the presets yet. In the validation bed (the quick profile, one packing;
+    /// the damper on while slipping, as *), sand at μ_r 0.3 keeps η in its band (7.99; 7.13 without), and its wedge reach (1.25 ×
     /// theory, from 1.45) and cylinder ratio (1.12, from 0.90) move towards theirs. But its
-    /// speed dependence grows from 13.8 % to 32 % and its depth exponent falls from 1.77 to
+    /// speed dependence grows from 13.8 % to 32 % (36 % with the damper off while slipping:
+    /// 1.926 N at MV 0.2, 2.764 N at MV 0.7, the same packing) and its depth exponent falls from 1.77 to
     /// 1.54; its settling took 4.6 times as long (1130 s; 247 s for another packing of the
     /// preset) and a drag 1.3 times as long; and the drag is not converged in the rolling
-    /// spring's damping (a damping ratio of 0.2 instead of 1 gave 2.245 N instead of 1.937 N
-    /// at MV 0.2, and 2.851 N instead of 2.685 N at MV 0.7).
+    /// spring's damping (a damping ratio of 0.2 instead of 1 gave 2.268 N instead of 1.926 N
+    /// at MV 0.2, and 2.918 N instead of 2.764 N at MV 0.7, on the same packing).
     pub fn preset(name: &str) -> Result<Material, TestbedError> {
         let m = match name {
             "sand" => Material {

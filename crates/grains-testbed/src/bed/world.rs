@@ -27,10 +27,12 @@ pub(super) struct World {
     rolling: BTreeMap<(u64, u64), Rolling>,
 }
 
-/// The rolling-friction joint of a pair of touching bodies, and its spring's stiffness, N m/rad.
+/// The rolling-friction joint of a pair of touching bodies, and its spring's stiffness
+/// (N m/rad) and damping (N m s/rad).
 struct Rolling {
     joint: ImpulseJointHandle,
     stiffness: Real,
+    damping: Real,
 }
 
 const ANG_AXES: [JointAxis; 3] = [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ];
@@ -121,7 +123,8 @@ impl World {
     /// (spring and damper, [`rolling_omega`]), with a torque capped at μ_r R F_n (R the touching
     /// spheres' reduced radius, F_n the normal force of the last step). Once the spring is
     /// stretched past the cap, the anchor slips with the pair: the pair rolls on against a
-    /// constant torque and stores no more than the cap's worth of spring to push it back. The
+    /// constant torque (the damper is off while it slips) and stores no more than the cap's
+    /// worth of spring to push it back. The
     /// motors are solved in every substep with the contacts; twisting is resisted like
     /// rolling. Pairs that stopped touching lose their joint; a new contact starts with an
     /// unstretched spring.
@@ -179,12 +182,16 @@ impl World {
                     let theta = err.to_scaled_axis();
                     let max_twist = torque / r.stiffness;
                     let t = theta.length();
-                    if t > max_twist {
+                    let slipping = t > max_twist;
+                    if slipping {
                         let capped = Rotation::from_scaled_axis(theta * (max_twist / t));
                         joint.data.set_local_frame2(Pose::from_parts(Vector::ZERO, qb.inverse() * qa * capped));
                     }
+                    // The damper acts only while the spring holds (model C's f = 0): a pair
+                    // that rolls plastically feels the cap's torque, whatever its speed.
+                    let damping = if slipping { 0.0 } else { r.damping };
                     for ax in ANG_AXES {
-                        joint.data.set_motor_max_force(ax, torque);
+                        joint.data.set_motor_position(ax, 0.0, r.stiffness, damping).set_motor_max_force(ax, torque);
                     }
                     continue;
                 }
@@ -223,7 +230,7 @@ impl World {
                     .motor_max_force(ax, torque);
             }
             let joint = self.w.impulse_joints.insert(a, b, g.build(), false);
-            self.rolling.insert(k, Rolling { joint, stiffness });
+            self.rolling.insert(k, Rolling { joint, stiffness, damping });
         }
     }
 

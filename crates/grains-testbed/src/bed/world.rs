@@ -44,10 +44,11 @@ pub(super) const ROLLING_OVER_CONTACT_FREQUENCY: f64 = 0.2;
 /// natural frequency `contact_hz`: [`ROLLING_OVER_CONTACT_FREQUENCY`] of it (100 Hz at the
 /// default 500 Hz). Ai et al. (2011, Powder Technol. 206, model C) take a stiffer spring,
 /// k_r = 2.25 μ_r² R² k_n, which for spheres is ω_r ≈ 2.37 μ_r ω_n (356 Hz at μ_r 0.3), but
-/// with it a slumped sand column (μ_r 0.3, 6 × 8 × 6 cm, packing 0) was still moving at
-/// 3.6 mm/s after 2500 steps (30.5°), where at 100 Hz it came to rest after 1199 steps (30.8°;
-/// packing 1: 724 steps, 29.9°). The spring's stiffness only sets how far a pair turns before
-/// it rolls plastically; the cap sets the torque.
+/// with it a slumped sand column (μ_r 0.3, 6 × 8 × 6 cm, packing 0, the damper then on while
+/// slipping too) was still moving at 3.6 mm/s after 2500 steps (30.5°), where at 100 Hz it came
+/// to rest after 1199 steps (30.8°; with the damper off while slipping, as now: 724 steps,
+/// 30.2°). The spring's stiffness only sets how far a pair turns before it rolls plastically;
+/// the cap sets the torque.
 pub(super) fn rolling_omega(contact_hz: f64) -> f64 {
     ROLLING_OVER_CONTACT_FREQUENCY * 2.0 * std::f64::consts::PI * contact_hz
 }

@@ -140,14 +140,15 @@ impl Material {
     /// and 30.9° at μ_r 0.5: past about 0.3 the sliding friction decides.
     ///
     /// It is not in the presets yet. In the validation bed (the quick profile, one packing;
-    /// the damper on while slipping, as *), sand at μ_r 0.3 keeps η in its band (7.99; 7.13 without), and its wedge reach (1.25 ×
-    /// theory, from 1.45) and cylinder ratio (1.12, from 0.90) move towards theirs. But its
-    /// speed dependence grows from 13.8 % to 32 % (36 % with the damper off while slipping:
-    /// 1.926 N at MV 0.2, 2.764 N at MV 0.7, the same packing) and its depth exponent falls from 1.77 to
-    /// 1.54; its settling took 4.6 times as long (1130 s; 247 s for another packing of the
-    /// preset) and a drag 1.3 times as long; and the drag is not converged in the rolling
-    /// spring's damping (a damping ratio of 0.2 instead of 1 gave 2.268 N instead of 1.926 N
-    /// at MV 0.2, and 2.918 N instead of 2.764 N at MV 0.7, on the same packing).
+    /// the damper on while slipping, as *), sand at μ_r 0.3 keeps η in its band (7.99; 7.13
+    /// without), and its wedge reach (1.25 × theory, from 1.45) and cylinder ratio (1.12, from
+    /// 0.90) move towards theirs. But its speed dependence grows from 13.8 % to 32 % (36 % with
+    /// the damper off while slipping: 1.926 N at MV 0.2, 2.764 N at MV 0.7, the same packing)
+    /// and its depth exponent falls from 1.77 to 1.54; its settling took 4.6 times as long
+    /// (1130 s; 247 s for another packing of the preset) and a drag 1.3 times as long; and the
+    /// drag is not converged in the rolling spring's damping (a damping ratio of 0.2 instead of
+    /// 1 gave 2.268 N instead of 1.926 N at MV 0.2, and 2.918 N instead of 2.764 N at MV 0.7,
+    /// on the same packing).
     pub fn preset(name: &str) -> Result<Material, TestbedError> {
         let m = match name {
             "sand" => Material {

@@ -101,10 +101,10 @@ def test_rolling_friction_lets_a_slumped_column_rest_and_run_out_less_far():
     # percentile of x, so that one grain bouncing ahead does not count).
     def run_out(mu_r: float) -> float:
         m = dataclasses.replace(MATERIALS["sand"], rolling_friction=mu_r)
-        bed = GranularBed(material=m, size_m=(0.06, 0.05, 0.05), fill_height_m=0.03, seed=2).settle()
-        p, steps, vmax = bed._settled.slump(0.06, 1500)
-        assert steps < 1500 and vmax < 0.002, (mu_r, steps, vmax)
-        return float(np.percentile(p[:, 0], 95))
+        bed = GranularBed(material=m, size_m=(0.06, 0.05, 0.05), fill_height_m=0.03, seed=2)
+        s = bed.slump_report(0.06, 1500)
+        assert s.rested and s.steps < 1500 and s.final_speed_m_s < 0.002, (mu_r, s.steps, s.final_speed_m_s)
+        return float(np.percentile(s.positions[:, 0], 95))
 
     free, held = run_out(0.0), run_out(0.3)
     assert held < free - 0.003, (free, held)

@@ -42,6 +42,7 @@ from grains.testbed._bed import (  # noqa: E402
     PROBE_RADIUS_M,
     SAMPLE_RATE_HZ,
     GranularBed,
+    SlumpReport,
     spiral_towards,
 )
 from grains.testbed._objects import (  # noqa: E402
@@ -67,6 +68,7 @@ __all__ = [
     "PROBE_RADIUS_M",
     "ProbeLog",
     "SAMPLE_RATE_HZ",
+    "SlumpReport",
     "THREADS_ENV",
     "set_threads",
     "spiral_towards",

@@ -11,6 +11,7 @@ import sys
 import time
 import zipfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -29,7 +30,7 @@ from grains.testbed._objects import (
     Material,
 )
 
-__all__ = ["GranularBed", "DEFAULT_SIZE_M", "DEFAULT_FILL_HEIGHT_M", "SAMPLE_RATE_HZ", "PROBE_RADIUS_M"]
+__all__ = ["GranularBed", "SlumpReport", "DEFAULT_SIZE_M", "DEFAULT_FILL_HEIGHT_M", "SAMPLE_RATE_HZ", "PROBE_RADIUS_M"]
 
 _C = _grains.testbed_constants()
 #: The F/T sample rate of the bed, Hz (62.5: two 8 ms physics steps of 32 substeps a sample).
@@ -203,6 +204,20 @@ class _Progress:
             self.bar.close()
         elif self.enabled:
             sys.stderr.write("\n")
+
+
+@dataclass(frozen=True)
+class SlumpReport:
+    """What :meth:`GranularBed.slump_report` measured."""
+
+    #: The grains' centres at the end, (N, 3), m.
+    positions: np.ndarray
+    #: Settling steps the slump ran.
+    steps: int
+    #: The 99.5th percentile grain speed at the end, m/s.
+    final_speed_m_s: float
+    #: Whether the grains came to rest before the step limit.
+    rested: bool
 
 
 class GranularBed:
@@ -506,10 +521,18 @@ class GranularBed:
         """The slump test (dam break): the settled bed's +x wall is taken away and the grains
         flow out over a rough floor ``run_out_m`` long, between the side walls, until they rest
         (or ``max_steps`` settling steps). Returns their centres (N, 3), m; the final slope is
-        the angle of repose (:func:`grains.testbed.validation.repose_angle_deg`)."""
+        the angle of repose (:func:`grains.testbed.validation.repose_angle_deg`). Whether they
+        came to rest: :meth:`slump_report`."""
+        return self.slump_report(run_out_m, max_steps).positions
+
+    def slump_report(self, run_out_m: float = 0.15, max_steps: int = 2500) -> SlumpReport:
+        """:meth:`slump`, with whether the grains came to rest: a slope left by grains still
+        moving at the step limit is no angle of repose."""
         settled = self.settle()._settled
-        p, _steps, _vmax = settled.slump(float(run_out_m), int(max_steps))
-        return p
+        p, steps, vmax = settled.slump(float(run_out_m), int(max_steps))
+        return SlumpReport(
+            positions=p, steps=int(steps), final_speed_m_s=float(vmax), rested=int(steps) < int(max_steps)
+        )
 
     # -- probing ----------------------------------------------------------------------------
 

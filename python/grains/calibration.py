@@ -682,7 +682,7 @@ class Calibration:
             for name in ("circle_radius_m", "advance_m", "max_speed_m_s", "sample_rate_hz", "speed_fraction"):
                 try:
                     theirs = float(getattr(trajectory, name))
-                except (AttributeError, TypeError, ValueError):
+                except (AttributeError, TypeError, ValueError, OverflowError):
                     raise InvalidInputError(
                         f"trajectory must be a grains.SpiralTrajectory, got {type(trajectory).__name__}"
                     ) from None
@@ -692,7 +692,7 @@ class Calibration:
         if sample_rate_hz is not None:
             try:
                 rate = float(sample_rate_hz)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # an int too large for a float
                 raise InvalidInputError(f"sample_rate_hz must be a number, got {sample_rate_hz!r}") from None
             if not _close(self.sample_rate_hz, rate):
                 problems.append(f"sample rate {sample_rate_hz} Hz (calibrated for {self.sample_rate_hz} Hz)")

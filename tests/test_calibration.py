@@ -470,3 +470,10 @@ class _Huge:
     def __init__(self, n: int) -> None:
         self.circle_radius_m = self.advance_m = self.max_speed_m_s = n
         self.sample_rate_hz = self.speed_fraction = n
+
+
+def test_a_speed_fraction_too_large_for_a_float_is_a_typed_error():
+    from grains.calibration import _check_fractions
+
+    with pytest.raises(InvalidInputError, match="speed_fractions"):
+        _check_fractions([10**400])

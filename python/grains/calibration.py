@@ -1103,7 +1103,7 @@ def operating_point(rows: Sequence[SweepRow]) -> int:
 def _check_fractions(speed_fractions: Iterable[float]) -> list[float]:
     try:
         mvs = [float(v) for v in speed_fractions]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"speed_fractions must be numbers, got {speed_fractions!r}") from None
     if not mvs:
         raise InvalidInputError("speed_fractions is empty")
@@ -1272,7 +1272,7 @@ def _check_null_streams(null_streams: Any) -> list[Any] | dict[float, list[Any]]
         for k, v in null_streams.items():
             try:
                 mv = float(k)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise InvalidInputError(f"null_streams must be keyed by speed fraction, got key {k!r}") from None
             if isinstance(v, np.ndarray) or not isinstance(v, Sequence):
                 raise InvalidInputError(f"null_streams[{k!r}] must be a list of streams, one per packing")
@@ -1470,7 +1470,7 @@ def calibrate(
         for k, v in source.items():
             try:
                 recorded[float(k)] = v
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise InvalidInputError(f"recorded streams must be keyed by speed fraction, got key {k!r}") from None
         missing = [mv for mv in mvs if mv not in recorded]
         if missing:

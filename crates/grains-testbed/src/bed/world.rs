@@ -125,10 +125,9 @@ impl World {
     /// spheres' reduced radius, F_n the normal force of the last step). Once the spring is
     /// stretched past the cap, the anchor slips with the pair: the pair rolls on against a
     /// constant torque (the damper is off while it slips) and stores no more than the cap's
-    /// worth of spring to push it back. The
-    /// motors are solved in every substep with the contacts; twisting is resisted like
-    /// rolling. Pairs that stopped touching lose their joint; a new contact starts with an
-    /// unstretched spring.
+    /// worth of spring to push it back. The motors are solved in every substep with the
+    /// contacts; twisting is resisted like rolling. Pairs that stopped touching lose their
+    /// joint; a new contact starts with an unstretched spring.
     fn update_rolling(&mut self) {
         let dt = self.w.integration_parameters.dt;
         let mut want: BTreeMap<(u64, u64), (RigidBodyHandle, RigidBodyHandle, Real)> = BTreeMap::new();
@@ -165,12 +164,14 @@ impl World {
             want.entry(k).or_insert((a, b, 0.0)).2 += torque;
         }
         // Joints of pairs that no longer touch go first, then the rest are updated or made.
-        let gone: Vec<(u64, u64)> = self.rolling.keys().filter(|k| !want.contains_key(k)).copied().collect();
-        for k in gone {
-            if let Some(r) = self.rolling.remove(&k) {
-                self.w.impulse_joints.remove(r.joint, false);
+        let joints = &mut self.w.impulse_joints;
+        self.rolling.retain(|k, r| {
+            let touching = want.contains_key(k);
+            if !touching {
+                joints.remove(r.joint, false);
             }
-        }
+            touching
+        });
         let zeta = self.rolling_zeta;
         for (k, (a, b, torque)) in want {
             let (qa, qb) = (*self.w.bodies[a].rotation(), *self.w.bodies[b].rotation());

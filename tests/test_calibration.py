@@ -451,25 +451,19 @@ def test_testbed_null_packings_are_repacked_probed_kept_and_scored(tmp_path):
     assert all(s.shape == streams[0].shape and np.abs(s).max() > 0.05 for s in streams)
 
 
-@pytest.mark.parametrize("field", ["sample_rate_hz", "trajectory"])
-def test_a_number_too_large_for_a_float_is_a_typed_error(field):
-    # Found by the fuzz test: float(10**400) raises OverflowError, which escaped untyped.
-    cal = Calibration.for_material("sand")
-    huge = 10**400
-    if field == "sample_rate_hz":
-        args = {"sample_rate_hz": huge}
-    else:
-        args = {"trajectory": _Huge(huge)}
-    with pytest.raises(InvalidInputError):
-        cal.check_compatible(**args)
-
-
 class _Huge:
     """A trajectory-like object whose numbers do not fit a float."""
 
     def __init__(self, n: int) -> None:
         self.circle_radius_m = self.advance_m = self.max_speed_m_s = n
         self.sample_rate_hz = self.speed_fraction = n
+
+
+@pytest.mark.parametrize("args", [{"sample_rate_hz": 10**400}, {"trajectory": _Huge(10**400)}])
+def test_a_number_too_large_for_a_float_is_a_typed_error(args):
+    # Found by the fuzz test: float(10**400) raises OverflowError, which escaped untyped.
+    with pytest.raises(InvalidInputError):
+        Calibration.for_material("sand").check_compatible(**args)
 
 
 def test_a_speed_fraction_too_large_for_a_float_is_a_typed_error():

@@ -121,6 +121,10 @@ _MATERIAL_NAME_MAX = 64
 
 # The core's largest window M (grains_core::detector::MAX_WINDOW).
 _MAX_WINDOW = 100_000
+#: What float() raises on a value that is not a number: a wrong type, a bad string, an int too
+#: large for a float (10**400).
+_NOT_A_NUMBER = (TypeError, ValueError, OverflowError)
+
 #: Plausible ranges of a loaded calibration's values; anything outside is a CalibrationError.
 #:
 #: * z̄ in [1, 50]: z̄ is the largest z-score of thousands of empty-container samples, so it is
@@ -682,7 +686,7 @@ class Calibration:
             for name in ("circle_radius_m", "advance_m", "max_speed_m_s", "sample_rate_hz", "speed_fraction"):
                 try:
                     theirs = float(getattr(trajectory, name))
-                except (AttributeError, TypeError, ValueError, OverflowError):
+                except (AttributeError, *_NOT_A_NUMBER):
                     raise InvalidInputError(
                         f"trajectory must be a grains.SpiralTrajectory, got {type(trajectory).__name__}"
                     ) from None
@@ -692,7 +696,7 @@ class Calibration:
         if sample_rate_hz is not None:
             try:
                 rate = float(sample_rate_hz)
-            except (TypeError, ValueError, OverflowError):  # an int too large for a float
+            except _NOT_A_NUMBER:
                 raise InvalidInputError(f"sample_rate_hz must be a number, got {sample_rate_hz!r}") from None
             if not _close(self.sample_rate_hz, rate):
                 problems.append(f"sample rate {sample_rate_hz} Hz (calibrated for {self.sample_rate_hz} Hz)")
@@ -827,7 +831,7 @@ class Calibration:
                 )
                 for r in content["sweep"]
             )
-        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+        except (KeyError, *_NOT_A_NUMBER) as exc:
             raise CalibrationError(f"{where}: a sweep row is incomplete or of the wrong type ({exc})") from None
         cal = cls(
             speed_fraction=_get(d, "calibration", "speed_fraction", f, where),
@@ -1103,7 +1107,7 @@ def operating_point(rows: Sequence[SweepRow]) -> int:
 def _check_fractions(speed_fractions: Iterable[float]) -> list[float]:
     try:
         mvs = [float(v) for v in speed_fractions]
-    except (TypeError, ValueError, OverflowError):
+    except _NOT_A_NUMBER:
         raise InvalidInputError(f"speed_fractions must be numbers, got {speed_fractions!r}") from None
     if not mvs:
         raise InvalidInputError("speed_fractions is empty")
@@ -1272,7 +1276,7 @@ def _check_null_streams(null_streams: Any) -> list[Any] | dict[float, list[Any]]
         for k, v in null_streams.items():
             try:
                 mv = float(k)
-            except (TypeError, ValueError, OverflowError):
+            except _NOT_A_NUMBER:
                 raise InvalidInputError(f"null_streams must be keyed by speed fraction, got key {k!r}") from None
             if isinstance(v, np.ndarray) or not isinstance(v, Sequence):
                 raise InvalidInputError(f"null_streams[{k!r}] must be a list of streams, one per packing")
@@ -1470,7 +1474,7 @@ def calibrate(
         for k, v in source.items():
             try:
                 recorded[float(k)] = v
-            except (TypeError, ValueError, OverflowError):
+            except _NOT_A_NUMBER:
                 raise InvalidInputError(f"recorded streams must be keyed by speed fraction, got key {k!r}") from None
         missing = [mv for mv in mvs if mv not in recorded]
         if missing:

@@ -529,10 +529,9 @@ class GranularBed:
         """:meth:`slump`, with whether the grains came to rest: a slope left by grains still
         moving at the step limit is no angle of repose."""
         settled = self.settle()._settled
-        p, steps, vmax = settled.slump(float(run_out_m), int(max_steps))
-        return SlumpReport(
-            positions=p, steps=int(steps), final_speed_m_s=float(vmax), rested=int(steps) < int(max_steps)
-        )
+        limit = int(max_steps)
+        p, steps, vmax = settled.slump(float(run_out_m), limit)
+        return SlumpReport(positions=p, steps=int(steps), final_speed_m_s=float(vmax), rested=int(steps) < limit)
 
     # -- probing ----------------------------------------------------------------------------
 

@@ -15,7 +15,9 @@ A rig file (TOML) has the tables ``[arm]`` (``kind``, ``host``, ``frequency_hz``
 ``upper_range_registers``, ``speed_m_s``, ...), ``[sensor]`` (``kind``, ``port`` or ``host``,
 ``counts_per_force``, ``counts_per_torque``, ``sample_rate_hz``, ``silence_ms``) and
 ``[probe]`` (``surface_z_m``, ``clearance_m``, ``depth_m``, ``start_xy_m``, ``end_xy_m``,
-``zero_s``, ``max_missed_periods``), and ``[log]`` (``topic``).
+``zero_s``, ``max_missed_periods``), and ``[log]`` (``topic``). A rig file is untrusted:
+:func:`load_rig_file` checks every key and value (``_ARM_VALUES`` and its siblings) before
+anything is opened.
 """
 
 from __future__ import annotations
@@ -34,22 +36,6 @@ __all__ = ["RigSpec", "parse_rig", "open_rig", "open_source", "parse_endpoint", 
 
 ARM_KINDS = ("sim", "ur", "fake")
 SENSOR_KINDS = ("ft300", "urcap", "ati", "onrobot", "ur")
-_ARM_KEYS = {
-    "kind",
-    "host",
-    "frequency_hz",
-    "upper_range_registers",
-    "speed_m_s",
-    "acceleration_m_s2",
-    "lookahead_time_s",
-    "gain",
-    "stop_deceleration_m_s2",
-    "watchdog_hz",
-    "material",
-    "seed",
-}
-_SENSOR_KEYS = {"kind", "host", "port", "counts_per_force", "counts_per_torque", "sample_rate_hz", "silence_ms"}
-_PROBE_KEYS = {"surface_z_m", "clearance_m", "depth_m", "start_xy_m", "end_xy_m", "zero_s", "max_missed_periods"}
 
 
 @dataclass
@@ -78,6 +64,8 @@ def _host_port(target: str, default_port: int | None, what: str) -> dict[str, An
         raise RigConfigError(f"{what} needs a host (e.g. 192.168.1.10)")
     host, sep, port = target.rpartition(":")
     if sep and port.isdigit() and host:
+        if not 1 <= int(port) <= 65535:
+            raise RigConfigError(f"{what}: port must be 1 to 65535, got {port}")
         return {"host": host, "port": int(port)}
     return {"host": target, **({"port": default_port} if default_port else {})}
 
@@ -101,6 +89,134 @@ def _check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
         raise RigConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
 
 
+# -- the values a rig file may hold -----------------------------------------------------------
+# A rig file is untrusted: every value is checked when the file is read, so that a wrong type
+# or an impossible number is a RigConfigError naming the key, never an exception from deep in
+# the run (or a NaN sent to an arm). Each checker returns the value or raises with the reason.
+
+
+def _brief(v: Any) -> str:
+    """``repr(v)``, cut short (a hostile file's value can be a 10 000-digit integer)."""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:56] + " ..."
+
+
+def _number(lo: float | None = None, hi: float | None = None, *, above: bool = False) -> Any:
+    """A finite real number (not a bool) in [lo, hi], or > lo with ``above``."""
+    if lo is None:
+        want = "a finite number"
+    elif hi is None:
+        want = f"a finite number {'>' if above else '>='} {lo:g}"
+    else:
+        want = f"a number from {lo:g} to {hi:g}"
+
+    def check(v: Any) -> float:
+        ok = isinstance(v, int | float) and not isinstance(v, bool)
+        try:
+            x = float(v) if ok else math.nan
+        except OverflowError:  # an integer beyond any float
+            x = math.nan
+        if not math.isfinite(x) or (lo is not None and (x <= lo if above else x < lo)) or (hi is not None and x > hi):
+            raise RigConfigError(f"must be {want}, got {_brief(v)}")
+        return x
+
+    return check
+
+
+def _whole(lo: int, hi: int | None = None) -> Any:
+    """A whole number (not a bool) in [lo, hi] (no upper bound without ``hi``)."""
+    want = f"a whole number from {lo} to {hi}" if hi is not None else f"a whole number >= {lo}"
+
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+            raise RigConfigError(f"must be {want}, got {_brief(v)}")
+        return v
+
+    return check
+
+
+def _text(v: Any) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise RigConfigError(f"must be a non-empty string, got {_brief(v)}")
+    return v
+
+
+def _flag(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise RigConfigError(f"must be true or false, got {_brief(v)}")
+    return v
+
+
+def _xy_pair(v: Any) -> list[float]:
+    finite = _number()
+    if not isinstance(v, list) or len(v) != 2:
+        raise RigConfigError(f"must be [x, y] in metres, got {_brief(v)}")
+    try:
+        return [finite(c) for c in v]
+    except RigConfigError:
+        raise RigConfigError(f"must be [x, y] in metres, two finite numbers, got {_brief(v)}") from None
+
+
+def _silence_value(v: Any) -> Any:
+    _silence_s(v)
+    return v
+
+
+def _missed_value(v: Any) -> int:
+    return _missed_periods(v)
+
+
+_POSITIVE = _number(0.0, above=True)
+_ARM_VALUES: dict[str, Any] = {
+    "kind": _text,
+    "host": _text,
+    "frequency_hz": _POSITIVE,
+    "upper_range_registers": _flag,
+    "speed_m_s": _POSITIVE,
+    "acceleration_m_s2": _POSITIVE,
+    # ur-rtde's servoL takes a lookahead time of 0.03-0.2 s and a gain of 100-2000.
+    "lookahead_time_s": _number(0.03, 0.2),
+    "gain": _number(100.0, 2000.0),
+    "stop_deceleration_m_s2": _POSITIVE,
+    "watchdog_hz": _POSITIVE,
+    "material": _text,
+    "seed": _whole(0),
+}
+_SENSOR_VALUES: dict[str, Any] = {
+    "kind": _text,
+    "host": _text,
+    "port": _whole(1, 65535),  # a serial device's path for the FT 300: see _check_values
+    "counts_per_force": _POSITIVE,
+    "counts_per_torque": _POSITIVE,
+    "sample_rate_hz": _POSITIVE,
+    "silence_ms": _silence_value,
+}
+_PROBE_VALUES: dict[str, Any] = {
+    "surface_z_m": _number(),
+    "clearance_m": _POSITIVE,
+    "depth_m": _POSITIVE,
+    "start_xy_m": _xy_pair,
+    "end_xy_m": _xy_pair,
+    "zero_s": _number(0.0),
+    "max_missed_periods": _missed_value,
+}
+_LOG_VALUES: dict[str, Any] = {"topic": _text}
+
+
+def _check_values(table: dict[str, Any], checks: dict[str, Any], where: str) -> dict[str, Any]:
+    """``table`` with each value checked (and numbers made floats), or a RigConfigError that
+    names the table and the key."""
+    out = {}
+    for key, value in table.items():
+        check = _text if (key == "port" and table.get("kind") == "ft300") else checks[key]
+        try:
+            out[key] = check(value)
+        except RigConfigError as e:
+            reason = str(e) if str(e).startswith(key) else f"{key} {e}"
+            raise RigConfigError(f"{where}: {reason}") from None
+    return out
+
+
 def load_rig_file(path: str | os.PathLike[str]) -> RigSpec:
     p = Path(path)
     try:
@@ -112,29 +228,28 @@ def load_rig_file(path: str | os.PathLike[str]) -> RigSpec:
     unknown = sorted(set(doc) - {"arm", "sensor", "probe", "log"})
     if unknown:
         raise RigConfigError(f"{p}: unknown table(s) {', '.join(unknown)}; use [arm], [sensor], [probe], [log]")
+    for name in ("arm", "sensor", "probe", "log"):
+        if name in doc and not isinstance(doc[name], dict):
+            raise RigConfigError(f"{p}: {name} must be a table ([{name}]), got {doc[name]!r}")
     arm = dict(doc.get("arm", {"kind": "sim", "material": "sand"}))
-    _check_keys(arm, _ARM_KEYS, f"{p} [arm]")
+    _check_keys(arm, set(_ARM_VALUES), f"{p} [arm]")
     if arm.get("kind") not in ARM_KINDS:
         raise RigConfigError(f"{p} [arm]: kind must be one of {', '.join(ARM_KINDS)}, got {arm.get('kind')!r}")
+    arm = _check_values(arm, _ARM_VALUES, f"{p} [arm]")
     sensor = doc.get("sensor")
     if sensor is not None:
         sensor = dict(sensor)
-        _check_keys(sensor, _SENSOR_KEYS, f"{p} [sensor]")
+        _check_keys(sensor, set(_SENSOR_VALUES), f"{p} [sensor]")
         if sensor.get("kind") not in SENSOR_KINDS:
             raise RigConfigError(f"{p} [sensor]: kind must be one of {', '.join(SENSOR_KINDS)}")
-        if "silence_ms" in sensor:
-            try:
-                _silence_s(sensor["silence_ms"])
-            except RigConfigError as e:
-                raise RigConfigError(f"{p} [sensor]: {e}") from None
+        sensor = _check_values(sensor, _SENSOR_VALUES, f"{p} [sensor]")
     probe = dict(doc.get("probe", {}))
-    _check_keys(probe, _PROBE_KEYS, f"{p} [probe]")
-    if "max_missed_periods" in probe:
-        try:
-            _missed_periods(probe["max_missed_periods"])
-        except RigConfigError as e:
-            raise RigConfigError(f"{p} [probe]: {e}") from None
-    return RigSpec(arm=arm, sensor=sensor, probe=probe, log=dict(doc.get("log", {})))
+    _check_keys(probe, set(_PROBE_VALUES), f"{p} [probe]")
+    probe = _check_values(probe, _PROBE_VALUES, f"{p} [probe]")
+    log = dict(doc.get("log", {}))
+    _check_keys(log, set(_LOG_VALUES), f"{p} [log]")
+    log = _check_values(log, _LOG_VALUES, f"{p} [log]")
+    return RigSpec(arm=arm, sensor=sensor, probe=probe, log=log)
 
 
 def parse_rig(rig: str | None = None, ft: str | None = None) -> RigSpec:
@@ -207,10 +322,10 @@ def _silence_s(silence_ms: Any) -> float:
     :class:`RigConfigError` (NaN or inf would never call a dead sensor silent)."""
     try:
         ms = float(silence_ms)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         ms = math.nan
     if isinstance(silence_ms, bool) or not (math.isfinite(ms) and ms > 0):
-        raise RigConfigError(f"silence_ms must be a finite time > 0 ms, got {silence_ms!r}")
+        raise RigConfigError(f"silence_ms must be a finite time > 0 ms, got {_brief(silence_ms)}")
     return ms / 1000
 
 

@@ -7,7 +7,8 @@ The property: nothing escapes but a :class:`grains.GrainsError` (a user error) o
 each example returns within :data:`EXAMPLE_BUDGET_S`. The outcome of every example (``ok`` or
 the type of the error that ended it) is counted per test; the counts are printed at the end of
 the module (``pytest -s``) and written as JSON where ``GRAINS_FUZZ_COUNTS`` points;
-``GRAINS_FUZZ_MESSAGES=1`` also prints the commonest error messages per test.
+``GRAINS_FUZZ_MESSAGES=1`` also prints the commonest error messages per test, and
+``GRAINS_FUZZ_EXAMPLES=N`` draws N examples per test instead of 200 (a longer hunt by hand).
 
 Counts within i64 that loop (``discrete_loop_length_m``, ``waypoints``, ``sample_positions``)
 are kept small here: their time budget is the core's (issue 12, item 4), not this property's.
@@ -35,7 +36,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
 EXAMPLE_BUDGET_S = 10.0
 FUZZ = settings(
-    max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]
+    max_examples=int(os.environ.get("GRAINS_FUZZ_EXAMPLES", 200)),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 OUTCOMES: dict[str, Counter] = defaultdict(Counter)
 SLOWEST: dict[str, float] = defaultdict(float)
@@ -474,6 +477,59 @@ def test_calibration_load_on_random_bytes(data, trajectory, rate, material):
 @given(name=st.one_of(st.text(max_size=30), anything), folder=st.one_of(st.none(), st.just(_DIR), anything))
 def test_calibration_for_material(name, folder):
     _run("Calibration.for_material", lambda: Calibration.for_material(name, folder=folder))
+
+
+# -- the test bed's constructors ---------------------------------------------------------------
+# Building a bed only checks its description (nothing is settled), so it is cheap to fuzz.
+
+_SAND = dict(
+    name="fuzz",
+    grain_diameter_m=0.006,
+    diameter_spread=0.15,
+    density_kg_m3=2650.0,
+    friction=0.6,
+    restitution=0.1,
+    angular_damping=1.0,
+    clump_aspect=None,
+    coarse_grain_factor=4.5,
+)
+
+
+def _testbed():
+    return pytest.importorskip("grains.testbed", exc_type=ImportError)
+
+
+@FUZZ
+@given(
+    change=mostly(
+        st.just(None),
+        st.tuples(st.sampled_from([*_SAND, "angular_spheres", "roundness", "core", "rolling_friction"]), anything),
+    ),
+    size=mostly(st.tuples(st.floats(0.1, 0.2), st.floats(0.1, 0.2), st.floats(0.07, 0.12))),
+    fill=mostly(st.floats(0.03, 0.06)),
+    seed=mostly(st.integers(0, 10)),
+    obj=st.sampled_from(["cylinder", "box", "sphere"]),
+    xy=mostly(st.tuples(st.floats(0.04, 0.06), st.floats(0.04, 0.06))),
+    r=mostly(st.floats(0.005, 0.02)),
+    depth=mostly(st.floats(0.0, 0.02)),
+    sim_key=st.sampled_from(["dt_s", "substeps", "contact_hz", "contact_damping_ratio", "max_settle_steps", "x"]),
+    sim_value=anything,
+)
+def test_testbed_constructors(change, size, fill, seed, obj, xy, r, depth, sim_key, sim_value):
+    tb = _testbed()
+
+    def steps():
+        material = tb.Material(**(_SAND if change is None else {**_SAND, change[0]: change[1]}))
+        if obj == "cylinder":
+            o = tb.BuriedCylinder(center_xy_m=xy, radius_m=r, top_depth_m=depth)
+        elif obj == "box":
+            o = tb.BuriedBox(center_xy_m=xy, size_m=(r, r, r), top_depth_m=depth)
+        else:
+            o = tb.BuriedSphere(center_xy_m=xy, radius_m=r, top_depth_m=depth)
+        tb.GranularBed(material=material, size_m=size, fill_height_m=fill, seed=seed, objects=[o])
+        tb.GranularBed(material="sand", sim={sim_key: sim_value})
+
+    _run("testbed constructors", steps)
 
 
 @pytest.fixture(scope="module", autouse=True)

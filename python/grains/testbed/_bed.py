@@ -28,6 +28,8 @@ from grains.testbed._objects import (
     BuriedObject,
     BuriedSphere,
     Material,
+    _float,
+    _floats,
 )
 
 __all__ = ["GranularBed", "SlumpReport", "DEFAULT_SIZE_M", "DEFAULT_FILL_HEIGHT_M", "SAMPLE_RATE_HZ", "PROBE_RADIUS_M"]
@@ -283,14 +285,11 @@ class GranularBed:
             raise InvalidInputError(
                 f"unknown material {material!r}; choose one of {', '.join(map(repr, MATERIALS))} or pass a Material"
             )
-        try:
-            sx, sy, sz = (float(s) for s in size_m)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"size_m must be (x, y, z) in metres, got {size_m!r}") from None
+        sx, sy, sz = _floats("size_m", size_m, 3, "(x, y, z)")
         self.size_m = (sx, sy, sz)
-        self.fill_height_m = float(fill_height_m)
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise InvalidInputError(f"seed must be an integer >= 0, got {seed!r}")
+        self.fill_height_m = _float("fill_height_m", fill_height_m)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**64:
+            raise InvalidInputError(f"seed must be an integer from 0 to 2**64 - 1, got {seed!r:.80}")
         self.seed = int(seed)
         self.objects = tuple(objects)
         self._check_objects(self.objects)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from types import MappingProxyType
@@ -14,11 +15,34 @@ from grains._errors import InvalidInputError
 __all__ = ["BuriedBox", "BuriedCylinder", "BuriedSphere", "MATERIALS", "Material"]
 
 
-def _xy(name: str, v: Any) -> tuple[float, float]:
+#: What ``float()`` raises on a value that is not a number (an integer beyond any float
+#: included).
+_NOT_A_NUMBER = (TypeError, ValueError, OverflowError)
+
+
+def _floats(name: str, v: Any, n: int, shape: str) -> tuple[float, ...]:
+    """``v`` as ``n`` floats, else an InvalidInputError naming ``name`` and its ``shape``."""
     try:
-        x, y = (float(c) for c in v)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a pair (x, y) in metres, got {v!r}") from None
+        out = tuple(float(c) for c in v)
+    except _NOT_A_NUMBER:
+        out = ()
+    if len(out) != n:
+        raise InvalidInputError(f"{name} must be {shape} in metres, got {v!r:.80}") from None
+    return out
+
+
+def _float(name: str, v: Any) -> float:
+    """``v`` as a float (not a bool), else an InvalidInputError naming ``name``."""
+    try:
+        if not isinstance(v, bool):
+            return float(v)
+    except _NOT_A_NUMBER:
+        pass
+    raise InvalidInputError(f"{name} must be a number, got {v!r:.80}")
+
+
+def _xy(name: str, v: Any) -> tuple[float, float]:
+    x, y = _floats(name, v, 2, "a pair (x, y)")
     return (x, y)
 
 
@@ -72,11 +96,7 @@ class BuriedBox:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center_xy_m", _xy("center_xy_m", self.center_xy_m))
-        try:
-            sx, sy, sz = (float(c) for c in self.size_m)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"size_m must be (x, y, z) in metres, got {self.size_m!r}") from None
-        object.__setattr__(self, "size_m", (sx, sy, sz))
+        object.__setattr__(self, "size_m", _floats("size_m", self.size_m, 3, "(x, y, z)"))
 
     def _spec(self) -> dict[str, Any]:
         return {"kind": "box", **asdict(self)}
@@ -176,9 +196,11 @@ class Material:
                 raise InvalidInputError(f"{f.name} must be a number, got {getattr(self, f.name)!r}")
         if self.angular_spheres is not None:
             try:
-                lo, hi = (int(v) for v in self.angular_spheres)
-            except (TypeError, ValueError):
-                raise InvalidInputError(f"angular_spheres must be (min, max), got {self.angular_spheres!r}") from None
+                lo, hi = (operator.index(v) for v in self.angular_spheres if not isinstance(v, bool))
+            except (TypeError, ValueError):  # not two whole numbers (2.5 is not one)
+                raise InvalidInputError(
+                    f"angular_spheres must be (min, max), two whole numbers, got {self.angular_spheres!r:.80}"
+                ) from None
             object.__setattr__(self, "angular_spheres", (lo, hi))
 
     @property

@@ -134,6 +134,35 @@ def test_the_grain_size_table_gives_the_mean_ratio_and_its_error_over_packings()
     assert row.startswith(f"| 5 mm | {testbed.BED_MODEL} | 3 | 1.50 ± 0.21 | 1.00 ± 0.00 | 1.00 ± 0.00 | – |")
 
 
+def test_figures_over_packings_give_each_their_mean_and_a_t_interval():
+    # mean 8.70; sd 4.4193; t(0.975, 2) = 4.3027; half-width 4.3027 * 4.4193 / sqrt(3) = 10.98
+    text = V._over_packings([13.8, 6.3, 6.0], " %", 1)
+    assert text == "3 packings: 13.8, 6.3, 6.0 %; mean 8.7 % ± 11.0 (95 %)"
+    assert V.FULL.drag_packings >= 3 and V.QUICK.drag_packings == 1
+
+
+@pytest.mark.slow
+def test_the_speed_and_depth_checks_are_means_over_their_packings():
+    profile = V.Profile(
+        "two packings",
+        bed_size_m=(0.12, 0.10, 0.07),
+        fill_height_m=0.05,
+        drag_length_m=0.02,
+        depths_m=(0.025, 0.04),
+        drag_packings=2,
+        checks=("speed_independence", "depth_exponent"),
+    )
+    speed, depth = V.run("sand", profile)
+    for c, unit in ((speed, " %"), (depth, "")):
+        head, _, tail = c.detail.partition("2 packings: ")
+        each = [float(v) for v in tail.split(unit + ";")[0].split(", ")]
+        scale, rounding = (100, 0.051) if c is speed else (1, 0.0051)  # the digits printed
+        assert len(each) == 2 and each[0] != each[1], c.detail
+        assert abs(scale * c.value - np.mean(each)) < rounding, c.detail
+    # the forces of both packings are given: two pairs at MV 0.2, 0.7 and two rows of depths
+    assert speed.detail.count(";") == 2 and depth.detail.count(";") == 2
+
+
 def test_the_shipped_page_matches_its_figures():
     from pathlib import Path
 

@@ -124,6 +124,9 @@ class Profile:
     drag_length_m: float = 0.04
     depths_m: tuple[float, ...] = (0.025, 0.035, 0.045)
     cylinder_packings: int = 1
+    #: Packings (seeds 0, 1, ...) the speed independence and the depth exponent are measured
+    #: on: one packing resolves about ±6 % (the page's note), and the figure is their mean.
+    drag_packings: int = 1
     seeds: tuple[int, ...] = (0,)
     column_m: tuple[float, float, float] = (0.06, 0.08, 0.06)
     checks: tuple[str, ...] = tuple(BANDS)
@@ -137,7 +140,7 @@ class Profile:
 
 
 QUICK = Profile("quick", drag_length_m=0.03, depths_m=(0.025, 0.045), cylinder_packings=1)
-FULL = Profile("full", cylinder_packings=5)
+FULL = Profile("full", cylinder_packings=5, drag_packings=3)
 
 
 # -- packing -----------------------------------------------------------------------------------
@@ -292,6 +295,15 @@ def run(
     t0 = time.monotonic()
     bed = profile.bed(mat).settle()
     say(f"{mat.name}: bed of {bed.n_grains_} grains settled ({time.monotonic() - t0:.0f} s)")
+    packings: dict[int, GranularBed] = {0: bed}
+
+    def packing(seed: int) -> GranularBed:
+        """The profile's bed of packing ``seed``, settled once for every check that uses it."""
+        if seed not in packings:
+            packings[seed] = profile.bed(mat, seed=seed).settle()
+            say(f"{mat.name}: packing {seed} settled ({time.monotonic() - t0:.0f} s)")
+        return packings[seed]
+
     phi = packing_fraction(bed)
     settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
     if "packing_fraction" in names:
@@ -356,21 +368,35 @@ def run(
             )
         )
     if "speed_independence" in names and slow is not None:
-        fast = _drag(bed, h, profile.drag_length_m, v_fast, y)
+        pairs = []
+        for k in range(profile.drag_packings):
+            b = packing(k)
+            f_slow = slow.mean() if k == 0 else _drag(b, h, profile.drag_length_m, v_slow, y).mean()
+            pairs.append((float(f_slow), float(_drag(b, h, profile.drag_length_m, v_fast, y).mean())))
+        rels = [_rel(a, b) for a, b in pairs]
+        per = "; ".join(f"{a:.3f}, {b:.3f}" for a, b in pairs)
+        if len(pairs) == 1:
+            detail = f"F = {pairs[0][0]:.3f} N at MV 0.2, {pairs[0][1]:.3f} N at MV 0.7"
+        else:
+            detail = f"F = {per} N at MV 0.2, 0.7; {_over_packings([100 * r for r in rels], ' %', 1)}"
         out.append(
             Check(
                 "speed_independence",
                 mat.name,
-                _rel(slow.mean(), fast.mean()),
+                float(np.mean(rels)),
                 BANDS["speed_independence"][mat.name],
                 "",
                 "speed independence, |F(0.2) − F(0.7)| / mean",
-                f"F = {slow.mean():.3f} N at MV 0.2, {fast.mean():.3f} N at MV 0.7",
+                detail,
             )
         )
     if "depth_exponent" in names:
-        forces = [_drag(bed, z, profile.drag_length_m, 0.04, y).mean() for z in profile.depths_m]
-        alpha = float(np.polyfit(np.log(profile.depths_m), np.log(forces), 1)[0])
+        alphas, rows = [], []
+        for k in range(profile.drag_packings):
+            forces = [_drag(packing(k), z, profile.drag_length_m, 0.04, y).mean() for z in profile.depths_m]
+            alphas.append(float(np.polyfit(np.log(profile.depths_m), np.log(forces), 1)[0]))
+            rows.append(", ".join(f"{f:.3f}" for f in forces))
+        alpha = float(np.mean(alphas))
         out.append(
             Check(
                 "depth_exponent",
@@ -380,10 +406,11 @@ def run(
                 "",
                 "depth exponent of the slow drag",
                 "F = "
-                + ", ".join(f"{f:.3f}" for f in forces)
+                + "; ".join(rows)
                 + " N at h = "
                 + ", ".join(f"{z * 100:g}" for z in profile.depths_m)
-                + " cm",
+                + " cm"
+                + ("" if len(alphas) == 1 else f"; {_over_packings(alphas, '', 2)}"),
             )
         )
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
@@ -456,9 +483,8 @@ def run(
         )
     if "cylinder_ratio" in names:
         ratios = []
-        for s in range(profile.cylinder_packings):
-            b = bed if s == 0 else profile.bed(mat, seed=s).settle()
-            ratios.append(cylinder_ratio(b, y))
+        for k in range(profile.cylinder_packings):
+            ratios.append(cylinder_ratio(packing(k), y))
         out.append(
             Check(
                 "cylinder_ratio",
@@ -565,6 +591,17 @@ def render_grain_size(runs: Sequence[dict]) -> list[str]:
     return [*lines, ""]
 
 
+def _over_packings(v: Sequence[float], unit: str, digits: int) -> str:
+    """Per-packing values, their mean and its 95 % interval (Student's t over the packings,
+    which are the independent samples)."""
+    from scipy import stats
+
+    n = len(v)
+    half = stats.t.ppf(0.975, n - 1) * np.std(v, ddof=1) / math.sqrt(n)
+    each = ", ".join(f"{x:.{digits}f}" for x in v)
+    return f"{n} packings: {each}{unit}; mean {np.mean(v):.{digits}f}{unit} ± {half:.{digits}f} (95 %)"
+
+
 def _mean_and_error(v: Sequence[float]) -> str:
     """``mean ± standard error`` of ``v`` (the mean alone for one value, ``–`` for none)."""
     if not v:
@@ -639,7 +676,15 @@ def render_markdown(
         "between runs of the same packing that differ only in the step (bed model 5, sand, 16 "
         "against 8 ms steps: −6.5 % and +5.5 % on two packings), so the quick profile's one-"
         "packing figures of speed independence and convergence resolve differences of about "
-        "that size, not less.",
+        "that size, not less. "
+        + (
+            f"This profile measures the speed independence and the depth exponent on {profile.drag_packings} "
+            "packings and gives their mean (the packings are the independent samples; the figures of each and "
+            "a 95 % interval are beside it)."
+            if profile.drag_packings > 1
+            else "This profile measures the speed independence and the depth exponent on one packing "
+            f"(the full profile: {FULL.drag_packings}, with their mean and its interval)."
+        ),
         "",
     ]
     for name, checks in results.items():

@@ -495,6 +495,10 @@ _SAND = dict(
 )
 
 
+_MATERIAL_FIELDS = [*_SAND, "angular_spheres", "roundness", "core"]
+_MATERIAL_FIELDS += ["rolling_friction", "rolling_stiffness", "rolling_damping"]
+
+
 def _testbed():
     return pytest.importorskip("grains.testbed", exc_type=ImportError)
 
@@ -503,7 +507,7 @@ def _testbed():
 @given(
     change=mostly(
         st.just(None),
-        st.tuples(st.sampled_from([*_SAND, "angular_spheres", "roundness", "core", "rolling_friction"]), anything),
+        st.tuples(st.sampled_from(_MATERIAL_FIELDS), anything),
     ),
     size=mostly(st.tuples(st.floats(0.1, 0.2), st.floats(0.1, 0.2), st.floats(0.07, 0.12))),
     fill=mostly(st.floats(0.03, 0.06)),

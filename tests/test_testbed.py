@@ -88,6 +88,11 @@ def test_a_core_or_rolling_friction_is_part_of_the_bed_and_none_leaves_the_cache
     assert rolling._spec()["rolling_friction"] == 0.2 and GranularBed(material=rolling)._key() != key
     assert GranularBed(material=dataclasses.replace(sand, core=None))._key() == key
     assert GranularBed(material=dataclasses.replace(sand, core=0.0))._key() == key
+    # The rolling spring's settings name a bed of their own; left at None, they change nothing.
+    spring = dataclasses.replace(rolling, rolling_stiffness=0.5, rolling_damping=0.0)
+    assert spring._spec()["rolling_stiffness"] == 0.5 and spring._spec()["rolling_damping"] == 0.0
+    assert "rolling_stiffness" not in rolling._spec() and "rolling_damping" not in rolling._spec()
+    assert GranularBed(material=spring)._key() != GranularBed(material=rolling)._key()
     cored = dataclasses.replace(sand, roundness=0.4, core=0.3)
     assert cored._spec()["core"] == 0.3
     assert GranularBed(material=cored)._key() != GranularBed(material=dataclasses.replace(sand, roundness=0.4))._key()
@@ -128,6 +133,15 @@ def test_rolling_friction_lets_a_slumped_column_rest_and_run_out_less_far():
         ({"material": dataclasses.replace(MATERIALS["sand"], core=float("nan"))}, "core"),
         ({"material": dataclasses.replace(MATERIALS["sand"], rolling_friction=-0.1)}, "rolling_friction"),
         ({"material": dataclasses.replace(MATERIALS["sand"], rolling_friction=float("inf"))}, "rolling_friction"),
+        ({"material": dataclasses.replace(MATERIALS["sand"], rolling_damping=0.5)}, "set rolling_friction > 0"),
+        (
+            {"material": dataclasses.replace(MATERIALS["sand"], rolling_friction=0.3, rolling_stiffness=2.0)},
+            "rolling_stiffness must be in \\(0, 1\\]",
+        ),
+        (
+            {"material": dataclasses.replace(MATERIALS["sand"], rolling_friction=0.3, rolling_damping=-1.0)},
+            "rolling_damping must be in \\[0, 2\\]",
+        ),
     ],
 )
 def test_bad_bed_is_value_error(kwargs, match):
@@ -136,7 +150,7 @@ def test_bad_bed_is_value_error(kwargs, match):
     assert isinstance(e.value, InvalidInputError)
 
 
-@pytest.mark.parametrize("field", ["rolling_friction", "friction", "core"])
+@pytest.mark.parametrize("field", ["rolling_friction", "friction", "core", "rolling_damping"])
 def test_a_bool_for_a_material_number_is_refused(field):
     # True would otherwise pass as 1.0 (a bool is an int in Python).
     with pytest.raises(InvalidInputError, match=field):

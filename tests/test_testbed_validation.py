@@ -160,7 +160,9 @@ def test_the_speed_and_depth_checks_are_means_over_their_packings():
         assert len(each) == 2 and each[0] != each[1], c.detail
         assert abs(scale * c.value - np.mean(each)) < rounding, c.detail
     # the forces of both packings are given: two pairs at MV 0.2, 0.7 and two rows of depths
-    assert speed.detail.count(";") == 2 and depth.detail.count(";") == 2
+    for c in (speed, depth):
+        forces = c.detail.removeprefix("F = ").split(" N at")[0]
+        assert [len(row.split(", ")) for row in forces.split("; ")] == [2, 2], c.detail
 
 
 def test_the_shipped_page_matches_its_figures():

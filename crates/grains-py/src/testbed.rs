@@ -60,6 +60,8 @@ fn material_from_dict(d: &Bound<'_, PyDict>) -> PyResult<tb::Material> {
         restitution: get(d, "restitution")?,
         angular_damping: get(d, "angular_damping")?,
         rolling_friction: get_opt(d, "rolling_friction")?.unwrap_or(0.0),
+        rolling_stiffness: get_opt(d, "rolling_stiffness")?,
+        rolling_damping: get_opt(d, "rolling_damping")?,
         shape: match (angular, aspect) {
             (Some((min_spheres, max_spheres)), _) => tb::GrainShape::Angular {
                 min_spheres,
@@ -84,6 +86,8 @@ fn material_to_dict<'py>(py: Python<'py>, m: &tb::Material) -> PyResult<Bound<'p
     d.set_item("restitution", m.restitution)?;
     d.set_item("angular_damping", m.angular_damping)?;
     d.set_item("rolling_friction", m.rolling_friction)?;
+    d.set_item("rolling_stiffness", m.rolling_stiffness)?;
+    d.set_item("rolling_damping", m.rolling_damping)?;
     d.set_item("clump_aspect", py.None())?;
     d.set_item("angular_spheres", py.None())?;
     d.set_item("roundness", py.None())?;

@@ -74,6 +74,12 @@ pub struct Material {
     /// μ_r R F_n, R the reduced radius of the touching spheres and F_n their normal force in
     /// the last step (the bed's world solves it as a joint per touching pair).
     pub rolling_friction: f64,
+    /// The rolling spring's natural frequency over the contacts' (`None`: 0.2, the bed's
+    /// `ROLLING_OVER_CONTACT_FREQUENCY`), in (0, 1]; only with rolling friction.
+    pub rolling_stiffness: Option<f64>,
+    /// The rolling damper's damping ratio while the spring holds (`None`: the contacts'
+    /// damping ratio), in [0, 2]; only with rolling friction.
+    pub rolling_damping: Option<f64>,
     /// Grain shape.
     pub shape: GrainShape,
     /// Simulated size over the real granule's size (1 = true size).
@@ -160,6 +166,8 @@ impl Material {
                 restitution: 0.1,
                 angular_damping: 0.5,
                 rolling_friction: 0.0,
+                rolling_stiffness: None,
+                rolling_damping: None,
                 shape: GrainShape::Angular { min_spheres: 2, max_spheres: 3, roundness: 0.6, core: 0.0 },
                 coarse_grain_factor: 4.5,
             },
@@ -172,6 +180,8 @@ impl Material {
                 restitution: 0.1,
                 angular_damping: 0.5,
                 rolling_friction: 0.0,
+                rolling_stiffness: None,
+                rolling_damping: None,
                 shape: GrainShape::Angular { min_spheres: 3, max_spheres: 4, roundness: 0.5, core: 0.0 },
                 coarse_grain_factor: 1.1,
             },
@@ -184,6 +194,8 @@ impl Material {
                 restitution: 0.1,
                 angular_damping: 0.5,
                 rolling_friction: 0.0,
+                rolling_stiffness: None,
+                rolling_damping: None,
                 shape: GrainShape::Clump { aspect: 1.6 },
                 coarse_grain_factor: 1.6,
             },
@@ -196,6 +208,8 @@ impl Material {
                 restitution: 0.1,
                 angular_damping: 0.5,
                 rolling_friction: 0.0,
+                rolling_stiffness: None,
+                rolling_damping: None,
                 shape: GrainShape::Clump { aspect: 1.25 },
                 coarse_grain_factor: 1.0,
             },
@@ -227,6 +241,19 @@ impl Material {
         }
         if !(self.rolling_friction.is_finite() && (0.0..=1.0).contains(&self.rolling_friction)) {
             return bad("rolling_friction must be in [0, 1]");
+        }
+        if let Some(r) = self.rolling_stiffness {
+            if !(r.is_finite() && r > 0.0 && r <= 1.0) {
+                return bad("rolling_stiffness must be in (0, 1]");
+            }
+        }
+        if let Some(z) = self.rolling_damping {
+            if !(z.is_finite() && (0.0..=2.0).contains(&z)) {
+                return bad("rolling_damping must be in [0, 2]");
+            }
+        }
+        if self.rolling_friction == 0.0 && (self.rolling_stiffness.is_some() || self.rolling_damping.is_some()) {
+            return bad("rolling_stiffness and rolling_damping shape the rolling friction: set rolling_friction > 0");
         }
         match self.shape {
             GrainShape::Sphere => {}

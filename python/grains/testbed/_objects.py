@@ -173,6 +173,15 @@ class Material:
         spring up to that torque, then plastic rolling against it. It lets piles of round
         grains stand steeper: sand's slump angle rises from 23.5° to about 30° at μ_r = 0.3.
         It costs settling time: grains roll to rest more slowly.
+    rolling_stiffness : float or None
+        With rolling friction: the rolling spring's natural frequency over the contacts', in
+        (0, 1] (``None``: 0.2). A stiffer spring lets a pair turn less before it rolls
+        plastically.
+    rolling_damping : float or None
+        With rolling friction: the damping ratio of the rolling spring while it holds, in
+        [0, 2] (``None``: the contacts' damping ratio, 1). Neither is converged: in sand at
+        μ_r 0.3 the slow drag (MV 0.2) moved from 1.97 N to 2.58 N without the damper, and
+        the fast one (MV 0.7) from 2.87 to 3.04 N (one packing).
     """
 
     name: str
@@ -188,6 +197,8 @@ class Material:
     roundness: float | None = None
     core: float | None = None
     rolling_friction: float = 0.0
+    rolling_stiffness: float | None = None
+    rolling_damping: float | None = None
 
     def __post_init__(self) -> None:
         # A bool is an int in Python, so True would pass as 1.0 below: refused by name here.
@@ -212,10 +223,14 @@ class Material:
 
     def _spec(self) -> dict[str, Any]:
         d = asdict(self)
-        # No core and no rolling friction are the defaults: left out, so that the settled beds
-        # of materials without them keep the cache names they had before the fields existed.
+        # No core, no rolling friction and the rolling model's default spring are the
+        # defaults: left out, so that the settled beds of materials without them keep the
+        # cache names they had before the fields existed.
         for k in ("core", "rolling_friction"):
             if not d[k]:
+                del d[k]
+        for k in ("rolling_stiffness", "rolling_damping"):
+            if d[k] is None:
                 del d[k]
         return d
 

@@ -752,6 +752,8 @@ def _describe(m: Material) -> str:
         f"{shape}, size {m.grain_diameter_m * 1000:g} mm ± {100 * m.diameter_spread:g} %, "
         f"friction {m.friction:g}"
         + (f", rolling friction {m.rolling_friction:g}" if m.rolling_friction else "")
+        + (f" (spring at {m.rolling_stiffness:g} × the contact frequency)" if m.rolling_stiffness else "")
+        + (f" (rolling damping ratio {m.rolling_damping:g})" if m.rolling_damping is not None else "")
         + f", density {m.density_kg_m3:g} kg/m³, coarse-grained ×{m.coarse_grain_factor:g}."
     )
 

@@ -41,16 +41,19 @@ const ANG_AXES: [JointAxis; 3] = [JointAxis::AngX, JointAxis::AngY, JointAxis::A
 pub(super) const ROLLING_OVER_CONTACT_FREQUENCY: f64 = 0.2;
 
 /// The angular frequency (rad/s) of the rolling spring of a contact whose normal spring has
-/// natural frequency `contact_hz`: [`ROLLING_OVER_CONTACT_FREQUENCY`] of it (100 Hz at the
-/// default 500 Hz). Ai et al. (2011, Powder Technol. 206, model C) take a stiffer spring,
+/// natural frequency `contact_hz`: `ratio` of it (the material's `rolling_stiffness`), by
+/// default [`ROLLING_OVER_CONTACT_FREQUENCY`] (100 Hz at the default 500 Hz). Ai et al. (2011, Powder Technol. 206, model C) take a stiffer spring,
 /// k_r = 2.25 μ_r² R² k_n, which for spheres is ω_r ≈ 2.37 μ_r ω_n (356 Hz at μ_r 0.3), but
 /// with it a slumped sand column (μ_r 0.3, 6 × 8 × 6 cm, packing 0, the damper then on while
 /// slipping too) was still moving at 3.6 mm/s after 2500 steps (30.5°), where at 100 Hz it came
 /// to rest after 1199 steps (30.8°; with the damper off while slipping, as now: 724 steps,
-/// 30.2°). The spring's stiffness only sets how far a pair turns before it rolls plastically;
-/// the cap sets the torque.
-pub(super) fn rolling_omega(contact_hz: f64) -> f64 {
-    ROLLING_OVER_CONTACT_FREQUENCY * 2.0 * std::f64::consts::PI * contact_hz
+/// 30.2°). The spring's stiffness sets how far a pair turns before it rolls plastically, the
+/// cap the torque; but the slow drag depends on the stiffness and the damping too (sand, μ_r
+/// 0.3, one packing, 4 cm deep: 1.97 N at MV 0.2 as here, 2.58 N without the damper, 2.10 N
+/// without it at 0.5 × the contact frequency; at MV 0.7 2.87, 3.04 and 3.03 N): the rolling
+/// model's parameters are not converged, which is why no preset uses it yet.
+pub(super) fn rolling_omega(contact_hz: f64, ratio: Option<f64>) -> f64 {
+    ratio.unwrap_or(ROLLING_OVER_CONTACT_FREQUENCY) * 2.0 * std::f64::consts::PI * contact_hz
 }
 
 pub(super) fn v3(x: f64, y: f64, z: f64) -> Vector {
@@ -93,8 +96,9 @@ impl World {
             #[cfg(feature = "parallel")]
             pool,
             rolling_friction: spec.material.rolling_friction as Real,
-            rolling_omega: [spec.sim.contact_hz, spec.sim.static_contact_hz].map(|hz| rolling_omega(hz) as Real),
-            rolling_zeta: spec.sim.contact_damping_ratio as Real,
+            rolling_omega: [spec.sim.contact_hz, spec.sim.static_contact_hz]
+                .map(|hz| rolling_omega(hz, spec.material.rolling_stiffness) as Real),
+            rolling_zeta: spec.material.rolling_damping.unwrap_or(spec.sim.contact_damping_ratio) as Real,
             rolling: BTreeMap::new(),
         }
     }
@@ -350,12 +354,13 @@ mod tests {
 
     /// How far (m) a ball of 6 mm rolls in 0.6 s from rest on a plane tilted by `deg`, with
     /// sliding friction high enough that it cannot slide, and rolling friction `mu_r`.
-    fn roll_on_incline(deg: f32, mu_r: f64) -> f32 {
+    fn roll_on_incline(deg: f32, mu_r: f64, damping: Option<f64>) -> f32 {
         let mut spec = tiny(0);
         spec.material.shape = GrainShape::Sphere;
         spec.material.friction = 2.0;
         spec.material.angular_damping = 0.0;
         spec.material.rolling_friction = mu_r;
+        spec.material.rolling_damping = damping;
         let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, 0.02);
         let th = deg.to_radians();
         let plane = world.w.insert_body(RigidBodyBuilder::fixed().rotation(Vector::Y * th));
@@ -376,11 +381,37 @@ mod tests {
     fn rolling_friction_holds_a_ball_on_a_slope_below_its_angle() {
         // A ball rests on a slope while tan θ <= μ_r (the torque μ_r R F_n about the contact
         // balances the weight's, m g R sin θ against μ_r R m g cos θ): tan 10° = 0.18.
-        let free = roll_on_incline(10.0, 0.0);
+        let free = roll_on_incline(10.0, 0.0, None);
         assert!(free > 0.05, "with no rolling friction the ball rolls away: {free} m");
-        let held = roll_on_incline(10.0, 0.3);
+        let held = roll_on_incline(10.0, 0.3, None);
         assert!(held < 1e-4, "μ_r = 0.3 holds it on 10°: {held} m");
-        let weak = roll_on_incline(10.0, 0.1);
+        let weak = roll_on_incline(10.0, 0.1, None);
         assert!(weak > 0.01, "μ_r = 0.1 does not hold it on 10°: {weak} m");
+    }
+
+    #[test]
+    fn the_rolling_spring_follows_the_material() {
+        let mut spec = tiny(0);
+        spec.material.rolling_friction = 0.3;
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let w = World::new(&spec, spec.sim.dt_s, spec.sim.substeps, 0.02);
+        let expect = (ROLLING_OVER_CONTACT_FREQUENCY * two_pi * spec.sim.contact_hz) as Real;
+        assert_eq!(w.rolling_omega[0], expect);
+        assert_eq!(w.rolling_zeta, spec.sim.contact_damping_ratio as Real);
+        spec.material.rolling_stiffness = Some(0.5);
+        spec.material.rolling_damping = Some(0.0);
+        let w = World::new(&spec, spec.sim.dt_s, spec.sim.substeps, 0.02);
+        assert_eq!(w.rolling_omega[1], (0.5 * two_pi * spec.sim.static_contact_hz) as Real);
+        assert_eq!(w.rolling_zeta, 0.0);
+        // Without the damper, the ball is still held on the slope below its angle.
+        let held = roll_on_incline(10.0, 0.3, Some(0.0));
+        assert!(held < 1e-4, "μ_r = 0.3 without a damper holds it on 10°: {held} m");
+        assert!(spec.material.validate().is_ok());
+        for (r, z) in [(None, Some(2.5)), (Some(0.0), None), (Some(1.5), None), (Some(f64::NAN), None)] {
+            let bad = Material { rolling_stiffness: r, rolling_damping: z, ..spec.material.clone() };
+            assert!(bad.validate().is_err(), "{r:?} {z:?}");
+        }
+        let without = Material { rolling_friction: 0.0, ..spec.material.clone() };
+        assert!(without.validate().is_err(), "a rolling spring without rolling friction is refused");
     }
 }

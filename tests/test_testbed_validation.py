@@ -8,6 +8,8 @@ import json
 import numpy as np
 import pytest
 
+import grains
+
 testbed = pytest.importorskip(
     "grains.testbed", reason="extension built without the 'testbed' feature", exc_type=ImportError
 )
@@ -139,6 +141,9 @@ def test_figures_over_packings_give_each_their_mean_and_a_t_interval():
     text = V._over_packings([13.8, 6.3, 6.0], " %", 1)
     assert text == "3 packings: 13.8, 6.3, 6.0 %; mean 8.7 % ± 11.0 (95 %)"
     assert V.FULL.drag_packings >= 3 and V.QUICK.drag_packings == 1
+    for bad in (0, 1.5, True):
+        with pytest.raises(grains.InvalidInputError, match="drag_packings"):
+            V.Profile("bad", drag_packings=bad)
 
 
 @pytest.mark.slow

@@ -41,3 +41,9 @@ class CalibrationError(InvalidInputError):
 class CalibrationWarning(UserWarning):
     """A calibration that loads but may not fit its use: a shipped test-bed calibration made on
     another model of the test bed (``grains.testbed.BED_MODEL``) than the installed one."""
+
+
+#: What ``float()`` raises on a value that is not a number: a wrong type, a bad string, an
+#: integer too large for a float (10**400). Catching all three is what turns such a value into
+#: an :class:`InvalidInputError` instead of a bare error.
+NOT_A_NUMBER = (TypeError, ValueError, OverflowError)

@@ -64,7 +64,7 @@ from typing import Any
 import numpy as np
 
 from grains import _grains
-from grains._errors import CalibrationError, CalibrationWarning, GrainsError, InvalidInputError
+from grains._errors import NOT_A_NUMBER, CalibrationError, CalibrationWarning, GrainsError, InvalidInputError
 from grains._version import TESTBED_MODEL, __version__
 from grains.gp import GaussianProcess
 
@@ -121,9 +121,6 @@ _MATERIAL_NAME_MAX = 64
 
 # The core's largest window M (grains_core::detector::MAX_WINDOW).
 _MAX_WINDOW = 100_000
-#: What float() raises on a value that is not a number: a wrong type, a bad string, an int too
-#: large for a float (10**400).
-_NOT_A_NUMBER = (TypeError, ValueError, OverflowError)
 
 #: Plausible ranges of a loaded calibration's values; anything outside is a CalibrationError.
 #:
@@ -686,7 +683,7 @@ class Calibration:
             for name in ("circle_radius_m", "advance_m", "max_speed_m_s", "sample_rate_hz", "speed_fraction"):
                 try:
                     theirs = float(getattr(trajectory, name))
-                except (AttributeError, *_NOT_A_NUMBER):
+                except (AttributeError, *NOT_A_NUMBER):
                     raise InvalidInputError(
                         f"trajectory must be a grains.SpiralTrajectory, got {type(trajectory).__name__}"
                     ) from None
@@ -696,7 +693,7 @@ class Calibration:
         if sample_rate_hz is not None:
             try:
                 rate = float(sample_rate_hz)
-            except _NOT_A_NUMBER:
+            except NOT_A_NUMBER:
                 raise InvalidInputError(f"sample_rate_hz must be a number, got {sample_rate_hz!r}") from None
             if not _close(self.sample_rate_hz, rate):
                 problems.append(f"sample rate {sample_rate_hz} Hz (calibrated for {self.sample_rate_hz} Hz)")
@@ -831,7 +828,7 @@ class Calibration:
                 )
                 for r in content["sweep"]
             )
-        except (KeyError, *_NOT_A_NUMBER) as exc:
+        except (KeyError, *NOT_A_NUMBER) as exc:
             raise CalibrationError(f"{where}: a sweep row is incomplete or of the wrong type ({exc})") from None
         cal = cls(
             speed_fraction=_get(d, "calibration", "speed_fraction", f, where),
@@ -1107,7 +1104,7 @@ def operating_point(rows: Sequence[SweepRow]) -> int:
 def _check_fractions(speed_fractions: Iterable[float]) -> list[float]:
     try:
         mvs = [float(v) for v in speed_fractions]
-    except _NOT_A_NUMBER:
+    except NOT_A_NUMBER:
         raise InvalidInputError(f"speed_fractions must be numbers, got {speed_fractions!r}") from None
     if not mvs:
         raise InvalidInputError("speed_fractions is empty")
@@ -1276,7 +1273,7 @@ def _check_null_streams(null_streams: Any) -> list[Any] | dict[float, list[Any]]
         for k, v in null_streams.items():
             try:
                 mv = float(k)
-            except _NOT_A_NUMBER:
+            except NOT_A_NUMBER:
                 raise InvalidInputError(f"null_streams must be keyed by speed fraction, got key {k!r}") from None
             if isinstance(v, np.ndarray) or not isinstance(v, Sequence):
                 raise InvalidInputError(f"null_streams[{k!r}] must be a list of streams, one per packing")
@@ -1474,7 +1471,7 @@ def calibrate(
         for k, v in source.items():
             try:
                 recorded[float(k)] = v
-            except _NOT_A_NUMBER:
+            except NOT_A_NUMBER:
                 raise InvalidInputError(f"recorded streams must be keyed by speed fraction, got key {k!r}") from None
         missing = [mv for mv in mvs if mv not in recorded]
         if missing:

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grains._errors import InvalidInputError
+from grains._errors import NOT_A_NUMBER, InvalidInputError
 from grains.rig._base import RigConfigError, missed_periods_bound
 
 __all__ = ["RigSpec", "parse_rig", "open_rig", "open_source", "parse_endpoint", "ARM_KINDS", "SENSOR_KINDS"]
@@ -322,7 +322,7 @@ def _silence_s(silence_ms: Any) -> float:
     :class:`RigConfigError` (NaN or inf would never call a dead sensor silent)."""
     try:
         ms = float(silence_ms)
-    except (TypeError, ValueError, OverflowError):
+    except NOT_A_NUMBER:
         ms = math.nan
     if isinstance(silence_ms, bool) or not (math.isfinite(ms) and ms > 0):
         raise RigConfigError(f"silence_ms must be a finite time > 0 ms, got {_brief(silence_ms)}")

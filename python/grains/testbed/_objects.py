@@ -10,21 +10,16 @@ from types import MappingProxyType
 from typing import Any
 
 from grains import _grains
-from grains._errors import InvalidInputError
+from grains._errors import NOT_A_NUMBER, InvalidInputError
 
 __all__ = ["BuriedBox", "BuriedCylinder", "BuriedSphere", "MATERIALS", "Material"]
-
-
-#: What ``float()`` raises on a value that is not a number (an integer beyond any float
-#: included).
-_NOT_A_NUMBER = (TypeError, ValueError, OverflowError)
 
 
 def _floats(name: str, v: Any, n: int, shape: str) -> tuple[float, ...]:
     """``v`` as ``n`` floats, else an InvalidInputError naming ``name`` and its ``shape``."""
     try:
         out = tuple(float(c) for c in v)
-    except _NOT_A_NUMBER:
+    except NOT_A_NUMBER:
         out = ()
     if len(out) != n:
         raise InvalidInputError(f"{name} must be {shape} in metres, got {v!r:.80}") from None
@@ -36,7 +31,7 @@ def _float(name: str, v: Any) -> float:
     try:
         if not isinstance(v, bool):
             return float(v)
-    except _NOT_A_NUMBER:
+    except NOT_A_NUMBER:
         pass
     raise InvalidInputError(f"{name} must be a number, got {v!r:.80}")
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grains._errors import InvalidInputError
 from grains.testbed._bed import _C, BED_MODEL, PROBE_RADIUS_M, GranularBed
 from grains.testbed._objects import MATERIALS, BuriedCylinder, Material
 from grains.testbed.checks import V_MAX_M_S, straight_path, wedge_reach_m
@@ -130,6 +131,12 @@ class Profile:
     seeds: tuple[int, ...] = (0,)
     column_m: tuple[float, float, float] = (0.06, 0.08, 0.06)
     checks: tuple[str, ...] = tuple(BANDS)
+
+    def __post_init__(self) -> None:
+        for name in ("cylinder_packings", "drag_packings"):
+            n = getattr(self, name)
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise InvalidInputError(f"{name} must be a whole number of packings >= 1, got {n!r}")
 
     def bed(self, material: str | Material, seed: int = 0, sim: Mapping[str, float] | None = None) -> GranularBed:
         """The profile's bed of ``material`` (not settled yet). Seed 0 is the checks' bed, and

@@ -28,6 +28,21 @@ static WANTED: AtomicUsize = AtomicUsize::new(0);
 #[cfg(feature = "parallel")]
 static POOL: Mutex<Option<(usize, u32, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
 
+/// Held while a world steps: see [`step_lock`].
+#[cfg(feature = "parallel")]
+static STEP: Mutex<()> = Mutex::new(());
+
+/// The lock a world holds while it steps, so that the worlds of a process step on the pool one
+/// at a time. Rapier 0.36.1's step waits, on a pool worker, for a tree-optimization task it
+/// spawned on the same pool; two worlds stepping at once on a two-thread pool can each hold a
+/// worker in that wait, with both tasks queued behind them, and wait for ever (seen in the
+/// test bed's own tests, two worlds on two threads). They would share the pool's threads
+/// anyway, so taking turns costs little.
+#[cfg(feature = "parallel")]
+pub(crate) fn step_lock() -> std::sync::MutexGuard<'static, ()> {
+    STEP.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Every core this process may use (its affinity mask), at least 1.
 fn default_threads() -> usize {
     std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(MAX_THREADS)

@@ -105,7 +105,8 @@ impl World {
 
     /// One physics step, with the rolling friction of the last step's contacts. In the child
     /// of a fork the world first moves to that process's pool: the parent's pool threads were
-    /// not forked, and a step on its pool would wait for them for ever.
+    /// not forked, and a step on its pool would wait for them for ever. Worlds of one process
+    /// step one at a time ([`crate::threads::step_lock`]).
     pub(super) fn step(&mut self) {
         #[cfg(feature = "parallel")]
         if std::process::id() != self.pid {
@@ -118,6 +119,8 @@ impl World {
         if self.rolling_friction > 0.0 {
             self.update_rolling();
         }
+        #[cfg(feature = "parallel")]
+        let _one_at_a_time = crate::threads::step_lock();
         self.w.step();
     }
 
@@ -387,6 +390,36 @@ mod tests {
         assert!(held < 1e-4, "μ_r = 0.3 holds it on 10°: {held} m");
         let weak = roll_on_incline(10.0, 0.1, None);
         assert!(weak > 0.01, "μ_r = 0.1 does not hold it on 10°: {weak} m");
+    }
+
+    #[test]
+    fn worlds_stepping_at_once_do_not_wait_for_each_other_for_ever() {
+        // Eight threads each step a world of falling balls on the process's pool; without the
+        // step lock two pool workers could each wait for a task queued behind the other.
+        let (tx, rx) = std::sync::mpsc::channel();
+        for k in 0..8 {
+            let tx = tx.clone();
+            std::thread::spawn(move || {
+                let spec = tiny(k);
+                let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, 0.02);
+                for i in 0..20 {
+                    let ball = ColliderBuilder::ball(0.003).friction(0.6);
+                    let h = world.w.insert_body(RigidBodyBuilder::dynamic().translation(v3(
+                        0.01 * (i % 5) as f64,
+                        0.01 * (i / 5) as f64,
+                        0.01,
+                    )));
+                    world.w.insert_collider(ball, Some(h));
+                }
+                for _ in 0..1000 {
+                    world.step();
+                }
+                tx.send(k).unwrap();
+            });
+        }
+        for _ in 0..8 {
+            rx.recv_timeout(std::time::Duration::from_secs(120)).expect("two worlds stepping at once hung");
+        }
     }
 
     #[test]

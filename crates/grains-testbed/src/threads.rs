@@ -37,7 +37,8 @@ static STEP: Mutex<()> = Mutex::new(());
 /// spawned on the same pool; two worlds stepping at once on a two-thread pool can each hold a
 /// worker in that wait, with both tasks queued behind them, and wait for ever (seen in the
 /// test bed's own tests, two worlds on two threads). They would share the pool's threads
-/// anyway, so taking turns costs little.
+/// anyway, so taking turns costs little. Upstream (dimforge/rapier#1008, open) reports the
+/// same wait hanging a single world now and then; the lock does not cover that case.
 #[cfg(feature = "parallel")]
 pub(crate) fn step_lock() -> std::sync::MutexGuard<'static, ()> {
     STEP.lock().unwrap_or_else(|e| e.into_inner())

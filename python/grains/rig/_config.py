@@ -157,13 +157,30 @@ def _xy_pair(v: Any) -> list[float]:
         raise RigConfigError(f"must be [x, y] in metres, two finite numbers, got {_brief(v)}") from None
 
 
+def _silence_s(silence_ms: Any) -> float:
+    """``silence_ms`` (a rig file's or ``--silence-ms``) in seconds: a finite time > 0, else a
+    :class:`RigConfigError` (NaN or inf would never call a dead sensor silent)."""
+    try:
+        ms = float(silence_ms)
+    except NOT_A_NUMBER:
+        ms = math.nan
+    if isinstance(silence_ms, bool) or not (math.isfinite(ms) and ms > 0):
+        raise RigConfigError(f"silence_ms must be a finite time > 0 ms, got {_brief(silence_ms)}")
+    return ms / 1000
+
+
+def _missed_periods(value: Any) -> int:
+    """``max_missed_periods`` (a rig file's or ``--max-missed-periods``): the loop's own check
+    (:func:`missed_periods_bound`), as a :class:`RigConfigError`."""
+    try:
+        return missed_periods_bound(value)
+    except InvalidInputError as e:
+        raise RigConfigError(str(e)) from None
+
+
 def _silence_value(v: Any) -> Any:
     _silence_s(v)
     return v
-
-
-def _missed_value(v: Any) -> int:
-    return _missed_periods(v)
 
 
 _POSITIVE = _number(0.0, above=True)
@@ -198,7 +215,7 @@ _PROBE_VALUES: dict[str, Any] = {
     "start_xy_m": _xy_pair,
     "end_xy_m": _xy_pair,
     "zero_s": _number(0.0),
-    "max_missed_periods": _missed_value,
+    "max_missed_periods": _missed_periods,
 }
 _LOG_VALUES: dict[str, Any] = {"topic": _text}
 
@@ -315,27 +332,6 @@ def open_source(sensor: dict[str, Any], *, control: Any = None, receive: Any = N
     if silence is not None:
         src.silence_s = _silence_s(silence)
     return src
-
-
-def _silence_s(silence_ms: Any) -> float:
-    """``silence_ms`` (a rig file's or ``--silence-ms``) in seconds: a finite time > 0, else a
-    :class:`RigConfigError` (NaN or inf would never call a dead sensor silent)."""
-    try:
-        ms = float(silence_ms)
-    except NOT_A_NUMBER:
-        ms = math.nan
-    if isinstance(silence_ms, bool) or not (math.isfinite(ms) and ms > 0):
-        raise RigConfigError(f"silence_ms must be a finite time > 0 ms, got {_brief(silence_ms)}")
-    return ms / 1000
-
-
-def _missed_periods(value: Any) -> int:
-    """``max_missed_periods`` (a rig file's or ``--max-missed-periods``): the loop's own check
-    (:func:`missed_periods_bound`), as a :class:`RigConfigError`."""
-    try:
-        return missed_periods_bound(value)
-    except InvalidInputError as e:
-        raise RigConfigError(str(e)) from None
 
 
 def open_rig(spec: RigSpec, *, bed: Any = None) -> Any:

@@ -42,8 +42,8 @@ pub(super) const ROLLING_OVER_CONTACT_FREQUENCY: f64 = 0.2;
 
 /// The angular frequency (rad/s) of the rolling spring of a contact whose normal spring has
 /// natural frequency `contact_hz`: `ratio` of it (the material's `rolling_stiffness`), by
-/// default [`ROLLING_OVER_CONTACT_FREQUENCY`] (100 Hz at the default 500 Hz). Ai et al. (2011, Powder Technol. 206, model C) take a stiffer spring,
-/// k_r = 2.25 μ_r² R² k_n, which for spheres is ω_r ≈ 2.37 μ_r ω_n (356 Hz at μ_r 0.3), but
+/// default [`ROLLING_OVER_CONTACT_FREQUENCY`] (100 Hz at the default 500 Hz). Ai et al. (2011,
+/// Powder Technol. 206, model C) take a stiffer spring, k_r = 2.25 μ_r² R² k_n, which for spheres is ω_r ≈ 2.37 μ_r ω_n (356 Hz at μ_r 0.3), but
 /// with it a slumped sand column (μ_r 0.3, 6 × 8 × 6 cm, packing 0, the damper then on while
 /// slipping too) was still moving at 3.6 mm/s after 2500 steps (30.5°), where at 100 Hz it came
 /// to rest after 1199 steps (30.8°; with the damper off while slipping, as now: 724 steps,

@@ -176,15 +176,17 @@ def test_bad_run_is_value_error():
         bed.run_probe(path, depth_m=0.02, noise_std_n=-1.0)
 
 
-def _stream(seed, **kw):
-    bed = GranularBed(seed=seed, cache=False, **SMALL)
+def _stream(seed, cache=True, **kw):
+    bed = GranularBed(seed=seed, cache=cache, **SMALL)
     x = np.linspace(0.02, 0.035, 25)
     path = np.c_[x, np.full_like(x, 0.03)]
     return bed, bed.run_probe(path, depth_m=0.02, progress=False, **kw)
 
 
 def test_same_seed_same_stream_bit_for_bit_and_seeds_differ():
-    bed_a, a = _stream(0)
+    # A packing settled here, and the same seed's settled in another process (stored with the
+    # test beds, ``./dev test-beds``): the same grains and the same stream to the bit.
+    bed_a, a = _stream(0, cache=False)
     bed_b, b = _stream(0)
     for x, y in zip(bed_a.grains_(), bed_b.grains_(), strict=True):
         np.testing.assert_array_equal(x, y)

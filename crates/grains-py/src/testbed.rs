@@ -532,6 +532,13 @@ impl PyProbeRun {
         PyArray1::from_vec(py, self.inner.grain_speeds().into_iter().map(f64::from).collect())
     }
 
+    /// How the rolling joints held over the run's steps so far: (joint-steps, slipping, at
+    /// the cap), a diagnostic of rolling friction (all zero without it).
+    fn rolling_tally(&self) -> (u64, u64, u64) {
+        let t = self.inner.rolling_tally();
+        (t.joint_steps, t.slipping, t.at_cap)
+    }
+
     /// Grain centres at the start of the run (N, 3), m.
     fn initial_positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let g = self.inner.initial_positions();

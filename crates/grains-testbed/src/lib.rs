@@ -20,7 +20,8 @@ pub mod threads;
 
 pub use bed::probe::{ProbeRun, RunOptions, SampleReading};
 pub use bed::{
-    BedSpec, Grain, SettledBed, SimSettings, Slump, MAX_OMEGA_H, PROBE_DIAMETER_M, PROBE_LENGTH_M, SAMPLE_RATE_HZ,
+    BedSpec, Grain, RollingTally, SettledBed, SimSettings, Slump, MAX_OMEGA_H, PROBE_DIAMETER_M, PROBE_LENGTH_M,
+    SAMPLE_RATE_HZ,
 };
 pub use material::{ClumpShape, GrainShape, Material, SHAPE_LIBRARY_SIZE};
 pub use object::{ObjectShape, ObjectSpec, PlacedObject};

@@ -7,6 +7,7 @@ use crate::object::{ObjectSpec, PlacedObject};
 use crate::TestbedError;
 
 pub use slump::Slump;
+pub use world::RollingTally;
 
 mod bury;
 pub(crate) mod probe;

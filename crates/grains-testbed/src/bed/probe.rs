@@ -451,6 +451,11 @@ impl ProbeRun {
         [self.xy[0], self.xy[1], self.tip_z]
     }
 
+    /// How the rolling joints held over the run's steps so far ([`super::RollingTally`]).
+    pub fn rolling_tally(&self) -> super::RollingTally {
+        self.world.rolling_tally()
+    }
+
     /// Grains switched between dynamic and frozen so far.
     pub fn switches(&self) -> u64 {
         self.switches

@@ -25,6 +25,22 @@ pub(super) struct World {
     rolling_omega: [Real; 2],
     rolling_zeta: Real,
     rolling: BTreeMap<(u64, u64), Rolling>,
+    rolling_tally: RollingTally,
+}
+
+/// How the rolling joints of a world held, counted over its steps: one count a joint a step,
+/// read as each step begins (the joints the step before made or kept). A diagnostic of the
+/// rolling model ([`World::update_rolling`]), not part of the physics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RollingTally {
+    /// Joint-steps counted: joints that held through a step and still touch.
+    pub joint_steps: u64,
+    /// Of those, the ones whose spring was stretched past its cap (the anchor slipped: the
+    /// pair rolled plastically).
+    pub slipping: u64,
+    /// Of those, the ones whose motor ended the step's last substep at its torque cap on some
+    /// axis (to 0.1 %): the spring and the damper together asked for more than μ_r R F_n.
+    pub at_cap: u64,
 }
 
 /// The rolling-friction joint of a pair of touching bodies, and its spring's stiffness
@@ -100,6 +116,7 @@ impl World {
                 .map(|hz| rolling_omega(hz, spec.material.rolling_stiffness) as Real),
             rolling_zeta: spec.material.rolling_damping.unwrap_or(spec.sim.contact_damping_ratio) as Real,
             rolling: BTreeMap::new(),
+            rolling_tally: RollingTally::default(),
         }
     }
 
@@ -137,6 +154,8 @@ impl World {
     /// joint; a new contact starts with an unstretched spring.
     fn update_rolling(&mut self) {
         let dt = self.w.integration_parameters.dt;
+        // A motor's impulse is its last substep's, bounded by the cap times the substep.
+        let substep = dt / self.w.integration_parameters.num_solver_iterations.max(1) as Real;
         let mut want: BTreeMap<(u64, u64), (RigidBodyHandle, RigidBodyHandle, Real)> = BTreeMap::new();
         let key = |h: RigidBodyHandle| {
             let (i, g) = h.into_raw_parts();
@@ -184,6 +203,10 @@ impl World {
             let (qa, qb) = (*self.w.bodies[a].rotation(), *self.w.bodies[b].rotation());
             if let Some(r) = self.rolling.get(&k) {
                 if let Some(joint) = self.w.impulse_joints.get_mut(r.joint, false) {
+                    let capped_last_step = ANG_AXES.iter().any(|&ax| {
+                        let m = &joint.data.motors[ax as usize];
+                        m.impulse.abs() >= 0.999 * m.max_force * substep
+                    });
                     // The plastic slip: the anchor is moved so that the spring's angle is at
                     // most the cap over the stiffness, about the axis it is stretched along.
                     let err = qa.inverse() * qb * joint.data.local_frame2.rotation;
@@ -192,6 +215,10 @@ impl World {
                     let max_twist = torque / r.stiffness;
                     let t = theta.length();
                     let slipping = t > max_twist;
+                    let tally = &mut self.rolling_tally;
+                    tally.joint_steps += 1;
+                    tally.slipping += u64::from(slipping);
+                    tally.at_cap += u64::from(capped_last_step);
                     if slipping {
                         let capped = Rotation::from_scaled_axis(theta * (max_twist / t));
                         joint.data.set_local_frame2(Pose::from_parts(Vector::ZERO, qb.inverse() * qa * capped));
@@ -241,6 +268,11 @@ impl World {
             let joint = self.w.impulse_joints.insert(a, b, g.build(), false);
             self.rolling.insert(k, Rolling { joint, stiffness, damping });
         }
+    }
+
+    /// The rolling joints' tally so far ([`RollingTally`]; all zero without rolling friction).
+    pub(super) fn rolling_tally(&self) -> RollingTally {
+        self.rolling_tally
     }
 
     /// The floor and four walls, fixed.
@@ -356,8 +388,9 @@ mod tests {
     use crate::material::GrainShape;
 
     /// How far (m) a ball of 6 mm rolls in 0.6 s from rest on a plane tilted by `deg`, with
-    /// sliding friction high enough that it cannot slide, and rolling friction `mu_r`.
-    fn roll_on_incline(deg: f32, mu_r: f64, damping: Option<f64>) -> f32 {
+    /// sliding friction high enough that it cannot slide, and rolling friction `mu_r`; and the
+    /// world's rolling tally.
+    fn roll_on_incline(deg: f32, mu_r: f64, damping: Option<f64>) -> (f32, RollingTally) {
         let mut spec = tiny(0);
         spec.material.shape = GrainShape::Sphere;
         spec.material.friction = 2.0;
@@ -377,19 +410,33 @@ mod tests {
         for _ in 0..150 {
             world.step();
         }
-        (world.w.bodies[h].translation() - x0).length()
+        ((world.w.bodies[h].translation() - x0).length(), world.rolling_tally())
     }
 
     #[test]
     fn rolling_friction_holds_a_ball_on_a_slope_below_its_angle() {
         // A ball rests on a slope while tan θ <= μ_r (the torque μ_r R F_n about the contact
         // balances the weight's, m g R sin θ against μ_r R m g cos θ): tan 10° = 0.18.
-        let free = roll_on_incline(10.0, 0.0, None);
+        let (free, none) = roll_on_incline(10.0, 0.0, None);
         assert!(free > 0.05, "with no rolling friction the ball rolls away: {free} m");
-        let held = roll_on_incline(10.0, 0.3, None);
+        let (held, _) = roll_on_incline(10.0, 0.3, None);
         assert!(held < 1e-4, "μ_r = 0.3 holds it on 10°: {held} m");
-        let weak = roll_on_incline(10.0, 0.1, None);
+        let (weak, _) = roll_on_incline(10.0, 0.1, None);
         assert!(weak > 0.01, "μ_r = 0.1 does not hold it on 10°: {weak} m");
+        assert_eq!(none, RollingTally::default(), "no rolling friction, no joints");
+    }
+
+    #[test]
+    fn the_tally_counts_a_rolling_ball_at_its_cap_and_a_held_one_below_it() {
+        // The ball's contact with the slope is one joint, counted at each of 149 steps after
+        // the first (measured: held 148 joint-steps, 0 slipping, 1 at the cap, as the ball
+        // lands; rolling 148, all slipping and at the cap).
+        let (_, held) = roll_on_incline(10.0, 0.3, None);
+        let (_, rolls) = roll_on_incline(10.0, 0.1, None);
+        assert!(held.joint_steps > 100 && rolls.joint_steps > 100, "{held:?} {rolls:?}");
+        assert!(held.slipping == 0 && held.at_cap * 20 < held.joint_steps, "held at 10°: {held:?}");
+        assert!(rolls.slipping * 20 > 19 * rolls.joint_steps, "rolls on 10°: {rolls:?}");
+        assert!(rolls.at_cap * 20 > 19 * rolls.joint_steps, "rolls on 10°: {rolls:?}");
     }
 
     #[test]
@@ -437,7 +484,7 @@ mod tests {
         assert_eq!(w.rolling_omega[1], (0.5 * two_pi * spec.sim.static_contact_hz) as Real);
         assert_eq!(w.rolling_zeta, 0.0);
         // Without the damper, the ball is still held on the slope below its angle.
-        let held = roll_on_incline(10.0, 0.3, Some(0.0));
+        let (held, _) = roll_on_incline(10.0, 0.3, Some(0.0));
         assert!(held < 1e-4, "μ_r = 0.3 without a damper holds it on 10°: {held} m");
         assert!(spec.material.validate().is_ok());
         for (r, z) in [(None, Some(2.5)), (Some(0.0), None), (Some(1.5), None), (Some(f64::NAN), None)] {

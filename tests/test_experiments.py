@@ -174,7 +174,12 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
     # before the detector arms: a collision) in two worker processes, and returns all three.
     first, out, _ = object_trial
     close = TrialSpec(material="sand", object_x_m=0.12, start_gap_m=0.005, seed=1, trial_id="a-close", **SMALL)
-    trials = [_spec(seed=1, trial_id="a-object"), _spec(seed=1, trial_id="a-empty", empty=True), close]
+    # The control's path is 7 mm shorter than the object trial's (a fifth fewer samples to
+    # probe; a study pairs them, this test need not).
+    control = TrialSpec(
+        material="sand", object_x_m=0.12, start_gap_m=0.018, seed=1, trial_id="a-empty", empty=True, **SMALL
+    )
+    trials = [_spec(seed=1, trial_id="a-object"), control, close]
     seen = []
     res = run_study(trials, {"sand": cal}, out, workers=2, progress=False, on_result=seen.append)
     assert [r.trial for r in res] == ["a-object", "a-empty", "a-close"]
@@ -185,14 +190,15 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
         stored = json.loads((out / f"{t.name()}.json").read_text())
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r.empty)
-    # The control has nothing to touch: the probe runs the whole planned path (442 samples)
-    # through the sham-buried packing, and on past its alarm: a false alarm at sample 281, 17
-    # after arming, its largest z 5.06 above the toy z̄ of 3.73 (bed model 5, 2 cm deep; 3 cm
-    # deep it raised none, its largest z 3.25 below a z̄ of 3.62): the paper's rule, z̄ the
-    # largest z of one calibration run, is exceeded by a run as long about half the time.
+    # The control has nothing to touch: the probe runs the whole planned path (352 samples)
+    # through the sham-buried packing, and on past its alarm: a false alarm at sample 280, 16
+    # after arming, its largest z 4.12 above the toy z̄ of 3.73 (bed model 5, 2 cm deep; on the
+    # object trial's longer path, 442 samples, it alarmed at 281 and its largest z was 5.06;
+    # 3 cm deep it raised none): the paper's rule, z̄ the largest z of one calibration run, is
+    # exceeded by a run as long about half the time.
     assert empty.spec.sham and not empty.collided and empty.contact_index is None
-    assert empty.samples == empty.planned_samples == 442
-    assert empty.false_alarm and empty.stop_index == 281 and empty.sensing_range_m is None
+    assert empty.samples == empty.planned_samples == 352
+    assert empty.false_alarm and empty.stop_index == 280 and empty.sensing_range_m is None
     assert empty.max_z > empty.threshold
     # its crossings of each z level (for the operating curve): one or more at every level up to
     # its largest z, none above it (left out)

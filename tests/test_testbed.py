@@ -419,3 +419,25 @@ def test_a_run_started_before_a_fork_steps_in_the_child_as_in_the_parent():
         child = f.read()
     # The same step in the parent gives the same reading, bit for bit.
     assert child == repr(run.advance(0.031, 0.03))
+
+
+def test_a_run_tallies_its_rolling_joints():
+    # Without rolling friction there are no rolling joints to count.
+    run = GranularBed(**SMALL).start_run((0.03, 0.03), depth_m=0.02)
+    for k in range(5):
+        run.advance(0.03 + 0.0005 * k, 0.03)
+    assert run.rolling_tally() == (0, 0, 0)
+    # With it, every touching pair of a dynamic grain has one, counted at each step: the count
+    # grows with every sample; those slipping or at their cap are some of them (their shares
+    # on a ball that rolls or is held are the Rust test's to check).
+    sand = dataclasses.replace(MATERIALS["sand"], rolling_friction=0.3)
+    bed = GranularBed(material=sand, size_m=(0.06, 0.05, 0.04), fill_height_m=0.02)
+    run = bed.start_run((0.02, 0.025), depth_m=0.01)
+    tallies = [run.rolling_tally()]
+    for k in range(5):
+        run.advance(0.02 + 0.0005 * k, 0.025)
+        tallies.append(run.rolling_tally())
+    steps = [t[0] for t in tallies]
+    assert all(b > a for a, b in zip(steps, steps[1:], strict=False)), tallies
+    assert all(0 <= slipping <= n and 0 <= at_cap <= n for n, slipping, at_cap in tallies)
+    assert tallies[-1][1] > 0 and tallies[-1][2] > 0  # a probe pushing in makes some pairs roll

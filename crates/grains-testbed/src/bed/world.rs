@@ -67,7 +67,9 @@ pub(super) const ROLLING_OVER_CONTACT_FREQUENCY: f64 = 0.2;
 /// cap the torque; but the slow drag depends on the stiffness and the damping too (sand, μ_r
 /// 0.3, one packing, 4 cm deep: 1.97 N at MV 0.2 as here, 2.58 N without the damper, 2.10 N
 /// without it at 0.5 × the contact frequency; at MV 0.7 2.87, 3.04 and 3.03 N): the rolling
-/// model's parameters are not converged, which is why no preset uses it yet.
+/// model's parameters are not converged, which is why no preset uses it yet. The damper does
+/// not weaken the slow drag by holding the joints at their cap: over the second half of that
+/// drag 26 % of the joint-steps were at the cap with it and 23 % without ([`RollingTally`]).
 pub(super) fn rolling_omega(contact_hz: f64, ratio: Option<f64>) -> f64 {
     ratio.unwrap_or(ROLLING_OVER_CONTACT_FREQUENCY) * 2.0 * std::f64::consts::PI * contact_hz
 }

@@ -57,10 +57,13 @@ def test_drag_is_nearly_speed_independent(short_bed):
 
 def test_failure_wedge_reaches_the_passive_wedges_distance(short_bed):
     h = 0.04
-    # A region of 2.5 h, so that the front found is the wedge's, not the region's edge.
+    # A region of 2.5 h, so that the front found is the wedge's, not the region's edge. The front
+    # is where half the surface grains have failed (C.wedge_reach_m): bed model 5, 5.62 cm =
+    # 1.40 h; the farthest failed grain, as measured before, was the far wall's, 8 cm ahead.
     reach, n_failed, region = C.wedge_reach_m(short_bed, h, 0.04, 0.04, 0.04, Y, 2.5 * h)
     print(f"\nwedge: failure front {reach:.4f} m = {reach / h:.2f} h ({n_failed} grains failed; region {region} m)")
-    assert reach < region - 0.01  # the front is physics, not the edge of the simulated region
+    assert np.isfinite(reach)  # within the bed: neither the far wall nor the region's edge cut it off
+    assert reach < region - 0.01
     # The passive Rankine wedge reaches h tan(45° + φ/2): 1.43 h at φ = 20°, 1.92 h at 35°.
     assert 1.2 * h <= reach <= 2.3 * h
 
@@ -160,7 +163,7 @@ def test_full_wedge(full_bed):
         # A region of 2.5 h, so that the front found is the wedge's, not the region's edge.
         reach, n_failed, region = C.wedge_reach_m(full_bed, h, 0.08, 0.2 * C.V_MAX_M_S, 0.05, 0.07, 2.5 * h)
         print(f"\nfull wedge h = {h}: failure front {reach:.4f} m = {reach / h:.2f} h ({n_failed} grains failed)")
-        assert reach < region - 0.01
+        assert np.isfinite(reach) and reach < region - 0.01
         assert 1.2 * h <= reach <= 2.3 * h
 
 

@@ -3,6 +3,7 @@ and its --check, and short runs on the real bed (the full ones are ``grains vali
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -126,6 +127,62 @@ def test_the_page_names_the_bed_model_and_a_part_of_another_is_measured_again(tm
     assert "| angle of repose | 26.0° |" in out.read_text()
     assert main(["validate-bed", "--render", "--check", "--out", str(out)]) == 2
     assert "| 6 mm | earlier (out of date) | 1 | 1.00 |" in text  # a grain-size run without a model
+
+
+def test_the_wedge_front_is_where_half_the_surface_has_failed_not_its_farthest_grain():
+    from grains.testbed.checks import surface_front_m
+
+    # grains on a 3 mm lattice: x 0–9 cm ahead of the probe, three rows within ±1 cm of the
+    # drag line and one outside it, ten layers up to z = 5.4 cm
+    x, yy, z = np.meshgrid(np.arange(0, 0.09, 0.003), [0.055, 0.06, 0.065, 0.08], np.arange(10) * 0.006, indexing="ij")
+    p = np.c_[x.ravel(), yy.ravel(), z.ravel()]
+    failed = p[:, 0] < 0.045 - 1e-9
+    # one grain near the far wall slipped, and grains off the line failed farther: neither counts
+    failed |= (np.abs(p[:, 0] - 0.081) < 1e-9) & (np.abs(p[:, 1] - 0.06) < 1e-9) & (p[:, 2] > 0.05)
+    failed |= p[:, 1] > 0.07
+    assert surface_front_m(p, failed, 0.0, 0.06, 0.006, 0.09) == pytest.approx(0.045)
+    # a front below the surface layer does not count either: only the top 1.5 grains
+    deep = failed | ((p[:, 2] < 0.03) & (p[:, 0] < 0.07))
+    assert surface_front_m(p, deep, 0.0, 0.06, 0.006, 0.09) == pytest.approx(0.045)
+    # a front that the far wall (or the region's edge) cuts off is not measured
+    assert np.isnan(surface_front_m(p, failed, 0.0, 0.06, 0.006, 0.045))
+    assert np.isnan(surface_front_m(p, p[:, 0] < 1.0, 0.0, 0.06, 0.006, 0.09))
+
+
+def test_only_measures_those_checks_again_and_keeps_the_others(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "testbed-validation.md"
+    folder = tmp_path / "testbed-validation"
+    folder.mkdir()
+    doc = _part("sand", 31.0)
+    packing = V.Check("packing_fraction", "sand", 0.61, V.BANDS["packing_fraction"]["sand"], "", "packing fraction")
+    doc["checks"] = V.as_dicts([packing]) + doc["checks"] + V.as_dicts([dataclasses.replace(packing, name="q6_median")])
+    (folder / "sand.json").write_text(json.dumps(doc))
+    asked = []
+
+    def run(m, profile, only=None, log=None):
+        asked.append((m, profile.name, only))
+        return [V.Check("repose_angle", m, 33.0, V.BANDS["repose_angle"][m], "°", "angle of repose", "again")]
+
+    monkeypatch.setattr(V, "run", run)
+    args = ["validate-bed", "--quick", "--material", "sand", "--out", str(out), "--quiet"]
+    assert main([*args, "--only", "repose_angle"]) == 0
+    assert asked == [("sand", "quick", ["repose_angle"])]
+    checks = json.loads((folder / "sand.json").read_text())["checks"]
+    # the one measured again is replaced where it was; the others are kept as they were
+    assert [(c["name"], c["value"]) for c in checks] == [
+        ("packing_fraction", 0.61),
+        ("repose_angle", 33.0),
+        ("q6_median", 0.61),
+    ]
+    assert "| angle of repose | 33.0° | 30–35° | pass |" in out.read_text()
+    # without --only a part measured already on this model is not measured again
+    assert main(args) == 0 and len(asked) == 1
+    # a misspelt check, or a part of the other profile (its other checks were measured otherwise): refused
+    assert main([*args, "--only", "repose"]) == 2
+    assert "unknown check(s) 'repose'" in capsys.readouterr().err
+    assert main(["validate-bed", "--material", "sand", "--out", str(out), "--only", "repose_angle"]) == 2
+    assert "'quick' profile, not 'full'" in capsys.readouterr().err
+    assert len(asked) == 1 and len(json.loads((folder / "sand.json").read_text())["checks"]) == 3
 
 
 def test_the_grain_size_table_gives_the_mean_ratio_and_its_error_over_packings():

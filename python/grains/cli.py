@@ -342,6 +342,11 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
     sizes_file = folder / "grain_size.json"
     if args.check and args.render:
         raise grains.InvalidInputError("--check and --render exclude each other")
+    only = [c.strip() for c in args.only.split(",")] if args.only else None
+    unknown = [c for c in only or () if c not in V.BANDS]
+    if unknown:
+        names = ", ".join(map(repr, unknown))
+        raise grains.InvalidInputError(f"unknown check(s) {names}; choose from {', '.join(V.BANDS)}")
     if args.grain_size and not (args.check or args.render):
         folder.mkdir(parents=True, exist_ok=True)
         runs = json.loads(sizes_file.read_text(encoding="utf-8")) if sizes_file.exists() else []
@@ -361,29 +366,48 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
         folder.mkdir(parents=True, exist_ok=True)
         for m in materials:
             part = folder / f"{m}.json"
+            kept: list[dict] = []  # the part's other checks, when --only measures some of them again
             if part.exists() and not args.force:
                 try:
-                    model = json.loads(part.read_text(encoding="utf-8")).get("bed_model")
+                    old = json.loads(part.read_text(encoding="utf-8"))
+                    model = old.get("bed_model")
                 except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-                    model = None
-                if model == BED_MODEL:
-                    print(f"{m}: measured already ({part}); --force measures it again")
+                    old, model = {}, None
+                if model == BED_MODEL and only is None:
+                    print(f"{m}: measured already ({part}); --force measures it again, --only some of its checks")
                     continue
-                was = V.model_name(model)
-                if args.only:  # the part would keep only these checks: the others would be lost
-                    raise grains.InvalidInputError(
-                        f"{m} was measured on {was}, not this one ({BED_MODEL}): measure all its checks "
-                        "again (without --only), or add --force to keep only the checks named"
-                    )
-                print(f"{m}: measured on {was}, not this one ({BED_MODEL}): measuring again")
+                if model == BED_MODEL:
+                    if old.get("profile") != profile.name:
+                        raise grains.InvalidInputError(
+                            f"{m} was measured with the {old.get('profile')!r} profile, not {profile.name!r}: "
+                            "measure all its checks again (without --only), "
+                            "or add --force to keep only the checks named"
+                        )
+                    checks_old = old.get("checks")
+                    if not isinstance(checks_old, list) or not all(
+                        isinstance(c, dict) and isinstance(c.get("name"), str) for c in checks_old
+                    ):
+                        raise grains.InvalidInputError(f"cannot read {part}: its checks are not a list of named checks")
+                    kept = checks_old
+                else:
+                    was = V.model_name(model)
+                    if only:  # the part would keep only these checks: the others would be lost
+                        raise grains.InvalidInputError(
+                            f"{m} was measured on {was}, not this one ({BED_MODEL}): measure all its checks "
+                            "again (without --only), or add --force to keep only the checks named"
+                        )
+                    print(f"{m}: measured on {was}, not this one ({BED_MODEL}): measuring again")
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
-            checks = V.run(m, profile, only=args.only.split(",") if args.only else None, log=say)
+            measured = V.as_dicts(V.run(m, profile, only=only, log=say))
+            # Those measured again replace theirs in place; the part's other checks are kept as they were.
+            new = {c["name"]: c for c in measured}
+            merged = [new.pop(c["name"], c) for c in kept] + list(new.values())
             doc = {
                 "profile": profile.name,
                 "bed_model": BED_MODEL,
                 "material": m,
                 "settings": V.engine_settings(),
-                "checks": V.as_dicts(checks),
+                "checks": merged,
             }
             part.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     parts = {}
@@ -644,7 +668,11 @@ def _parser() -> argparse.ArgumentParser:
     vb.add_argument("--material", action="append", help="a preset (repeatable; default all four)")
     vb.add_argument("--out", default="docs/testbed-validation.md", help="the page (default docs/testbed-validation.md)")
     vb.add_argument("--quick", action="store_true", help="the short profile (CI): shorter drags, one packing")
-    vb.add_argument("--only", help="comma-separated check names (default all)")
+    vb.add_argument(
+        "--only",
+        help="comma-separated check names (default all); for a material measured already on this bed model, "
+        "these are measured again and its other checks kept",
+    )
     vb.add_argument("--force", action="store_true", help="measure materials measured already again")
     vb.add_argument("--check", action="store_true", help="only check that the page matches its JSON files")
     vb.add_argument(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grains._errors import InvalidInputError
 from grains.testbed._bed import SAMPLE_RATE_HZ, GranularBed
 
 #: The paper's V_max (m/s): MV 0.2 → 0.0179 m/s, MV 0.7 → 0.0628 m/s.
@@ -17,11 +18,13 @@ V_MAX_M_S = 0.08968
 
 __all__ = [
     "V_MAX_M_S",
+    "WEDGE_SPEED_WINDOW_D",
     "autocorrelation_peak",
     "depth_exponent",
     "mean_drag_n",
     "signal_autocorrelation_peak",
     "straight_path",
+    "surface_front_m",
     "wedge_reach_m",
 ]
 
@@ -48,6 +51,11 @@ def depth_exponent(bed: GranularBed, depths_m, length_m, speed_m_s, x0, y) -> tu
     return alpha, forces
 
 
+#: The window over which a grain's speed is taken for the failure front: the probe's last 1.5
+#: grain diameters of travel (at MV 0.2 with 6 mm sand, 32 samples, half a second).
+WEDGE_SPEED_WINDOW_D = 1.5
+
+
 def wedge_reach_m(
     bed: GranularBed,
     depth_m: float,
@@ -58,23 +66,66 @@ def wedge_reach_m(
     active_radius_m: float | None = None,
 ) -> tuple[float, int, float]:
     """Reach of the failure front ahead of the probe's axis at the end of a straight drag along
-    +x: the farthest grain, within ±1 cm of the drag line, that has failed, i.e. moved more than
-    half a grain since the probe went in (so the heave of the insertion does not count) or moves
-    faster than a tenth of the probe's speed (creep of a few hundredths of a grain does not
-    count). ``active_radius_m`` widens the simulated region (default: the bed's own rule) so
-    that the front is not cut off by it. Returns (reach m, grains failed, reach of the simulated
-    region m)."""
+    +x, measured where a laboratory sees it: at the surface.
+
+    A grain has failed if it moved more than half a grain since the probe went in (so the heave
+    of the insertion does not count), or if it moves faster than a tenth of the probe's speed,
+    its speed taken over the probe's last :data:`WEDGE_SPEED_WINDOW_D` grains of travel. A
+    grain's speed at one instant would count the grains that rattle in place without going
+    anywhere: on the bed as it is they reach the far wall, wherever it is.
+
+    The grains within ±1 cm of the drag line are binned along x, a grain wide, from the probe's
+    axis; a bin's surface layer is its grains within 1.5 grains of its highest. The front is
+    where the failed share of the surface layer first falls below one half (interpolated
+    between bin centres). The share, not the farthest failed grain: one grain that slipped
+    near the far wall sets the farthest, whatever the wedge does.
+
+    Returns (reach m, grains failed, reach of the simulated region m). The reach is NaN if the
+    share does not fall below one half before the far wall or the simulated region's edge: the
+    front is not in the measured bed."""
     path = straight_path(x0, x0 + length_m, y, speed_m_s)
+    d = bed.material.grain_diameter_m
+    window = max(2, int(round(WEDGE_SPEED_WINDOW_D * d / speed_m_s * SAMPLE_RATE_HZ)))
+    if window >= len(path):
+        raise InvalidInputError(
+            f"a drag of {length_m} m is shorter than the speed window ({WEDGE_SPEED_WINDOW_D} grains of travel)"
+        )
     run = bed.start_run(path[0], depth_m=depth_m, active_radius_m=active_radius_m)
     p0 = run.grain_positions()
-    for x, yy in path:
+    for k, (x, yy) in enumerate(path):
         run.advance(x, yy)
+        if k == len(path) - 1 - window:
+            p_window = run.grain_positions()
     p1 = run.grain_positions()
-    d = bed.material.grain_diameter_m
-    failed = (np.linalg.norm(p1 - p0, axis=1) > d / 2) | (run.grain_speeds() > 0.1 * speed_m_s)
-    near = failed & (np.abs(p1[:, 1] - y) < 0.01)
-    ahead = p1[near, 0] - path[-1, 0]
-    return (float(ahead.max()) if len(ahead) else 0.0), int(failed.sum()), run.active_radius_m
+    speed = np.linalg.norm(p1 - p_window, axis=1) * SAMPLE_RATE_HZ / window
+    failed = (np.linalg.norm(p1 - p0, axis=1) > d / 2) | (speed > 0.1 * speed_m_s)
+    limit = min(bed.size_m[0] - path[-1, 0], run.active_radius_m)
+    reach = surface_front_m(p1, failed, path[-1, 0], y, d, limit)
+    return reach, int(failed.sum()), run.active_radius_m
+
+
+def surface_front_m(
+    positions: np.ndarray, failed: np.ndarray, x_probe: float, y: float, grain_m: float, limit_m: float
+) -> float:
+    """Distance ahead of ``x_probe`` (along +x) where the failed share of the surface layer first
+    falls below one half: grains within ±1 cm of ``y``, binned a grain wide from the probe's
+    axis; a bin's surface layer is its grains within 1.5 grains of its highest; the crossing is
+    interpolated between bin centres (from a share of 1 at the axis). NaN if it does not fall
+    below one half within ``limit_m``."""
+    ahead = positions[:, 0] - x_probe
+    near = np.abs(positions[:, 1] - y) < 0.01
+    share_before, centre_before = 1.0, 0.0
+    for lo in np.arange(0.0, limit_m - grain_m + 1e-12, grain_m):
+        in_bin = near & (ahead >= lo) & (ahead < lo + grain_m)
+        if not in_bin.any():
+            continue
+        top = in_bin & (positions[:, 2] > positions[in_bin, 2].max() - 1.5 * grain_m)
+        share = float(failed[top].mean())
+        centre = lo + grain_m / 2
+        if share < 0.5:
+            return float(centre_before + (centre - centre_before) * (share_before - 0.5) / (share_before - share))
+        share_before, centre_before = share, centre
+    return float("nan")
 
 
 def autocorrelation_peak(force_xy_n: np.ndarray, period: float, smooth_samples: int | None = None) -> int:

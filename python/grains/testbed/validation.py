@@ -474,9 +474,17 @@ def run(
         if "repose_angle" in names:
             out.append(repose)
     if "wedge_reach" in names and repose is not None:
-        # The dynamic region reaches 2.5 depths ahead, so the front is not cut off by it.
-        reach, _, _ = wedge_reach_m(bed, h, profile.drag_length_m, v_slow, 0.04, y, 2.5 * h + 2 * mat.grain_diameter_m)
+        # The dynamic region reaches 2.5 depths and 2 grains ahead, so the front is not cut off by it.
+        reach, _, region = wedge_reach_m(
+            bed, h, profile.drag_length_m, v_slow, 0.04, y, 2.5 * h + 2 * mat.grain_diameter_m
+        )
         theory = h * math.tan(math.radians(45 + repose.value / 2))
+        wall = profile.bed_size_m[0] - 0.04 - profile.drag_length_m
+        where = (
+            f"front {reach * 100:.1f} cm ahead"
+            if math.isfinite(reach)
+            else "no front: more than half the surface grains failed up to the far wall or the region's edge"
+        )
         out.append(
             Check(
                 "wedge_reach",
@@ -485,7 +493,9 @@ def run(
                 BANDS["wedge_reach"][mat.name],
                 "× theory",
                 "failure-wedge reach over h·tan(45° + φ/2)",
-                f"front {reach * 100:.1f} cm ahead at h = 4 cm; theory {theory * 100:.1f} cm (φ = {repose.value:.1f}°)",
+                f"{where} at h = 4 cm after a {profile.drag_length_m * 100:g} cm drag at MV 0.2 (where half the "
+                f"surface grains have failed); theory {theory * 100:.1f} cm (φ = {repose.value:.1f}°); "
+                f"the far wall {wall * 100:.1f} cm ahead, the simulated region {region * 100:.1f} cm",
             )
         )
     if "cylinder_ratio" in names:
@@ -634,6 +644,8 @@ def _fmt(c: Check) -> str:
         return f"{100 * c.value:.1f} %"
     if c.unit == "°":
         return f"{c.value:.1f}°"
+    if not math.isfinite(c.value):
+        return "not found"
     return f"{c.value:.3g}" + (f" {c.unit}" if c.unit and c.unit != "d" else "")
 
 

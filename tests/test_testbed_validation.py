@@ -149,6 +149,16 @@ def test_the_wedge_front_is_where_half_the_surface_has_failed_not_its_farthest_g
     assert np.isnan(surface_front_m(p, p[:, 0] < 1.0, 0.0, 0.06, 0.006, 0.09))
 
 
+def test_a_front_not_found_is_stored_as_null_and_shown_as_not_found():
+    band = V.BANDS["wedge_reach"]["sand"]
+    check = V.Check("wedge_reach", "sand", float("nan"), band, "× theory", "failure-wedge reach", "no front")
+    assert not check.passed
+    (stored,) = V.as_dicts([check])
+    assert stored["value"] is None and stored["passed"] is False
+    doc = json.loads(json.dumps({**_part("sand", 31.0), "checks": [stored]}, allow_nan=False))
+    assert "| failure-wedge reach | not found | 0.8–1.2 | **fail** | no front |" in V.render_from_dicts({"sand": doc})
+
+
 def test_only_measures_those_checks_again_and_keeps_the_others(tmp_path, monkeypatch, capsys):
     out = tmp_path / "testbed-validation.md"
     folder = tmp_path / "testbed-validation"

@@ -481,7 +481,7 @@ def run(
         theory = h * math.tan(math.radians(45 + repose.value / 2))
         wall = profile.bed_size_m[0] - 0.04 - profile.drag_length_m
         where = (
-            f"front {reach * 100:.1f} cm ahead"
+            f"front {reach * 100:.1f} cm ahead (where half the surface grains have failed)"
             if math.isfinite(reach)
             else "no front: more than half the surface grains failed up to the far wall or the region's edge"
         )
@@ -493,9 +493,9 @@ def run(
                 BANDS["wedge_reach"][mat.name],
                 "× theory",
                 "failure-wedge reach over h·tan(45° + φ/2)",
-                f"{where} at h = 4 cm after a {profile.drag_length_m * 100:g} cm drag at MV 0.2 (where half the "
-                f"surface grains have failed); theory {theory * 100:.1f} cm (φ = {repose.value:.1f}°); "
-                f"the far wall {wall * 100:.1f} cm ahead, the simulated region {region * 100:.1f} cm",
+                f"{where}, h = 4 cm, after a {profile.drag_length_m * 100:g} cm drag at MV 0.2; theory "
+                f"{theory * 100:.1f} cm (φ = {repose.value:.1f}°); the far wall {wall * 100:.1f} cm ahead, "
+                f"the simulated region {region * 100:.1f} cm",
             )
         )
     if "cylinder_ratio" in names:
@@ -790,9 +790,12 @@ def engine_settings() -> dict[str, float]:
 
 
 def as_dicts(checks: Sequence[Check]) -> list[dict]:
+    """The checks as JSON-ready dicts; a value that is not finite (a front not found) is None,
+    which standard JSON can hold."""
     return [
         {
             **{k: v for k, v in dataclasses.asdict(c).items() if k != "band"},
+            "value": float(c.value) if math.isfinite(c.value) else None,
             "band": [c.band.lo, c.band.hi],
             "passed": c.passed,
         }

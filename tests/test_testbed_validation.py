@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import types
 
 import numpy as np
 import pytest
@@ -213,18 +214,50 @@ def test_figures_over_packings_give_each_their_mean_and_a_t_interval():
             V.Profile("bad", drag_packings=bad)
 
 
+def test_a_drag_is_averaged_over_the_profiles_window_of_travel_and_its_trend_is_per_cm():
+    class Bed:  # a bed whose drag rises by 1 % of 1 N per mm of travel, whatever the speed
+        def run_probe(self, path, depth_m, progress):
+            travel = path[:, 0] - path[0, 0]
+            return types.SimpleNamespace(xy_m=path, force_magnitude_n=1.0 + 10.0 * travel)
+
+    long = V.Profile("long", drag_length_m=0.12, drag_bed_size_m=(0.28, 0.12, 0.09), drag_window_m=(0.06, 0.11))
+    drag = V._drag(long, Bed(), 0.04, 0.02, 0.06)
+    assert drag.travel_m.min() >= 0.06 and drag.travel_m.max() <= 0.11 and np.ptp(drag.travel_m) > 0.049
+    assert drag.mean() == pytest.approx(1.0 + 10.0 * 0.085, rel=1e-3)
+    assert drag.trend_per_cm() == pytest.approx(0.1 / drag.mean(), rel=1e-9)  # 0.1 N per cm over its mean
+    half = V._drag(V.QUICK, Bed(), 0.04, 0.02, 0.06)  # no window: the second half of the 3 cm drag
+    assert half.travel_m.min() == pytest.approx(0.015, abs=4e-4)
+    assert half.travel_m.max() == pytest.approx(0.03, abs=4e-4)
+    assert V.FULL.drag_window_m is not None and V.FULL.drag_bed_size_m is not None
+    assert "6–11 cm of travel in a 12 cm drag" == V.FULL.window_text
+    assert V.FULL.wedge_length == 0.04 and V.QUICK.wedge_length == V.QUICK.drag_length_m
+    bad = [
+        {"drag_window_m": (0.05, 0.05)},
+        {"drag_window_m": (0.01, 0.05)},  # past the 4 cm drag
+        {"drag_length_m": 0.13},  # does not fit in the 16 cm bed
+        {"drag_length_m": 0.13, "drag_bed_size_m": (0.28, 0.12, 0.09), "wedge_length_m": 0.25},
+    ]
+    for kw in bad:
+        with pytest.raises(grains.InvalidInputError):
+            V.Profile("bad", **kw)
+
+
 @pytest.mark.slow
 def test_the_speed_and_depth_checks_are_means_over_their_packings():
     profile = V.Profile(
         "two packings",
         bed_size_m=(0.12, 0.10, 0.07),
         fill_height_m=0.05,
-        drag_length_m=0.02,
+        drag_length_m=0.03,
+        drag_bed_size_m=(0.14, 0.10, 0.07),  # the drags in a bed of their own, over a window
+        drag_window_m=(0.01, 0.03),
         depths_m=(0.025, 0.04),
         drag_packings=2,
         checks=("speed_independence", "depth_exponent"),
     )
     speed, depth = V.run("sand", profile)
+    assert "over 1–3 cm of travel in a 3 cm drag; the force's trend there" in speed.detail
+    assert "%/cm at MV 0.7 (mean over the packings)" in speed.detail
     for c, unit in ((speed, " %"), (depth, "")):
         head, _, tail = c.detail.partition("2 packings: ")
         each = [float(v) for v in tail.split(unit + ";")[0].split(", ")]

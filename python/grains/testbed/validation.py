@@ -40,6 +40,8 @@ __all__ = [
 
 #: Probe diameter, m.
 PROBE_D_M = 2 * PROBE_RADIUS_M
+#: Where the checks' straight drags start along x, m.
+_DRAG_X0_M = 0.04
 G = 9.81
 
 
@@ -122,7 +124,16 @@ class Profile:
     name: str
     bed_size_m: tuple[float, float, float] = (0.16, 0.12, 0.09)
     fill_height_m: float = 0.065
+    #: Length of the drags of the drag checks (drag coefficient, fluctuation, speed, depth,
+    #: convergence), m.
     drag_length_m: float = 0.04
+    #: The bed those drags (and the wedge's) run in; None: ``bed_size_m``. A drag long enough to
+    #: be steady needs a longer bed than the one the packing and the cylinder are measured in.
+    drag_bed_size_m: tuple[float, float, float] | None = None
+    #: Travel from the drag's start over which its force is averaged, m; None: the second half.
+    drag_window_m: tuple[float, float] | None = None
+    #: Length of the drag before the failure front is taken, m; None: ``drag_length_m``.
+    wedge_length_m: float | None = None
     depths_m: tuple[float, ...] = (0.025, 0.035, 0.045)
     cylinder_packings: int = 1
     #: Packings (seeds 0, 1, ...) the speed independence and the depth exponent are measured
@@ -137,6 +148,31 @@ class Profile:
             n = getattr(self, name)
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise InvalidInputError(f"{name} must be a whole number of packings >= 1, got {n!r}")
+        if self.drag_window_m is not None:
+            lo, hi = self.drag_window_m
+            if not (0 <= lo < hi <= self.drag_length_m):
+                raise InvalidInputError(
+                    f"drag_window_m must lie within the drag (0–{self.drag_length_m} m) and be "
+                    f"ordered, got {self.drag_window_m!r}"
+                )
+        drag_bed = self.drag_bed_size_m or self.bed_size_m
+        for name, length in (("drag_length_m", self.drag_length_m), ("wedge_length_m", self.wedge_length)):
+            if not length < drag_bed[0] - _DRAG_X0_M - PROBE_RADIUS_M:
+                raise InvalidInputError(f"{name} = {length} m does not fit in a bed {drag_bed[0]} m long")
+
+    @property
+    def wedge_length(self) -> float:
+        """Length of the drag before the failure front is taken, m."""
+        return self.drag_length_m if self.wedge_length_m is None else self.wedge_length_m
+
+    @property
+    def window_text(self) -> str:
+        """Where along its drag a drag's force is averaged, in words."""
+        n = f"a {100 * self.drag_length_m:g} cm drag"
+        if self.drag_window_m is None:
+            return f"the second half of {n}"
+        lo, hi = self.drag_window_m
+        return f"{100 * lo:g}–{100 * hi:g} cm of travel in {n}"
 
     def bed(self, material: str | Material, seed: int = 0, sim: Mapping[str, float] | None = None) -> GranularBed:
         """The profile's bed of ``material`` (not settled yet). Seed 0 is the checks' bed, and
@@ -145,9 +181,29 @@ class Profile:
             material=material, size_m=self.bed_size_m, fill_height_m=self.fill_height_m, seed=seed, sim=sim
         )
 
+    def drag_bed(self, material: str | Material, seed: int = 0, sim: Mapping[str, float] | None = None) -> GranularBed:
+        """The bed of the drag checks (not settled yet): :meth:`bed` unless the profile drags in
+        a bed of its own (``drag_bed_size_m``), filled as high."""
+        if self.drag_bed_size_m is None:
+            return self.bed(material, seed, sim)
+        return GranularBed(
+            material=material, size_m=self.drag_bed_size_m, fill_height_m=self.fill_height_m, seed=seed, sim=sim
+        )
+
 
 QUICK = Profile("quick", drag_length_m=0.03, depths_m=(0.025, 0.045), cylinder_packings=1)
-FULL = Profile("full", cylinder_packings=5, drag_packings=3)
+#: The full profile drags 12 cm in a bed 28 cm long and averages over 6–11 cm of travel: in the
+#: 16 cm bed a drag ends 9 cm from the far wall, and at MV 0.7 the force was still rising after
+#: 3 cm (sand: fast over slow +3 % over 1.5–3 cm of travel, +13 % over 6–11 cm, 3 packings).
+FULL = Profile(
+    "full",
+    drag_length_m=0.12,
+    drag_bed_size_m=(0.28, 0.12, 0.09),
+    drag_window_m=(0.06, 0.11),
+    wedge_length_m=0.04,
+    cylinder_packings=5,
+    drag_packings=3,
+)
 
 
 # -- packing -----------------------------------------------------------------------------------
@@ -270,14 +326,35 @@ def check_repose(material: Material, profile: Profile) -> Check:
 # -- drags -------------------------------------------------------------------------------------
 
 
-def _drag(
-    bed: GranularBed, depth_m: float, length_m: float, speed_m_s: float, y: float, x0: float = 0.04
-) -> np.ndarray:
-    """|f| along a straight drag (second half), N."""
-    path = straight_path(x0, x0 + length_m, y, speed_m_s)
+@dataclass(frozen=True)
+class _Drag:
+    """The force along one straight drag, over the profile's window of travel."""
+
+    travel_m: np.ndarray
+    force_n: np.ndarray
+
+    def mean(self) -> float:
+        return float(self.force_n.mean())
+
+    def trend_per_cm(self) -> float:
+        """The least-squares slope of |f| against travel over the window, as a share of its mean
+        per cm of travel (0: steady)."""
+        return float(np.polyfit(self.travel_m, self.force_n, 1)[0] * 0.01 / self.mean())
+
+
+def _drag(profile: Profile, bed: GranularBed, depth_m: float, speed_m_s: float, y: float) -> _Drag:
+    """|f| along a straight drag of ``profile.drag_length_m`` from ``_DRAG_X0_M``, over the
+    profile's window of travel (the second half of the drag if it has none), N."""
+    path = straight_path(_DRAG_X0_M, _DRAG_X0_M + profile.drag_length_m, y, speed_m_s)
     log = bed.run_probe(path, depth_m=depth_m, progress=False)
     f = log.force_magnitude_n
-    return f[len(f) // 2 :]
+    travel = log.xy_m[:, 0] - _DRAG_X0_M
+    if profile.drag_window_m is None:
+        sel = np.arange(len(f)) >= len(f) // 2
+    else:
+        lo, hi = profile.drag_window_m
+        sel = (travel >= lo) & (travel <= hi)
+    return _Drag(travel[sel], f[sel])
 
 
 def _rel(a: float, b: float) -> float:
@@ -300,17 +377,26 @@ def run(
     h = 0.04
     v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
     t0 = time.monotonic()
-    bed = profile.bed(mat).settle()
-    say(f"{mat.name}: bed of {bed.n_grains_} grains settled ({time.monotonic() - t0:.0f} s)")
-    packings: dict[int, GranularBed] = {0: bed}
+    beds: dict[tuple[bool, int], GranularBed] = {}
+
+    def settled_bed(drag: bool, seed: int) -> GranularBed:
+        """The profile's bed (or its drag bed) of packing ``seed``, settled once for every check
+        that uses it."""
+        key = (drag and profile.drag_bed_size_m is not None, seed)
+        if key not in beds:
+            b = (profile.drag_bed if key[0] else profile.bed)(mat, seed=seed).settle()
+            beds[key] = b
+            size = f"{b.size_m[0] * 100:g} × {b.size_m[1] * 100:g} cm"
+            say(f"{mat.name}: bed {size}, packing {seed}, {b.n_grains_} grains settled ({time.monotonic() - t0:.0f} s)")
+        return beds[key]
 
     def packing(seed: int) -> GranularBed:
-        """The profile's bed of packing ``seed``, settled once for every check that uses it."""
-        if seed not in packings:
-            packings[seed] = profile.bed(mat, seed=seed).settle()
-            say(f"{mat.name}: packing {seed} settled ({time.monotonic() - t0:.0f} s)")
-        return packings[seed]
+        return settled_bed(False, seed)
 
+    def drag_packing(seed: int) -> GranularBed:
+        return settled_bed(True, seed)
+
+    bed = packing(0)
     phi = packing_fraction(bed)
     settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
     if "packing_fraction" in names:
@@ -346,10 +432,10 @@ def run(
         )
     slow = None
     if {"drag_coefficient", "force_fluctuation", "speed_independence", "convergence_substeps"} & set(names):
-        slow = _drag(bed, h, profile.drag_length_m, v_slow, y)
+        slow = _drag(profile, drag_packing(0), h, v_slow, y)
         say(f"{mat.name}: drag at MV 0.2: {slow.mean():.3f} N ({time.monotonic() - t0:.0f} s)")
     if "drag_coefficient" in names and slow is not None:
-        rho_bulk = phi * mat.density_kg_m3
+        rho_bulk = (phi if profile.drag_bed_size_m is None else packing_fraction(drag_packing(0))) * mat.density_kg_m3
         eta = slow.mean() / (rho_bulk * G * PROBE_D_M * h**2)
         out.append(
             Check(
@@ -359,7 +445,8 @@ def run(
                 BANDS["drag_coefficient"][mat.name],
                 "",
                 "drag coefficient η = F/(ρ_bulk g d h²)",
-                f"F = {slow.mean():.3f} N at h = 4 cm, MV 0.2; ρ_bulk = {rho_bulk:.0f} kg/m³",
+                f"F = {slow.mean():.3f} N at h = 4 cm, MV 0.2, over {profile.window_text}; "
+                f"ρ_bulk = {rho_bulk:.0f} kg/m³",
             )
         )
     if "force_fluctuation" in names and slow is not None:
@@ -367,25 +454,34 @@ def run(
             Check(
                 "force_fluctuation",
                 mat.name,
-                float(slow.std() / slow.mean()),
+                float(slow.force_n.std() / slow.mean()),
                 BANDS["force_fluctuation"][mat.name],
                 "",
                 "force fluctuation sd/mean at 62.5 Hz",
-                f"{len(slow)} samples of a steady drag at MV 0.2",
+                f"{len(slow.force_n)} samples at MV 0.2 over {profile.window_text}",
             )
         )
     if "speed_independence" in names and slow is not None:
-        pairs = []
+        drags = []
         for k in range(profile.drag_packings):
-            b = packing(k)
-            f_slow = slow.mean() if k == 0 else _drag(b, h, profile.drag_length_m, v_slow, y).mean()
-            pairs.append((float(f_slow), float(_drag(b, h, profile.drag_length_m, v_fast, y).mean())))
+            b = drag_packing(k)
+            drags.append((slow if k == 0 else _drag(profile, b, h, v_slow, y), _drag(profile, b, h, v_fast, y)))
+            say(f"{mat.name}: speed, packing {k}: {drags[-1][0].mean():.3f}, {drags[-1][1].mean():.3f} N")
+        pairs = [(a.mean(), b.mean()) for a, b in drags]
         rels = [_rel(a, b) for a, b in pairs]
         per = "; ".join(f"{a:.3f}, {b:.3f}" for a, b in pairs)
         if len(pairs) == 1:
             detail = f"F = {pairs[0][0]:.3f} N at MV 0.2, {pairs[0][1]:.3f} N at MV 0.7"
         else:
             detail = f"F = {per} N at MV 0.2, 0.7; {_over_packings([100 * r for r in rels], ' %', 1)}"
+        # Whether the drags were steady over the window: a drag still rising there is measured
+        # at one travel, not at a speed (the fast drag kept rising in the 16 cm bed).
+        trends = [(a.trend_per_cm(), b.trend_per_cm()) for a, b in drags]
+        slow_t, fast_t = (100 * float(np.mean(t)) for t in zip(*trends, strict=True))
+        detail += (
+            f"; over {profile.window_text}; the force's trend there {slow_t:+.1f} %/cm at MV 0.2, "
+            f"{fast_t:+.1f} %/cm at MV 0.7" + ("" if len(trends) == 1 else " (mean over the packings)")
+        )
         out.append(
             Check(
                 "speed_independence",
@@ -400,7 +496,7 @@ def run(
     if "depth_exponent" in names:
         alphas, rows = [], []
         for k in range(profile.drag_packings):
-            forces = [_drag(packing(k), z, profile.drag_length_m, 0.04, y).mean() for z in profile.depths_m]
+            forces = [_drag(profile, drag_packing(k), z, 0.04, y).mean() for z in profile.depths_m]
             alphas.append(float(np.polyfit(np.log(profile.depths_m), np.log(forces), 1)[0]))
             rows.append(", ".join(f"{f:.3f}" for f in forces))
         alpha = float(np.mean(alphas))
@@ -416,14 +512,14 @@ def run(
                 + "; ".join(rows)
                 + " N at h = "
                 + ", ".join(f"{z * 100:g}" for z in profile.depths_m)
-                + " cm"
+                + f" cm, 0.04 m/s, over {profile.window_text}"
                 + ("" if len(alphas) == 1 else f"; {_over_packings(alphas, '', 2)}"),
             )
         )
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
     if "convergence_substeps" in names and slow is not None:
-        n2 = bed.with_sim(substeps=2 * int(_C["substeps"]), settle_substeps=2 * int(_C["settle_substeps"]))
-        f2 = _drag(n2, h, profile.drag_length_m, v_slow, y)
+        n2 = drag_packing(0).with_sim(substeps=2 * int(_C["substeps"]), settle_substeps=2 * int(_C["settle_substeps"]))
+        f2 = _drag(profile, n2, h, v_slow, y)
         out.append(
             Check(
                 "convergence_substeps",
@@ -443,7 +539,7 @@ def run(
             # (at 1000 Hz and 16 ms steps the contacts go stale between detections and the
             # grains around the probe fluidize: SimSettings' table).
             f_hz = float(_C["contact_hz"])
-            stiff = profile.bed(
+            stiff = profile.drag_bed(
                 mat,
                 sim={
                     "dt_s": float(_C["dt_s"]) / 2,
@@ -453,7 +549,7 @@ def run(
                     "static_contact_hz": 2 * f_hz,
                 },
             ).settle()
-            f3 = _drag(stiff, h, profile.drag_length_m, v_slow, y)
+            f3 = _drag(profile, stiff, h, v_slow, y)
             out.append(
                 Check(
                     "convergence_stiffness",
@@ -475,11 +571,12 @@ def run(
             out.append(repose)
     if "wedge_reach" in names and repose is not None:
         # The dynamic region reaches 2.5 depths and 2 grains ahead, so the front is not cut off by it.
+        wedge_bed = drag_packing(0)
         reach, _, region = wedge_reach_m(
-            bed, h, profile.drag_length_m, v_slow, 0.04, y, 2.5 * h + 2 * mat.grain_diameter_m
+            wedge_bed, h, profile.wedge_length, v_slow, _DRAG_X0_M, y, 2.5 * h + 2 * mat.grain_diameter_m
         )
         theory = h * math.tan(math.radians(45 + repose.value / 2))
-        wall = profile.bed_size_m[0] - 0.04 - profile.drag_length_m
+        wall = wedge_bed.size_m[0] - _DRAG_X0_M - profile.wedge_length
         where = (
             f"front {reach * 100:.1f} cm ahead (where half the surface grains have failed)"
             if math.isfinite(reach)
@@ -493,7 +590,7 @@ def run(
                 BANDS["wedge_reach"][mat.name],
                 "× theory",
                 "failure-wedge reach over h·tan(45° + φ/2)",
-                f"{where}, h = 4 cm, after a {profile.drag_length_m * 100:g} cm drag at MV 0.2; theory "
+                f"{where}, h = 4 cm, after a {profile.wedge_length * 100:g} cm drag at MV 0.2; theory "
                 f"{theory * 100:.1f} cm (φ = {repose.value:.1f}°); the far wall {wall * 100:.1f} cm ahead, "
                 f"the simulated region {region * 100:.1f} cm",
             )

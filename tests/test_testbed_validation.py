@@ -270,10 +270,12 @@ def test_the_speed_and_depth_checks_are_means_over_their_packings():
         assert [len(row.split(", ")) for row in forces.split("; ")] == [2, 2], c.detail
 
 
-def test_the_shipped_page_matches_its_figures():
+@pytest.mark.parametrize("name", ["testbed-validation.md", "testbed-validation-full.md"])
+def test_the_shipped_page_matches_its_figures(name):
     from pathlib import Path
 
-    page = Path(__file__).resolve().parents[1] / "docs" / "testbed-validation.md"
+    page = Path(__file__).resolve().parents[1] / "docs" / name
+    assert page.exists()
     assert main(["validate-bed", "--check", "--out", str(page)]) == 0
 
 

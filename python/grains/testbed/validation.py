@@ -374,6 +374,7 @@ def run(
     say = log or (lambda _s: None)
     out: list[Check] = []
     y = profile.bed_size_m[1] / 2
+    y_drag = (profile.drag_bed_size_m or profile.bed_size_m)[1] / 2  # the drag bed's middle
     h = 0.04
     v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
     t0 = time.monotonic()
@@ -432,7 +433,7 @@ def run(
         )
     slow = None
     if {"drag_coefficient", "force_fluctuation", "speed_independence", "convergence_substeps"} & set(names):
-        slow = _drag(profile, drag_packing(0), h, v_slow, y)
+        slow = _drag(profile, drag_packing(0), h, v_slow, y_drag)
         say(f"{mat.name}: drag at MV 0.2: {slow.mean():.3f} N ({time.monotonic() - t0:.0f} s)")
     if "drag_coefficient" in names and slow is not None:
         rho_bulk = (phi if profile.drag_bed_size_m is None else packing_fraction(drag_packing(0))) * mat.density_kg_m3
@@ -465,7 +466,9 @@ def run(
         drags = []
         for k in range(profile.drag_packings):
             b = drag_packing(k)
-            drags.append((slow if k == 0 else _drag(profile, b, h, v_slow, y), _drag(profile, b, h, v_fast, y)))
+            drags.append(
+                (slow if k == 0 else _drag(profile, b, h, v_slow, y_drag), _drag(profile, b, h, v_fast, y_drag))
+            )
             say(f"{mat.name}: speed, packing {k}: {drags[-1][0].mean():.3f}, {drags[-1][1].mean():.3f} N")
         pairs = [(a.mean(), b.mean()) for a, b in drags]
         rels = [_rel(a, b) for a, b in pairs]
@@ -496,7 +499,7 @@ def run(
     if "depth_exponent" in names:
         alphas, rows = [], []
         for k in range(profile.drag_packings):
-            forces = [_drag(profile, drag_packing(k), z, 0.04, y).mean() for z in profile.depths_m]
+            forces = [_drag(profile, drag_packing(k), z, 0.04, y_drag).mean() for z in profile.depths_m]
             alphas.append(float(np.polyfit(np.log(profile.depths_m), np.log(forces), 1)[0]))
             rows.append(", ".join(f"{f:.3f}" for f in forces))
         alpha = float(np.mean(alphas))
@@ -519,7 +522,7 @@ def run(
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
     if "convergence_substeps" in names and slow is not None:
         n2 = drag_packing(0).with_sim(substeps=2 * int(_C["substeps"]), settle_substeps=2 * int(_C["settle_substeps"]))
-        f2 = _drag(profile, n2, h, v_slow, y)
+        f2 = _drag(profile, n2, h, v_slow, y_drag)
         out.append(
             Check(
                 "convergence_substeps",
@@ -549,7 +552,7 @@ def run(
                     "static_contact_hz": 2 * f_hz,
                 },
             ).settle()
-            f3 = _drag(profile, stiff, h, v_slow, y)
+            f3 = _drag(profile, stiff, h, v_slow, y_drag)
             out.append(
                 Check(
                     "convergence_stiffness",
@@ -573,7 +576,7 @@ def run(
         # The dynamic region reaches 2.5 depths and 2 grains ahead, so the front is not cut off by it.
         wedge_bed = drag_packing(0)
         reach, _, region = wedge_reach_m(
-            wedge_bed, h, profile.wedge_length, v_slow, _DRAG_X0_M, y, 2.5 * h + 2 * mat.grain_diameter_m
+            wedge_bed, h, profile.wedge_length, v_slow, _DRAG_X0_M, y_drag, 2.5 * h + 2 * mat.grain_diameter_m
         )
         theory = h * math.tan(math.radians(45 + repose.value / 2))
         wall = wedge_bed.size_m[0] - _DRAG_X0_M - profile.wedge_length
@@ -735,14 +738,14 @@ def _model_cell(model: int | None) -> str:
 
 
 def _fmt(c: Check) -> str:
+    if not math.isfinite(c.value):
+        return "not found"
     if c.name in ("mean_overlap",):
         return f"{100 * c.value:.2f} % of d"
     if c.name in ("speed_independence", "convergence_substeps", "convergence_stiffness"):
         return f"{100 * c.value:.1f} %"
     if c.unit == "°":
         return f"{c.value:.1f}°"
-    if not math.isfinite(c.value):
-        return "not found"
     return f"{c.value:.3g}" + (f" {c.unit}" if c.unit and c.unit != "d" else "")
 
 
@@ -797,6 +800,14 @@ def render_markdown(
             f"This profile measures the speed independence and the depth exponent on {profile.drag_packings} "
             "packings and gives their mean (the packings are the independent samples; the figures of each and "
             "a 95 % interval are beside it)."
+            + (
+                ""
+                if profile.drag_bed_size_m is None
+                else f" Its drags run in a bed {100 * profile.drag_bed_size_m[0]:g} cm long of their own "
+                f"(the packing and the cylinder in the {100 * profile.bed_size_m[0]:g} cm bed), each averaged over "
+                f"{profile.window_text}: past the start-up and far from the far wall; the speed check gives the "
+                "force's trend there, which says whether the drag was steady."
+            )
             if profile.drag_packings > 1
             else "This profile measures the speed independence and the depth exponent on one packing "
             f"(the full profile: {FULL.drag_packings}, with their mean and its interval)."
@@ -851,7 +862,12 @@ def render_from_dicts(parts: dict[str, dict], grain_size: Sequence[dict] = ()) -
             for c in doc["checks"]
         ]
     models = {m: doc.get("bed_model") for m, doc in parts.items()}
-    return render_markdown(results, Profile(" + ".join(profile_names) or "none"), settings, grain_size, models)
+    known = {p.name: p for p in (QUICK, FULL)}
+    if len(profile_names) == 1 and profile_names[0] in known:
+        profile = known[profile_names[0]]
+    else:  # parts of several profiles (or of none): the page says so and no profile's drags
+        profile = Profile(" + ".join(profile_names) or "none")
+    return render_markdown(results, profile, settings, grain_size, models)
 
 
 def _describe(m: Material) -> str:

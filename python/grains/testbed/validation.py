@@ -155,10 +155,15 @@ class Profile:
                     f"drag_window_m must lie within the drag (0–{self.drag_length_m} m) and be "
                     f"ordered, got {self.drag_window_m!r}"
                 )
-        drag_bed = self.drag_bed_size_m or self.bed_size_m
+        bed_x = self.drag_bed_size[0]
         for name, length in (("drag_length_m", self.drag_length_m), ("wedge_length_m", self.wedge_length)):
-            if not length < drag_bed[0] - _DRAG_X0_M - PROBE_RADIUS_M:
-                raise InvalidInputError(f"{name} = {length} m does not fit in a bed {drag_bed[0]} m long")
+            if not length < bed_x - _DRAG_X0_M - PROBE_RADIUS_M:
+                raise InvalidInputError(f"{name} = {length} m does not fit in a bed {bed_x} m long")
+
+    @property
+    def drag_bed_size(self) -> tuple[float, float, float]:
+        """Size of the bed the drag checks (and the wedge's) run in, m."""
+        return self.drag_bed_size_m or self.bed_size_m
 
     @property
     def wedge_length(self) -> float:
@@ -184,10 +189,8 @@ class Profile:
     def drag_bed(self, material: str | Material, seed: int = 0, sim: Mapping[str, float] | None = None) -> GranularBed:
         """The bed of the drag checks (not settled yet): :meth:`bed` unless the profile drags in
         a bed of its own (``drag_bed_size_m``), filled as high."""
-        if self.drag_bed_size_m is None:
-            return self.bed(material, seed, sim)
         return GranularBed(
-            material=material, size_m=self.drag_bed_size_m, fill_height_m=self.fill_height_m, seed=seed, sim=sim
+            material=material, size_m=self.drag_bed_size, fill_height_m=self.fill_height_m, seed=seed, sim=sim
         )
 
 
@@ -374,18 +377,18 @@ def run(
     say = log or (lambda _s: None)
     out: list[Check] = []
     y = profile.bed_size_m[1] / 2
-    y_drag = (profile.drag_bed_size_m or profile.bed_size_m)[1] / 2  # the drag bed's middle
+    y_drag = profile.drag_bed_size[1] / 2  # the drag bed's middle
     h = 0.04
     v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
     t0 = time.monotonic()
-    beds: dict[tuple[bool, int], GranularBed] = {}
+    beds: dict[tuple[tuple[float, float, float], int], GranularBed] = {}
 
     def settled_bed(drag: bool, seed: int) -> GranularBed:
         """The profile's bed (or its drag bed) of packing ``seed``, settled once for every check
         that uses it."""
-        key = (drag and profile.drag_bed_size_m is not None, seed)
+        key = (profile.drag_bed_size if drag else profile.bed_size_m, seed)
         if key not in beds:
-            b = (profile.drag_bed if key[0] else profile.bed)(mat, seed=seed).settle()
+            b = (profile.drag_bed if drag else profile.bed)(mat, seed=seed).settle()
             beds[key] = b
             size = f"{b.size_m[0] * 100:g} × {b.size_m[1] * 100:g} cm"
             say(f"{mat.name}: bed {size}, packing {seed}, {b.n_grains_} grains settled ({time.monotonic() - t0:.0f} s)")
@@ -436,7 +439,7 @@ def run(
         slow = _drag(profile, drag_packing(0), h, v_slow, y_drag)
         say(f"{mat.name}: drag at MV 0.2: {slow.mean():.3f} N ({time.monotonic() - t0:.0f} s)")
     if "drag_coefficient" in names and slow is not None:
-        rho_bulk = (phi if profile.drag_bed_size_m is None else packing_fraction(drag_packing(0))) * mat.density_kg_m3
+        rho_bulk = packing_fraction(drag_packing(0)) * mat.density_kg_m3
         eta = slow.mean() / (rho_bulk * G * PROBE_D_M * h**2)
         out.append(
             Check(

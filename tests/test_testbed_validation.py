@@ -279,6 +279,84 @@ def test_the_shipped_page_matches_its_figures(name):
     assert main(["validate-bed", "--check", "--out", str(page)]) == 0
 
 
+def test_the_inertial_number_and_mu_of_i_follow_their_definitions():
+    # 6 mm grains at MV 0.2 (17.9 mm/s), 4 cm deep, φ 0.6: γ̇ = 1.79/s, √(φ g h / 2) = 0.343 m/s
+    i = V.inertial_number(0.2 * V.V_MAX_M_S, 0.006)
+    assert i == pytest.approx(0.2 * V.V_MAX_M_S / 0.01 * 0.006 / np.sqrt(0.6 * 9.81 * 0.02))
+    assert 0.030 < i < 0.032
+    assert V.inertial_number(0.4 * V.V_MAX_M_S, 0.003) == pytest.approx(i)  # I ∝ v d
+    mu_s, mu_2, i_0 = V.MU_I_CONSTANTS
+    assert V.mu_of_i(1e-9) == pytest.approx(mu_s) and V.mu_of_i(1e9) == pytest.approx(mu_2)
+    assert V.mu_of_i(i_0) == pytest.approx((mu_s + mu_2) / 2)
+    # finer grains, a smaller rise between the same speeds
+    assert 1 < V.mu_i_ratio(0.7, 0.2, 0.0013) < V.mu_i_ratio(0.7, 0.2, 0.006)
+    for bad in ((0.0, 0.006), (0.02, -1.0), (float("nan"), 0.006)):
+        with pytest.raises(grains.InvalidInputError):
+            V.inertial_number(*bad)
+
+
+def test_the_page_gives_mu_of_i_for_the_bed_and_for_the_granule_it_stands_for():
+    sand = V.rate_note(V.MATERIALS["sand"])
+    assert "11.6 % above MV 0.2's for these 6 mm grains" in sand
+    assert "3.8 % for the 1.3 mm granule" in sand and "×4.5" in sand
+    assert "true to size" in V.rate_note(V.MATERIALS["soybean"])
+
+
+def _sweep_record(**kw):
+    rec = {"material": "sand", "grain_d_m": 0.006, "contact_scale": 1.0, "seed": 0, "mv": 0.2}
+    rec.update({"mean_n": 2.0, "trend_per_cm": 0.01, "phi": 0.6, **kw})
+    return rec
+
+
+def test_the_speed_sweep_is_paired_by_packing_and_compares_settings_by_welch():
+    recs = []
+    for seed, (slow, fast) in enumerate(((2.0, 2.2), (1.9, 2.15), (2.1, 2.3))):
+        recs += [_sweep_record(seed=seed, mean_n=slow), _sweep_record(seed=seed, mv=0.7, mean_n=fast)]
+    for seed, (slow, fast) in enumerate(((2.0, 2.4), (2.0, 2.5))):
+        recs += [_sweep_record(seed=seed, contact_scale=2.0, mean_n=slow)]
+        recs += [_sweep_record(seed=seed, contact_scale=2.0, mv=0.7, mean_n=fast)]
+    page = "\n".join(V.render_speed_sweep([V.SweepDrag.from_dict(r) for r in recs]))
+    ratios = [2.2 / 2.0, 2.15 / 1.9, 2.3 / 2.1]
+    assert ", ".join(f"{r:.3f}" for r in ratios) in page  # each packing over its own slow drag
+    assert f"| {np.mean(ratios):.3f} ± " in page
+    assert "## sand, 6 mm grains, contact frequency ×2" in page and "2 packings" in page
+    from scipy import stats
+
+    p = stats.ttest_ind(ratios, [1.2, 1.25], equal_var=False).pvalue
+    assert f"Welch's t-test p = {p:.2g}" in page
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"mv": 1.5},
+        {"mean_n": float("nan")},
+        {"mean_n": -1.0},
+        {"phi": 1.2},
+        {"seed": "zero"},
+        {"contact_scale": 0.0},
+        {"grain_d_m": None},
+    ],
+)
+def test_a_bad_speed_sweep_record_is_a_typed_error(bad):
+    with pytest.raises(grains.InvalidInputError):
+        V.SweepDrag.from_dict(_sweep_record(**bad))
+    rec = _sweep_record()
+    del rec["phi"]
+    with pytest.raises(grains.InvalidInputError):
+        V.SweepDrag.from_dict(rec)
+
+
+def test_the_shipped_speed_page_matches_its_drags():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "docs"
+    files = sorted((root / "testbed-speed").glob("*.jsonl"))
+    assert files
+    drags = [V.SweepDrag.from_dict(json.loads(line)) for f in files for line in f.read_text().splitlines() if line]
+    assert (root / "testbed-speed.md").read_text() == "\n".join(V.render_speed_sweep(drags))
+
+
 # -- the real bed, short ----------------------------------------------------------------------
 
 

@@ -637,6 +637,191 @@ def cylinder_ratio(bed: GranularBed, y: float, radius_m: float = 0.015) -> float
     return float(a.force_magnitude_n[sel].mean() / b.force_magnitude_n[sel].mean())
 
 
+# -- the drag's rate: μ(I) ---------------------------------------------------------------------
+
+#: μ(I) of dense granular flow with glass beads' constants (Jop, Forterre & Pouliquen, Nature
+#: 441, 727, 2006): μ_s, μ_2, I_0. A yardstick for how much a drag's friction should rise with
+#: its speed, not a band: sand's constants differ.
+MU_I_CONSTANTS = (0.38, 0.64, 0.279)
+_SRC_MU_I = (
+    "Jop, Forterre & Pouliquen, Nature 441, 727 (2006): μ(I) with glass beads' μ_s = 0.38, μ_2 = 0.64, I_0 = 0.279"
+)
+
+
+def inertial_number(speed_m_s: float, grain_d_m: float, depth_m: float = 0.04, packing: float = 0.6) -> float:
+    """The inertial number I = γ̇ d / √(P/ρ_s) of a rod dragged at ``speed_m_s`` ``depth_m``
+    deep: γ̇ taken as the speed over the rod's diameter, P the bulk weight at half the depth
+    (ρ_s cancels: P/ρ_s = φ g h / 2)."""
+    if not (speed_m_s > 0 and grain_d_m > 0 and depth_m > 0 and 0 < packing < 1):
+        raise InvalidInputError("speed, grain size and depth must be > 0 and the packing in (0, 1)")
+    shear_rate = speed_m_s / (2 * PROBE_RADIUS_M)
+    return shear_rate * grain_d_m / math.sqrt(packing * G * depth_m / 2)
+
+
+def mu_of_i(i: float) -> float:
+    """μ(I) = μ_s + (μ_2 − μ_s) / (I_0 / I + 1), with :data:`MU_I_CONSTANTS`."""
+    mu_s, mu_2, i_0 = MU_I_CONSTANTS
+    return mu_s + (mu_2 - mu_s) / (i_0 / i + 1)
+
+
+def mu_i_ratio(mv: float, mv_ref: float, grain_d_m: float, depth_m: float = 0.04, packing: float = 0.6) -> float:
+    """μ(I) at speed fraction ``mv`` over μ(I) at ``mv_ref``: the drag's ratio if its friction
+    followed μ(I) and nothing else changed."""
+    i, i_ref = (inertial_number(v * V_MAX_M_S, grain_d_m, depth_m, packing) for v in (mv, mv_ref))
+    return mu_of_i(i) / mu_of_i(i_ref)
+
+
+def rate_note(m: Material) -> str:
+    """What μ(I) predicts for the speed check (MV 0.2 against 0.7, 4 cm deep) for the bed's
+    grains and for the granule they stand for (``coarse_grain_factor`` times smaller)."""
+    d, real = m.grain_diameter_m, m.grain_diameter_m / m.coarse_grain_factor
+    i = [inertial_number(v * V_MAX_M_S, d) for v in (0.2, 0.7)]
+    head = (
+        f"Rate: μ(I) of dense granular flow (glass beads' constants) has the drag at MV 0.7 "
+        f"{100 * (mu_i_ratio(0.7, 0.2, d) - 1):.1f} % above MV 0.2's for these {1e3 * d:g} mm grains "
+        f"(I = {i[0]:.3f} and {i[1]:.3f}, φ = 0.6)"
+    )
+    if m.coarse_grain_factor == 1:
+        real_text = ", which are true to size"
+    else:
+        real_text = (
+            f", {100 * (mu_i_ratio(0.7, 0.2, real) - 1):.1f} % for the {1e3 * real:.2g} mm granule they "
+            f"stand for (coarse-graining ×{m.coarse_grain_factor:g} raises I by that factor)"
+        )
+    return head + real_text + ". A yardstick, not a band: see the speed sweep, `docs/testbed-speed.md`."
+
+
+@dataclass(frozen=True)
+class SweepDrag:
+    """One drag of the speed sweep (``benchmarks/speed_dependence.py``): its bed (material,
+    grain size, contact frequency over the bed's), packing, speed fraction, and mean force over
+    the profile's window."""
+
+    material: str
+    grain_d_m: float
+    contact_scale: float
+    seed: int
+    mv: float
+    mean_n: float
+    trend_per_cm: float
+    phi: float
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, object]) -> SweepDrag:
+        """A record of the sweep's JSON lines; a file from outside, checked field by field."""
+        try:
+            rec = cls(
+                str(d["material"]),
+                float(d["grain_d_m"]),  # type: ignore[arg-type]
+                float(d["contact_scale"]),  # type: ignore[arg-type]
+                int(d["seed"]),  # type: ignore[call-overload]
+                float(d["mv"]),  # type: ignore[arg-type]
+                float(d["mean_n"]),  # type: ignore[arg-type]
+                float(d["trend_per_cm"]),  # type: ignore[arg-type]
+                float(d["phi"]),  # type: ignore[arg-type]
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise InvalidInputError(f"not a speed-sweep record: {e!r}") from None
+        if not all(math.isfinite(v) for v in (rec.grain_d_m, rec.mv, rec.mean_n, rec.trend_per_cm, rec.phi)):
+            raise InvalidInputError(f"a speed-sweep record with a non-finite figure: {d!r}")
+        if not (0 < rec.mv <= 1 and rec.mean_n > 0 and rec.grain_d_m > 0 and rec.contact_scale > 0 and 0 < rec.phi < 1):
+            raise InvalidInputError(f"a speed-sweep record out of range: {d!r}")
+        return rec
+
+    @property
+    def setting(self) -> tuple[str, float, float]:
+        """The bed it was dragged in: material, grain size, contact frequency over the bed's."""
+        return (self.material, self.grain_d_m, self.contact_scale)
+
+
+def render_speed_sweep(drags: Sequence[SweepDrag], mv_ref: float = 0.2) -> list[str]:
+    """The speed sweep's page: per setting, per speed, the mean drag over the same packing's
+    drag at ``mv_ref`` (paired by packing; its mean and a Student-t 95 % interval over the
+    packings, the independent samples), beside μ(I)'s ratio for the same speeds."""
+    from scipy import stats
+
+    lines = [
+        "# The test bed's drag against the probe's speed",
+        "",
+        "Generated by `python benchmarks/speed_dependence.py --page` from the drags in "
+        "`docs/testbed-speed/`; do not edit by hand. A rod 1 cm wide, 4 cm deep, dragged 12 cm "
+        f"in the full profile's {100 * FULL.drag_bed_size[0]:g} cm bed; its force averaged over "
+        f"{FULL.window_text}. Each row: the speed (MV, a fraction of {1e3 * V_MAX_M_S:.1f} mm/s), "
+        "the drag's inertial number I (γ̇ = v / the rod's diameter, P at half the depth), the "
+        f"mean force, the force over the same packing's at MV {mv_ref:g} (each packing, their "
+        "mean ± a Student-t 95 % interval: the packings are the independent samples), the "
+        "force's trend over the window, and what μ(I) gives for that ratio.",
+        "",
+    ]
+    for key in sorted({d.setting for d in drags}):
+        rows = [d for d in drags if d.setting == key]
+        ref = {d.seed: d for d in rows if d.mv == mv_ref}
+        phi = float(np.mean([d.phi for d in rows]))
+        lines += [
+            f"## {key[0].replace('_', ' ')}, {1e3 * key[1]:g} mm grains, contact frequency ×{key[2]:g}",
+            "",
+            f"{_n_packings(len({d.seed for d in rows}))}, packing fraction {phi:.3f} (mean).",
+            "",
+            f"| MV | I | F, N | F / F(MV {mv_ref:g}) | mean ± 95 % | trend, %/cm | μ(I) ratio |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for mv in sorted({d.mv for d in rows}):
+            at = sorted((d for d in rows if d.mv == mv), key=lambda d: d.seed)
+            ratios = [d.mean_n / ref[d.seed].mean_n for d in at if d.seed in ref]
+            if len(ratios) >= 2:
+                half = stats.t.ppf(0.975, len(ratios) - 1) * np.std(ratios, ddof=1) / math.sqrt(len(ratios))
+                ci = f"{np.mean(ratios):.3f} ± {half:.3f}"
+            else:
+                ci = f"{ratios[0]:.3f}" if ratios else "–"
+            g = rows[0].grain_d_m
+            lines.append(
+                f"| {mv:g} | {inertial_number(mv * V_MAX_M_S, g, packing=phi):.3f} | "
+                + ", ".join(f"{d.mean_n:.3f}" for d in at)
+                + " | "
+                + (", ".join(f"{r:.3f}" for r in ratios) or "–")
+                + f" | {ci} | "
+                + ", ".join(f"{100 * d.trend_per_cm:+.1f}" for d in at)
+                + f" | {mu_i_ratio(mv, mv_ref, g, packing=phi):.3f} |"
+            )
+        lines.append("")
+    lines += _between_settings(drags, mv_ref)
+    lines += ["## Source", "", f"- {_SRC_MU_I}", ""]
+    return lines
+
+
+def _n_packings(n: int) -> str:
+    return f"{n} packing" + ("" if n == 1 else "s")
+
+
+def _between_settings(drags: Sequence[SweepDrag], mv_ref: float) -> list[str]:
+    """Each setting's ratio at each speed against the first setting's of the same material,
+    by Welch's t-test (the packings differ between settings, so the ratios are not paired)."""
+    from scipy import stats
+
+    settings = sorted({d.setting for d in drags})
+    out: list[str] = []
+    for base in settings:
+        for other in settings:
+            if other == base or other[0] != base[0] or settings.index(other) < settings.index(base):
+                continue
+
+            def ratios(setting: tuple[str, float, float], mv: float) -> list[float]:
+                ref = {d.seed: d.mean_n for d in drags if d.setting == setting and d.mv == mv_ref}
+                return [d.mean_n / ref[d.seed] for d in drags if d.setting == setting and d.mv == mv and d.seed in ref]
+
+            for mv in sorted({d.mv for d in drags if d.setting == other and d.mv != mv_ref}):
+                a, b = ratios(base, mv), ratios(other, mv)
+                if len(a) < 2 or len(b) < 2:
+                    continue
+                p = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+                out.append(
+                    f"- MV {mv:g} over MV {mv_ref:g}: {np.mean(a):.3f} ({1e3 * base[1]:g} mm, ×{base[2]:g}; "
+                    f"{_n_packings(len(a))}) against {np.mean(b):.3f} ({1e3 * other[1]:g} mm, ×{other[2]:g}; "
+                    f"{_n_packings(len(b))}): Welch's t-test p = {p:.2g}."
+                )
+    return ["## Between settings", "", *out, ""] if out else []
+
+
 # -- coarse-graining ---------------------------------------------------------------------------
 
 #: Gap bins of the grain-size study, m (the issue's table).
@@ -835,6 +1020,8 @@ def render_markdown(
             cells = (c.what, _fmt(c), _band_text(c), "pass" if c.passed else "**fail**", c.detail)
             lines.append("| " + " | ".join(v.replace("|", "\\|") for v in cells) + " |")
         lines.append("")
+        if m is not None and any(c.name == "speed_independence" for c in checks):
+            lines += [rate_note(m), ""]
     lines += render_grain_size(grain_size)
     lines += ["## Sources of the bands", ""]
     seen: dict[str, None] = {}

@@ -333,7 +333,7 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
     from grains.testbed import validation as V
 
     profile = V.QUICK if args.quick else V.FULL
-    out = Path(args.out)
+    out = Path(args.out or ("docs/testbed-validation.md" if args.quick else "docs/testbed-validation-full.md"))
     folder = out.with_suffix("")  # docs/testbed-validation/ beside docs/testbed-validation.md
     materials = args.material or list(MATERIALS)
     for m in materials:
@@ -659,14 +659,18 @@ def _parser() -> argparse.ArgumentParser:
 
     vb = sub.add_parser(
         "validate-bed",
-        help="measure the test bed against granular physics and write docs/testbed-validation.md",
+        help="measure the test bed against granular physics and write its validation page",
         description="Runs the bed's validation checks (angle of repose, packing, drag, convergence, wedge, "
         "fluctuation, force near a cylinder) per material, stores each material's figures in a JSON file "
         "beside the page (a material measured already on this bed model is skipped: the run is resumable; one "
         "measured on another model is measured again) and writes the page.",
     )
     vb.add_argument("--material", action="append", help="a preset (repeatable; default all four)")
-    vb.add_argument("--out", default="docs/testbed-validation.md", help="the page (default docs/testbed-validation.md)")
+    vb.add_argument(
+        "--out",
+        help="the page (default docs/testbed-validation-full.md, with --quick docs/testbed-validation.md); "
+        "its materials' figures are kept in the folder of its name",
+    )
     vb.add_argument("--quick", action="store_true", help="the short profile (CI): shorter drags, one packing")
     vb.add_argument(
         "--only",

@@ -305,13 +305,15 @@ def test_the_inertial_number_and_mu_of_i_follow_their_definitions():
     assert 0.030 < i < 0.032
     assert V.inertial_number(0.4 * V.V_MAX_M_S, 0.003) == pytest.approx(i)  # I ∝ v d
     mu_s, mu_2, i_0 = V.MU_I_CONSTANTS
-    assert V.mu_of_i(1e-9) == pytest.approx(mu_s) and V.mu_of_i(1e9) == pytest.approx(mu_2)
+    assert V.mu_of_i(0.0) == mu_s and V.mu_of_i(1e9) == pytest.approx(mu_2)
     assert V.mu_of_i(i_0) == pytest.approx((mu_s + mu_2) / 2)
     # finer grains, a smaller rise between the same speeds
     assert 1 < V.mu_i_ratio(0.7, 0.2, 0.0013) < V.mu_i_ratio(0.7, 0.2, 0.006)
     for bad in ((0.0, 0.006), (0.02, -1.0), (float("nan"), 0.006)):
         with pytest.raises(grains.InvalidInputError):
             V.inertial_number(*bad)
+    with pytest.raises(grains.InvalidInputError):
+        V.mu_of_i(float("nan"))
 
 
 def test_the_page_gives_mu_of_i_for_the_bed_and_for_the_granule_it_stands_for():

@@ -662,7 +662,9 @@ def inertial_number(speed_m_s: float, grain_d_m: float, depth_m: float = 0.04, p
 def mu_of_i(i: float) -> float:
     """μ(I) = μ_s + (μ_2 − μ_s) / (I_0 / I + 1), with :data:`MU_I_CONSTANTS`."""
     mu_s, mu_2, i_0 = MU_I_CONSTANTS
-    return mu_s + (mu_2 - mu_s) / (i_0 / i + 1)
+    if not i >= 0:
+        raise InvalidInputError(f"the inertial number must be >= 0, got {i!r}")
+    return mu_s + (mu_2 - mu_s) * i / (i_0 + i)
 
 
 def mu_i_ratio(mv: float, mv_ref: float, grain_d_m: float, depth_m: float = 0.04, packing: float = 0.6) -> float:

@@ -78,7 +78,7 @@ def measure(args: argparse.Namespace) -> None:
             done.add((r["seed"], r["mv"]))
     tag = _tag(args.material, args.grain_mm, args.contact_scale)
     y = FULL.drag_bed_size[1] / 2
-    for seed in range(args.packings):
+    for seed in range(args.seed_from, args.packings):
         todo = [mv for mv in args.speeds if (seed, mv) not in done]
         if not todo:
             continue
@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--material", default="sand", choices=sorted(MATERIALS))
     ap.add_argument("--speeds", default="0.2,0.7", help="speed fractions (MV), comma-separated")
-    ap.add_argument("--packings", type=int, default=3)
+    ap.add_argument("--packings", type=int, default=3, help="packings (seeds 0 to N - 1)")
+    ap.add_argument("--seed-from", type=int, default=0, help="start at this packing (to split a run)")
     ap.add_argument("--contact-scale", type=float, default=1.0)
     ap.add_argument("--grain-mm", type=float, default=None)
     ap.add_argument("--out", default="speed_dependence.jsonl")
@@ -138,8 +139,8 @@ def main(argv: list[str] | None = None) -> int:
             print(text)
         return 0
     args.speeds = [float(s) for s in args.speeds.split(",")]
-    if not all(0 < s <= 1 for s in args.speeds) or args.packings < 1 or args.contact_scale <= 0:
-        ap.error("speeds must lie in (0, 1], packings >= 1, the contact scale > 0")
+    if not all(0 < s <= 1 for s in args.speeds) or not 0 <= args.seed_from < args.packings or args.contact_scale <= 0:
+        ap.error("speeds must lie in (0, 1], packings >= 1 (--seed-from below them), the contact scale > 0")
     measure(args)
     return 0
 

@@ -35,7 +35,6 @@ import sys
 import time
 from pathlib import Path
 
-from grains.testbed._bed import _C
 from grains.testbed._objects import MATERIALS
 from grains.testbed.checks import V_MAX_M_S
 from grains.testbed.validation import (
@@ -45,38 +44,26 @@ from grains.testbed.validation import (
     inertial_number,
     packing_fraction,
     render_speed_sweep,
+    setting_title,
+    stiff_contacts,
 )
 
 DEPTH_M = 0.04
 PAGE = Path("docs/testbed-speed.md")
 
 
-def _tag(material: str, grain_mm: float | None, contact_scale: float) -> str:
-    d = MATERIALS[material].grain_diameter_m * 1e3 if grain_mm is None else grain_mm
-    return f"{material.replace('_', ' ')}, {d:g} mm grains, contact frequency ×{contact_scale:g}"
-
-
 def measure(args: argparse.Namespace) -> None:
     mat = MATERIALS[args.material]
     if args.grain_mm is not None:
         mat = dataclasses.replace(mat, grain_diameter_m=args.grain_mm / 1e3)
-    sim = None
-    if args.contact_scale != 1:
-        f_hz = float(_C["contact_hz"]) * args.contact_scale
-        sim = {
-            "dt_s": float(_C["dt_s"]) / args.contact_scale,
-            "substeps": int(_C["substeps"]),
-            "settle_substeps": round(args.contact_scale * int(_C["settle_substeps"])),
-            "contact_hz": f_hz,
-            "static_contact_hz": f_hz,
-        }
+    sim = None if args.contact_scale == 1 else stiff_contacts(args.contact_scale)
     out = Path(args.out)
     done = set()
     if out.exists():
         for line in out.read_text().splitlines():
             r = json.loads(line)
             done.add((r["seed"], r["mv"]))
-    tag = _tag(args.material, args.grain_mm, args.contact_scale)
+    tag = setting_title((mat.name, mat.grain_diameter_m, args.contact_scale))
     y = FULL.drag_bed_size[1] / 2
     for seed in range(args.seed_from, args.packings):
         todo = [mv for mv in args.speeds if (seed, mv) not in done]

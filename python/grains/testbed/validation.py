@@ -14,6 +14,7 @@ short runs; ``FULL``: the full page).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -546,16 +547,7 @@ def run(
             # (at 1000 Hz and 16 ms steps the contacts go stale between detections and the
             # grains around the probe fluidize: SimSettings' table).
             f_hz = float(_C["contact_hz"])
-            stiff = profile.drag_bed(
-                mat,
-                sim={
-                    "dt_s": float(_C["dt_s"]) / 2,
-                    "substeps": int(_C["substeps"]),
-                    "settle_substeps": 2 * int(_C["settle_substeps"]),
-                    "contact_hz": 2 * f_hz,
-                    "static_contact_hz": 2 * f_hz,
-                },
-            ).settle()
+            stiff = profile.drag_bed(mat, sim=stiff_contacts(2)).settle()
             f3 = _drag(profile, stiff, h, v_slow, y_drag)
             out.append(
                 Check(
@@ -636,6 +628,20 @@ def cylinder_ratio(bed: GranularBed, y: float, radius_m: float = 0.015) -> float
     b = sham.run_probe(path[: len(a)], depth_m=0.04, progress=False)
     sel = (a.gap_m >= 0.02) & (a.gap_m <= 0.04)
     return float(a.force_magnitude_n[sel].mean() / b.force_magnitude_n[sel].mean())
+
+
+def stiff_contacts(scale: float) -> dict[str, float]:
+    """Engine settings with the contact frequency ``scale`` times the bed's: the probing step and
+    the settling substep shrink by that factor, so that ω·h stays as it is and collision detection
+    comes as often per contact period (the convergence check's stiff bed, at 2)."""
+    f_hz = float(_C["contact_hz"]) * scale
+    return {
+        "dt_s": float(_C["dt_s"]) / scale,
+        "substeps": int(_C["substeps"]),
+        "settle_substeps": round(scale * int(_C["settle_substeps"])),
+        "contact_hz": f_hz,
+        "static_contact_hz": f_hz,
+    }
 
 
 # -- the drag's rate: μ(I) ---------------------------------------------------------------------
@@ -741,8 +747,6 @@ def render_speed_sweep(drags: Sequence[SweepDrag], mv_ref: float = 0.2) -> list[
     """The speed sweep's page: per setting, per speed, the mean drag over the same packing's
     drag at ``mv_ref`` (paired by packing; its mean and a Student-t 95 % interval over the
     packings, the independent samples), beside μ(I)'s ratio for the same speeds."""
-    from scipy import stats
-
     lines = [
         "# The test bed's drag against the probe's speed",
         "",
@@ -758,10 +762,9 @@ def render_speed_sweep(drags: Sequence[SweepDrag], mv_ref: float = 0.2) -> list[
     ]
     for key in sorted({d.setting for d in drags}):
         rows = [d for d in drags if d.setting == key]
-        ref = {d.seed: d for d in rows if d.mv == mv_ref}
         phi = float(np.mean([d.phi for d in rows]))
         lines += [
-            f"## {key[0].replace('_', ' ')}, {1e3 * key[1]:g} mm grains, contact frequency ×{key[2]:g}",
+            f"## {setting_title(key)}",
             "",
             f"{_n_packings(len({d.seed for d in rows}))}, packing fraction {phi:.3f} (mean).",
             "",
@@ -770,10 +773,9 @@ def render_speed_sweep(drags: Sequence[SweepDrag], mv_ref: float = 0.2) -> list[
         ]
         for mv in sorted({d.mv for d in rows}):
             at = sorted((d for d in rows if d.mv == mv), key=lambda d: d.seed)
-            ratios = [d.mean_n / ref[d.seed].mean_n for d in at if d.seed in ref]
+            ratios = _paired_ratios(rows, mv, mv_ref)
             if len(ratios) >= 2:
-                half = stats.t.ppf(0.975, len(ratios) - 1) * np.std(ratios, ddof=1) / math.sqrt(len(ratios))
-                ci = f"{np.mean(ratios):.3f} ± {half:.3f}"
+                ci = f"{np.mean(ratios):.3f} ± {_t_half(ratios):.3f}"
             else:
                 ci = f"{ratios[0]:.3f}" if ratios else "–"
             g = rows[0].grain_d_m
@@ -796,32 +798,41 @@ def _n_packings(n: int) -> str:
     return f"{n} packing" + ("" if n == 1 else "s")
 
 
+def setting_title(setting: tuple[str, float, float]) -> str:
+    """A sweep setting (:attr:`SweepDrag.setting`) in words."""
+    material, grain_d_m, contact_scale = setting
+    return f"{material.replace('_', ' ')}, {1e3 * grain_d_m:g} mm grains, contact frequency ×{contact_scale:g}"
+
+
+def _paired_ratios(rows: Sequence[SweepDrag], mv: float, mv_ref: float) -> list[float]:
+    """Each packing's drag at ``mv`` over its own drag at ``mv_ref``, in packing order (the
+    drags of one setting; packings without both are left out)."""
+    ref = {d.seed: d.mean_n for d in rows if d.mv == mv_ref}
+    at = sorted((d for d in rows if d.mv == mv and d.seed in ref), key=lambda d: d.seed)
+    return [d.mean_n / ref[d.seed] for d in at]
+
+
 def _between_settings(drags: Sequence[SweepDrag], mv_ref: float) -> list[str]:
-    """Each setting's ratio at each speed against the first setting's of the same material,
-    by Welch's t-test (the packings differ between settings, so the ratios are not paired)."""
+    """Each pair of settings of the same material, at each speed both have: their ratios by
+    Welch's t-test (the packings differ between settings, so the ratios are not paired)."""
     from scipy import stats
 
-    settings = sorted({d.setting for d in drags})
     out: list[str] = []
-    for base in settings:
-        for other in settings:
-            if other == base or other[0] != base[0] or settings.index(other) < settings.index(base):
+    for base, other in itertools.combinations(sorted({d.setting for d in drags}), 2):
+        if other[0] != base[0]:
+            continue
+        rows_a = [d for d in drags if d.setting == base]
+        rows_b = [d for d in drags if d.setting == other]
+        for mv in sorted({d.mv for d in rows_b if d.mv != mv_ref}):
+            a, b = _paired_ratios(rows_a, mv, mv_ref), _paired_ratios(rows_b, mv, mv_ref)
+            if len(a) < 2 or len(b) < 2:
                 continue
-
-            def ratios(setting: tuple[str, float, float], mv: float) -> list[float]:
-                ref = {d.seed: d.mean_n for d in drags if d.setting == setting and d.mv == mv_ref}
-                return [d.mean_n / ref[d.seed] for d in drags if d.setting == setting and d.mv == mv and d.seed in ref]
-
-            for mv in sorted({d.mv for d in drags if d.setting == other and d.mv != mv_ref}):
-                a, b = ratios(base, mv), ratios(other, mv)
-                if len(a) < 2 or len(b) < 2:
-                    continue
-                p = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-                out.append(
-                    f"- MV {mv:g} over MV {mv_ref:g}: {np.mean(a):.3f} ({1e3 * base[1]:g} mm, ×{base[2]:g}; "
-                    f"{_n_packings(len(a))}) against {np.mean(b):.3f} ({1e3 * other[1]:g} mm, ×{other[2]:g}; "
-                    f"{_n_packings(len(b))}): Welch's t-test p = {p:.2g}."
-                )
+            p = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+            out.append(
+                f"- MV {mv:g} over MV {mv_ref:g}: {np.mean(a):.3f} ({1e3 * base[1]:g} mm, ×{base[2]:g}; "
+                f"{_n_packings(len(a))}) against {np.mean(b):.3f} ({1e3 * other[1]:g} mm, ×{other[2]:g}; "
+                f"{_n_packings(len(b))}): Welch's t-test p = {p:.2g}."
+            )
     return ["## Between settings", "", *out, ""] if out else []
 
 
@@ -899,13 +910,18 @@ def render_grain_size(runs: Sequence[dict]) -> list[str]:
     return [*lines, ""]
 
 
+def _t_half(v: Sequence[float]) -> float:
+    """Half-width of the 95 % Student-t interval of the mean of ``v`` (at least two values)."""
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, len(v) - 1) * np.std(v, ddof=1) / math.sqrt(len(v)))
+
+
 def _over_packings(v: Sequence[float], unit: str, digits: int) -> str:
     """Per-packing values, their mean and its 95 % interval (Student's t over the packings,
     which are the independent samples)."""
-    from scipy import stats
-
     n = len(v)
-    half = stats.t.ppf(0.975, n - 1) * np.std(v, ddof=1) / math.sqrt(n)
+    half = _t_half(v)
     each = ", ".join(f"{x:.{digits}f}" for x in v)
     return f"{n} packings: {each}{unit}; mean {np.mean(v):.{digits}f}{unit} ± {half:.{digits}f} (95 %)"
 

@@ -52,18 +52,20 @@ DEPTH_M = 0.04
 PAGE = Path("docs/testbed-speed.md")
 
 
+def _load(paths: list[str]) -> list[SweepDrag]:
+    return [SweepDrag.from_dict(json.loads(line)) for p in paths for line in Path(p).read_text().splitlines() if line]
+
+
 def measure(args: argparse.Namespace) -> None:
     mat = MATERIALS[args.material]
     if args.grain_mm is not None:
         mat = dataclasses.replace(mat, grain_diameter_m=args.grain_mm / 1e3)
     sim = None if args.contact_scale == 1 else stiff_contacts(args.contact_scale)
     out = Path(args.out)
-    done = set()
-    if out.exists():
-        for line in out.read_text().splitlines():
-            r = json.loads(line)
-            done.add((r["seed"], r["mv"]))
-    tag = setting_title((mat.name, mat.grain_diameter_m, args.contact_scale))
+    setting = (mat.name, mat.grain_diameter_m, args.contact_scale)
+    # Drags of this setting only: a file may hold another setting's (another contact scale).
+    done = {(d.seed, d.mv) for d in _load([str(out)]) if d.setting == setting} if out.exists() else set()
+    tag = setting_title(setting)
     y = FULL.drag_bed_size[1] / 2
     for seed in range(args.seed_from, args.packings):
         todo = [mv for mv in args.speeds if (seed, mv) not in done]
@@ -99,10 +101,6 @@ def measure(args: argparse.Namespace) -> None:
                 f"I = {rec['inertial_number']:.3f} ({rec['drag_s']:.0f} s)",
                 flush=True,
             )
-
-
-def _load(paths: list[str]) -> list[SweepDrag]:
-    return [SweepDrag.from_dict(json.loads(line)) for p in paths for line in Path(p).read_text().splitlines() if line]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -778,15 +778,14 @@ def render_speed_sweep(drags: Sequence[SweepDrag], mv_ref: float = 0.2) -> list[
                 ci = f"{np.mean(ratios):.3f} ± {_t_half(ratios):.3f}"
             else:
                 ci = f"{ratios[0]:.3f}" if ratios else "–"
-            g = rows[0].grain_d_m
             lines.append(
-                f"| {mv:g} | {inertial_number(mv * V_MAX_M_S, g, packing=phi):.3f} | "
+                f"| {mv:g} | {inertial_number(mv * V_MAX_M_S, key[1], packing=phi):.3f} | "
                 + ", ".join(f"{d.mean_n:.3f}" for d in at)
                 + " | "
                 + (", ".join(f"{r:.3f}" for r in ratios) or "–")
                 + f" | {ci} | "
                 + ", ".join(f"{100 * d.trend_per_cm:+.1f}" for d in at)
-                + f" | {mu_i_ratio(mv, mv_ref, g, packing=phi):.3f} |"
+                + f" | {mu_i_ratio(mv, mv_ref, key[1], packing=phi):.3f} |"
             )
         lines.append("")
     lines += _between_settings(drags, mv_ref)

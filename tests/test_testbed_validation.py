@@ -196,6 +196,30 @@ def test_only_measures_those_checks_again_and_keeps_the_others(tmp_path, monkeyp
     assert len(asked) == 1 and len(json.loads((folder / "sand.json").read_text())["checks"]) == 3
 
 
+def test_two_runs_of_other_checks_of_one_material_keep_each_others_figures(tmp_path, monkeypatch):
+    out = tmp_path / "testbed-validation.md"
+    folder = tmp_path / "testbed-validation"
+    folder.mkdir()
+    (folder / "sand.json").write_text(json.dumps(_part("sand", 31.0)))
+    args = ["validate-bed", "--quick", "--material", "sand", "--out", str(out), "--quiet"]
+    band = V.BANDS["packing_fraction"]["sand"]
+
+    def run(m, profile, only=None, log=None):
+        # while this run measures, another (--only q6_median) finishes and writes the part
+        other = json.loads((folder / "sand.json").read_text())
+        other["checks"].append(V.as_dicts([V.Check("q6_median", m, 0.2, band, "", "q6", "other run")])[0])
+        (folder / "sand.json").write_text(json.dumps(other))
+        return [V.Check("packing_fraction", m, 0.61, band, "", "packing fraction", "this run")]
+
+    monkeypatch.setattr(V, "run", run)
+    assert main([*args, "--only", "packing_fraction"]) == 0
+    checks = json.loads((folder / "sand.json").read_text())["checks"]
+    assert [c["name"] for c in checks] == ["repose_angle", "q6_median", "packing_fraction"]
+    # with --force only the checks named are kept, as before
+    assert main([*args, "--only", "packing_fraction", "--force"]) == 0
+    assert [c["name"] for c in json.loads((folder / "sand.json").read_text())["checks"]] == ["packing_fraction"]
+
+
 def test_the_grain_size_table_gives_the_mean_ratio_and_its_error_over_packings():
     run = {"size_m": 0.005, "sd_over_mean": 0.05, "n_grains": 10, "bed_model": testbed.BED_MODEL}
     runs = [{**run, "seed": s, "ratios": [r, 1.0, 1.0, None, 1.0, 1.0]} for s, r in enumerate((1.2, 1.4, 1.9))]
@@ -212,6 +236,75 @@ def test_figures_over_packings_give_each_their_mean_and_a_t_interval():
     for bad in (0, 1.5, True):
         with pytest.raises(grains.InvalidInputError, match="drag_packings"):
             V.Profile("bad", drag_packings=bad)
+
+
+def test_a_convergence_over_packings_is_the_change_of_the_mean_drag_with_its_t_interval():
+    # two packings: 1.0 → 1.1 N (+9.52 %) and 2.0 → 2.0 N (0 %); means 1.5 → 1.55 N: 3.28 %;
+    # t(0.975, 1) = 12.706, sd of (9.52, 0) 6.734, half-width 12.706 * 6.734 / sqrt(2) = 60.5
+    value, detail = V._convergence([1.0, 2.0], [1.1, 2.0], ("4000/s", "twice that"))
+    assert value == pytest.approx(0.05 / 1.525)
+    assert detail == (
+        "F = 1.000, 1.100; 2.000, 2.000 N at 4000/s, twice that; mean 1.500 → 1.550 N; "
+        "2 packings' changes +9.5, +0.0 %, mean +4.8 % ± 60.5 (95 %)"
+    )
+    # opposite changes cancel: a noisy, converged drag does not read as unconverged
+    assert V._convergence([1.0, 1.0], [1.1, 0.9], ("a", "b"))[0] == pytest.approx(0.0, abs=1e-12)
+    assert V._convergence([1.0], [1.1], ("500 Hz", "1000 Hz")) == (
+        pytest.approx(0.1 / 1.05),
+        "F = 1.000 N at 500 Hz, 1.100 N at 1000 Hz",
+    )
+    with pytest.raises(ValueError):
+        V._convergence([1.0, 2.0], [1.0], ("a", "b"))
+    assert V.FULL.convergence_packings >= 3 and V.QUICK.convergence_packings == 1
+    with pytest.raises(grains.InvalidInputError, match="convergence_packings"):
+        V.Profile("bad", convergence_packings=0)
+
+
+def test_the_convergence_checks_pair_each_packing_with_its_own_finer_and_stiffer_runs(monkeypatch):
+    base = V.engine_settings()
+    made: list[tuple[int, dict]] = []
+
+    class Bed:  # a bed whose drag is set by its packing (seed), its substeps and its contacts
+        def __init__(self, material, size_m, fill_height_m, seed=0, sim=None):
+            self.material = testbed.MATERIALS[material] if isinstance(material, str) else material
+            self.size_m, self.surface_height_m_, self.seed = size_m, fill_height_m, seed
+            self.sim = dict(sim or {})
+            self.n_grains_ = 1
+            made.append((seed, self.sim))
+
+        def settle(self):
+            return self
+
+        def with_sim(self, **kw):
+            return Bed(self.material, self.size_m, self.surface_height_m_, self.seed, {**self.sim, **kw})
+
+        def grains_(self):
+            return np.array([[0.05, 0.05, 0.03]]), None, None
+
+        def grain_volumes_(self):
+            return np.array([1e-4])
+
+        def run_probe(self, path, depth_m, progress):
+            f = 1.0 + self.seed  # packings 0, 1, 2: 1, 2, 3 N
+            rate = self.sim.get("substeps", base["substeps"]) / self.sim.get("dt_s", base["dt_s"])
+            if rate > base["substeps"] / base["dt_s"]:
+                f *= 1.02  # twice the substeps per second (2N, and the stiff bed's): +2 %
+            if self.sim.get("contact_hz", base["contact_hz"]) > base["contact_hz"]:
+                f *= 1.1 if self.seed == 0 else 1.0  # stiffer contacts: +10 % on packing 0 only
+            return types.SimpleNamespace(xy_m=path, force_magnitude_n=np.full(len(path), f))
+
+    monkeypatch.setattr(V, "GranularBed", Bed)
+    profile = dataclasses.replace(V.FULL, checks=("convergence_substeps", "convergence_stiffness"))
+    substeps, stiffness = V.run("sand", profile)
+    # N against 2N on the same packings: +2 % on each, so the mean drag moves 2 %
+    assert substeps.value == pytest.approx(0.02 / 1.01)
+    assert "F = 1.000, 1.020; 2.000, 2.040; 3.000, 3.060 N at 4000/s, twice that" in substeps.detail
+    # 2f against 2N: +10 % on packing 0 only, of a 6.12 N total: 0.102 / mean 2.057
+    assert stiffness.value == pytest.approx(0.102 / 3 / (2.04 + 0.102 / 6))
+    assert "3 packings' changes +9.5, +0.0, +0.0 %" in stiffness.detail
+    assert "settled at 2f: another packing per seed" in stiffness.detail
+    stiff_seeds = [seed for seed, sim in made if sim.get("contact_hz", base["contact_hz"]) > base["contact_hz"]]
+    assert stiff_seeds == [0, 1, 2]  # each packing's stiff bed settled anew from its own seed
 
 
 def test_a_drag_is_averaged_over_the_profiles_window_of_travel_and_its_trend_is_per_cm():

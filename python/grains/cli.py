@@ -326,6 +326,24 @@ def _cmd_results_page(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _part_checks(part: Path, profile: str) -> list[dict]:
+    """The checks of a validation part measured on this bed model with ``profile``, or none."""
+    import json
+
+    from grains.testbed import BED_MODEL
+
+    try:
+        doc = json.loads(part.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return []
+    if not isinstance(doc, dict) or doc.get("bed_model") != BED_MODEL or doc.get("profile") != profile:
+        return []
+    checks = doc.get("checks")
+    if not isinstance(checks, list) or not all(isinstance(c, dict) and isinstance(c.get("name"), str) for c in checks):
+        return []
+    return checks
+
+
 def _cmd_validate_bed(args: argparse.Namespace) -> int:
     import json
 
@@ -399,6 +417,10 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                     print(f"{m}: measured on {was}, not this one ({BED_MODEL}): measuring again")
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
             measured = V.as_dicts(V.run(m, profile, only=only, log=say))
+            if only is not None and not args.force:
+                # A run of other checks of this material may have written the part while this one
+                # measured: its checks are kept too (read again now, as the first read was).
+                kept = _part_checks(part, profile.name) or kept
             # Those measured again replace theirs in place; the part's other checks are kept as they were.
             new = {c["name"]: c for c in measured}
             merged = [new.pop(c["name"], c) for c in kept] + list(new.values())

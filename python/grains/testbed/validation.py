@@ -141,12 +141,16 @@ class Profile:
     #: Packings (seeds 0, 1, ...) the speed independence and the depth exponent are measured
     #: on: one packing resolves about ±6 % (the page's note), and the figure is their mean.
     drag_packings: int = 1
+    #: Packings the two convergence checks are measured on: the drag at N and 2N substeps is
+    #: paired on each, and the stiff bed of each is settled anew from the same seed.
+    convergence_packings: int = 1
+    #: Packings of the slump column the angle of repose is measured on (its figure is their mean).
     seeds: tuple[int, ...] = (0,)
     column_m: tuple[float, float, float] = (0.06, 0.08, 0.06)
     checks: tuple[str, ...] = tuple(BANDS)
 
     def __post_init__(self) -> None:
-        for name in ("cylinder_packings", "drag_packings"):
+        for name in ("cylinder_packings", "drag_packings", "convergence_packings"):
             n = getattr(self, name)
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise InvalidInputError(f"{name} must be a whole number of packings >= 1, got {n!r}")
@@ -208,6 +212,8 @@ FULL = Profile(
     wedge_length_m=0.04,
     cylinder_packings=5,
     drag_packings=3,
+    convergence_packings=3,
+    seeds=(0, 1, 2),
 )
 
 
@@ -324,7 +330,7 @@ def check_repose(material: Material, profile: Profile) -> Check:
         "°",
         "angle of repose (slump test)",
         f"dam break of a {lx * 100:g} × {ly * 100:g} × {h * 100:g} cm column onto a rough floor, "
-        f"{len(angles)} packing(s): {', '.join(f'{v:.1f}' for v in angles)}°",
+        + _packings_text(angles, "°", 1),
     )
 
 
@@ -366,6 +372,26 @@ def _rel(a: float, b: float) -> float:
     return abs(a - b) / (0.5 * (a + b))
 
 
+def _convergence(a: Sequence[float], b: Sequence[float], at: tuple[str, str]) -> tuple[float, str]:
+    """How far the mean drag moves from one setting (``a``, one force per packing) to another
+    (``b``, the same packings' seeds), and its detail: |mean b − mean a| over their midpoint,
+    beside each packing's signed change and the 95 % interval of their mean (Student's t over the
+    packings, the independent samples). A mean of signed changes is not inflated by noise as a
+    mean of absolute ones would be."""
+    if len(a) != len(b) or not a:
+        raise ValueError("one force per packing at each setting")
+    if len(a) == 1:
+        return _rel(a[0], b[0]), f"F = {a[0]:.3f} N at {at[0]}, {b[0]:.3f} N at {at[1]}"
+    ma, mb = float(np.mean(a)), float(np.mean(b))
+    signed = [100 * (y - x) / (0.5 * (x + y)) for x, y in zip(a, b, strict=True)]
+    forces = "; ".join(f"{x:.3f}, {y:.3f}" for x, y in zip(a, b, strict=True))
+    each = ", ".join(f"{v:+.1f}" for v in signed)
+    return _rel(ma, mb), (
+        f"F = {forces} N at {at[0]}, {at[1]}; mean {ma:.3f} → {mb:.3f} N; {len(a)} packings' changes "
+        f"{each} %, mean {np.mean(signed):+.1f} % ± {_t_half(signed):.1f} (95 %)"
+    )
+
+
 def run(
     material: str | Material,
     profile: Profile = QUICK,
@@ -401,6 +427,15 @@ def run(
 
     def drag_packing(seed: int) -> GranularBed:
         return settled_bed(True, seed)
+
+    drags: dict[tuple[int, float, float], _Drag] = {}
+
+    def drag(seed: int, depth_m: float, speed_m_s: float) -> _Drag:
+        """The drag in the drag bed of packing ``seed``, made once for every check that uses it."""
+        key = (seed, depth_m, speed_m_s)
+        if key not in drags:
+            drags[key] = _drag(profile, drag_packing(seed), depth_m, speed_m_s, y_drag)
+        return drags[key]
 
     bed = packing(0)
     phi = packing_fraction(bed)
@@ -438,7 +473,7 @@ def run(
         )
     slow = None
     if {"drag_coefficient", "force_fluctuation", "speed_independence", "convergence_substeps"} & set(names):
-        slow = _drag(profile, drag_packing(0), h, v_slow, y_drag)
+        slow = drag(0, h, v_slow)
         say(f"{mat.name}: drag at MV 0.2: {slow.mean():.3f} N ({time.monotonic() - t0:.0f} s)")
     if "drag_coefficient" in names and slow is not None:
         rho_bulk = packing_fraction(drag_packing(0)) * mat.density_kg_m3
@@ -468,14 +503,11 @@ def run(
             )
         )
     if "speed_independence" in names and slow is not None:
-        drags = []
+        pair = []
         for k in range(profile.drag_packings):
-            b = drag_packing(k)
-            drags.append(
-                (slow if k == 0 else _drag(profile, b, h, v_slow, y_drag), _drag(profile, b, h, v_fast, y_drag))
-            )
-            say(f"{mat.name}: speed, packing {k}: {drags[-1][0].mean():.3f}, {drags[-1][1].mean():.3f} N")
-        pairs = [(a.mean(), b.mean()) for a, b in drags]
+            pair.append((drag(k, h, v_slow), drag(k, h, v_fast)))
+            say(f"{mat.name}: speed, packing {k}: {pair[-1][0].mean():.3f}, {pair[-1][1].mean():.3f} N")
+        pairs = [(a.mean(), b.mean()) for a, b in pair]
         rels = [_rel(a, b) for a, b in pairs]
         per = "; ".join(f"{a:.3f}, {b:.3f}" for a, b in pairs)
         if len(pairs) == 1:
@@ -484,7 +516,7 @@ def run(
             detail = f"F = {per} N at MV 0.2, 0.7; {_over_packings([100 * r for r in rels], ' %', 1)}"
         # Whether the drags were steady over the window: a drag still rising there is measured
         # at one travel, not at a speed (the fast drag kept rising in the 16 cm bed).
-        trends = [(a.trend_per_cm(), b.trend_per_cm()) for a, b in drags]
+        trends = [(a.trend_per_cm(), b.trend_per_cm()) for a, b in pair]
         slow_t, fast_t = (100 * float(np.mean(t)) for t in zip(*trends, strict=True))
         detail += (
             f"; over {profile.window_text}; the force's trend there {slow_t:+.1f} %/cm at MV 0.2, "
@@ -504,7 +536,7 @@ def run(
     if "depth_exponent" in names:
         alphas, rows = [], []
         for k in range(profile.drag_packings):
-            forces = [_drag(profile, drag_packing(k), z, 0.04, y_drag).mean() for z in profile.depths_m]
+            forces = [drag(k, z, 0.04).mean() for z in profile.depths_m]
             alphas.append(float(np.polyfit(np.log(profile.depths_m), np.log(forces), 1)[0]))
             rows.append(", ".join(f"{f:.3f}" for f in forces))
         alpha = float(np.mean(alphas))
@@ -526,17 +558,26 @@ def run(
         )
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
     if "convergence_substeps" in names and slow is not None:
-        n2 = drag_packing(0).with_sim(substeps=2 * int(_C["substeps"]), settle_substeps=2 * int(_C["settle_substeps"]))
-        f2 = _drag(profile, n2, h, v_slow, y_drag)
+        packings = range(profile.convergence_packings)
+        at_n = [drag(k, h, v_slow).mean() for k in packings]
+        at_2n = []
+        for k in packings:
+            fine = drag_packing(k).with_sim(
+                substeps=2 * int(_C["substeps"]), settle_substeps=2 * int(_C["settle_substeps"])
+            )
+            at_2n.append(_drag(profile, fine, h, v_slow, y_drag).mean())
+            say(f"{mat.name}: convergence, packing {k}: {at_n[k]:.3f} N at N, {at_2n[k]:.3f} N at 2N")
+        n_per_s = int(_C["substeps"] / _C["dt_s"])
+        value, detail = _convergence(at_n, at_2n, (f"{n_per_s}/s", "twice that"))
         out.append(
             Check(
                 "convergence_substeps",
                 mat.name,
-                _rel(slow.mean(), f2.mean()),
+                value,
                 BANDS["convergence_substeps"][mat.name],
                 "",
                 "convergence: N vs 2N substeps per second",
-                f"F = {slow.mean():.3f} N at {int(_C['substeps'] / _C['dt_s'])}/s, {f2.mean():.3f} N at twice that",
+                detail,
             )
         )
         if "convergence_stiffness" in names:
@@ -547,18 +588,23 @@ def run(
             # (at 1000 Hz and 16 ms steps the contacts go stale between detections and the
             # grains around the probe fluidize: SimSettings' table).
             f_hz = float(_C["contact_hz"])
-            stiff = profile.drag_bed(mat, sim=stiff_contacts(2)).settle()
-            f3 = _drag(profile, stiff, h, v_slow, y_drag)
+            at_2f = []
+            for k in packings:
+                stiff = profile.drag_bed(mat, seed=k, sim=stiff_contacts(2)).settle()
+                at_2f.append(_drag(profile, stiff, h, v_slow, y_drag).mean())
+                say(f"{mat.name}: convergence, packing {k}: {at_2f[k]:.3f} N at 2f")
+            value, detail = _convergence(at_2n, at_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"))
             out.append(
                 Check(
                     "convergence_stiffness",
                     mat.name,
-                    _rel(f2.mean(), f3.mean()),
+                    value,
                     BANDS["convergence_stiffness"][mat.name],
                     "",
                     "convergence: contact frequency f vs 2f (at 2N)",
-                    f"F = {f2.mean():.3f} N at {f_hz:g} Hz, {f3.mean():.3f} N at {2 * f_hz:g} Hz "
-                    f"(settled at 2f: another packing; {1e3 * float(_C['dt_s']) / 2:g} ms steps)",
+                    f"{detail} (settled at 2f: another packing"
+                    + ("" if len(at_2f) == 1 else " per seed")
+                    + f"; {1e3 * float(_C['dt_s']) / 2:g} ms steps)",
                 )
             )
         say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")
@@ -606,7 +652,7 @@ def run(
                 BANDS["cylinder_ratio"][mat.name],
                 "× empty",
                 "force at a 2–4 cm gap to a buried cylinder over a sham burial's",
-                f"{len(ratios)} packing(s): " + ", ".join(f"{r:.2f}" for r in ratios),
+                _packings_text(ratios, "", 2),
             )
         )
         say(f"{mat.name}: cylinder ({time.monotonic() - t0:.0f} s)")
@@ -925,6 +971,13 @@ def _over_packings(v: Sequence[float], unit: str, digits: int) -> str:
     return f"{n} packings: {each}{unit}; mean {np.mean(v):.{digits}f}{unit} ± {half:.{digits}f} (95 %)"
 
 
+def _packings_text(v: Sequence[float], unit: str, digits: int) -> str:
+    """One packing's value, or :func:`_over_packings` of several."""
+    if len(v) == 1:
+        return f"1 packing: {v[0]:.{digits}f}{unit}"
+    return _over_packings(v, unit, digits)
+
+
 def _mean_and_error(v: Sequence[float]) -> str:
     """``mean ± standard error`` of ``v`` (the mean alone for one value, ``–`` for none)."""
     if not v:
@@ -1004,8 +1057,10 @@ def render_markdown(
         "that size, not less. "
         + (
             f"This profile measures the speed independence and the depth exponent on {profile.drag_packings} "
-            "packings and gives their mean (the packings are the independent samples; the figures of each and "
-            "a 95 % interval are beside it)."
+            f"packings, the convergence on {profile.convergence_packings}, the angle of repose on "
+            f"{len(profile.seeds)} and the force near the cylinder on {profile.cylinder_packings}, and gives "
+            "their mean (the packings are the independent samples; the figures of each and a 95 % interval are "
+            "beside it, and each check's figures say how many packings they rest on)."
             + (
                 ""
                 if profile.drag_bed_size_m is None

@@ -497,6 +497,23 @@ def test_the_settled_bed_is_a_random_packing_not_a_crystal(sand_bed):
     assert abs(sand_bed.surface_height_m_ - 0.05) < sand_bed.material.grain_diameter_m
 
 
+def test_the_net_solid_fraction_counts_the_soft_contacts_overlap_once(sand_bed):
+    net, counted = V.solid_fraction(sand_bed, 200_000)
+    again = V.solid_fraction(sand_bed, 200_000)
+    other = V.solid_fraction(sand_bed, 200_000, seed=1)
+    print(f"\nsand: net {net:.4f}, counted {counted:.4f}, whole grains {V.packing_fraction(sand_bed):.4f}")
+    assert again == (net, counted) and other != again  # seeded points
+    # The same points counting an overlap twice estimate what the grains' volumes give
+    # (whole grains by their centres: the box's cut grains differ, by a few thousandths).
+    assert counted == pytest.approx(V.packing_fraction(sand_bed), abs=0.01)
+    # The grains touch, so they overlap somewhere, and by little: the mean overlap is about 1 %
+    # of a diameter.
+    assert 0 < counted - net < 0.02
+    assert abs(other[0] - net) < 0.005  # standard error 0.0011 each
+    with pytest.raises(grains.InvalidInputError):
+        sand_bed._settled.solid_fraction((0.1, 0.0, 0.0), (0.0, 0.1, 0.1), 10, 0)
+
+
 def test_angular_sand_stands_steeper_than_round_soybeans():
     prof = V.QUICK
     sand = V.check_repose(testbed.MATERIALS["sand"], prof)

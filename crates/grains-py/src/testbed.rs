@@ -428,6 +428,21 @@ impl PySettledBed {
         self.inner.overlap_stats()
     }
 
+    /// Solid fraction of the box `lo`–`hi` by Monte Carlo over `n_points` seeded points: (the
+    /// share inside some grain, the mean number of grains a point is inside) (releases the GIL).
+    fn solid_fraction(
+        &self,
+        py: Python<'_>,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        n_points: usize,
+        seed: u64,
+    ) -> PyResult<(f64, f64)> {
+        py.detach(|| catch(|| self.inner.solid_fraction(lo, hi, n_points, seed)))
+            .map_err(internal_error)?
+            .map_err(|e| to_pyerr(py, e))
+    }
+
     /// Number of grains.
     #[getter]
     fn n_grains(&self) -> usize {

@@ -240,6 +240,20 @@ def packing_fraction(bed: GranularBed) -> float:
     return float(bed.grain_volumes_()[inside].sum() / np.prod(hi - lo))
 
 
+def solid_fraction(bed: GranularBed, n_points: int = 1_000_000, seed: int = 0) -> tuple[float, float]:
+    """The solid fraction of the interior box of :func:`packing_fraction` by Monte Carlo over
+    ``n_points`` random points: (net, counted). ``net`` is the share of the box inside some
+    grain, each place once: the figure a bed of hard grains, which cannot overlap, is compared
+    with. ``counted`` counts a place where two grains overlap twice, as a sum of the grains'
+    volumes does; ``counted - net`` is the share of the box where soft contacts overlap. Each
+    has a standard error of about sqrt(φ(1 − φ)/n_points), 0.0005 at the default."""
+    _, (lo, hi) = _interior(bed)
+    net, counted = bed._require_settled("solid_fraction").solid_fraction(
+        tuple(map(float, lo)), tuple(map(float, hi)), n_points, seed
+    )
+    return float(net), float(counted)
+
+
 def _sph_harm_6(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Y_6^m(θ, φ) for m = -6..6, (13, N) complex (θ polar, φ azimuth)."""
     from scipy import special
@@ -441,9 +455,24 @@ def run(
     phi = packing_fraction(bed)
     settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
     if "packing_fraction" in names:
+        # The band is of hard grains, which cannot overlap: the figure is the volume the grains
+        # fill, each place once. A sum of the grains' volumes (the bed's mass: ρ_bulk) counts the
+        # soft contacts' overlap twice.
+        n_points = 1_000_000
+        net, counted = solid_fraction(bed, n_points)
+        se = math.sqrt(net * (1 - net) / n_points)
         out.append(
             Check(
-                "packing_fraction", mat.name, phi, BANDS["packing_fraction"][mat.name], "", "packing fraction", settled
+                "packing_fraction",
+                mat.name,
+                net,
+                BANDS["packing_fraction"][mat.name],
+                "",
+                "packing fraction, net of the grains' overlap",
+                f"{settled}; the share of {n_points:,} random points in the interior box inside a grain "
+                f"(± {se:.4f}); the grains' volumes over the box {phi:.3f} (whole grains by their centres), "
+                f"{counted:.3f} (the same points, an overlap counted twice): the overlap fills "
+                f"{100 * (counted - net):.2f} % of the box",
             )
         )
     if "q6_median" in names:

@@ -170,50 +170,66 @@ pub(super) fn balls_of<'a>(shapes: &'a [ClumpShape], g: &'a Grain) -> impl Itera
     })
 }
 
+/// The settled grains' spheres in world coordinates, binned by grain centre in cells one
+/// grain long (the largest grain's length): the spheres of any grain that can touch a point or
+/// a grain in a cell are in that cell's 27 neighbours.
+struct GrainGrid {
+    cell: f64,
+    cells: std::collections::HashMap<(i64, i64, i64), Vec<usize>>,
+    balls: Vec<Vec<([f64; 3], f64)>>,
+}
+
+impl GrainGrid {
+    fn new(bed: &SettledBed) -> Self {
+        let m = &bed.spec.material;
+        let shapes = m.shapes();
+        let cell = m.grain_length(m.grain_diameter_m * (1.0 + m.diameter_spread));
+        let mut grid = GrainGrid { cell, cells: Default::default(), balls: Vec::with_capacity(bed.grains.len()) };
+        for (i, g) in bed.grains.iter().enumerate() {
+            let k = grid.key(g.position.map(|v| v as f64));
+            grid.cells.entry(k).or_default().push(i);
+            grid.balls.push(balls_of(&shapes, g).collect());
+        }
+        grid
+    }
+
+    fn key(&self, p: [f64; 3]) -> (i64, i64, i64) {
+        let f = |v: f64| (v / self.cell).floor() as i64;
+        (f(p[0]), f(p[1]), f(p[2]))
+    }
+
+    /// The grains whose centres lie in the 27 cells around `p`'s.
+    fn near(&self, p: [f64; 3]) -> impl Iterator<Item = usize> + '_ {
+        let (a, b, c) = self.key(p);
+        (-1..=1)
+            .flat_map(move |da| (-1..=1).flat_map(move |db| (-1..=1).map(move |dc| (a + da, b + db, c + dc))))
+            .filter_map(|k| self.cells.get(&k))
+            .flatten()
+            .copied()
+    }
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
 impl SettledBed {
     /// Overlap of the grains' spheres where they touch: (mean, largest) over the touching pairs
     /// of spheres of different grains, as fractions of the mean grain diameter, and the number
     /// of touching pairs. Soft contacts carry load by overlapping; a converged bed keeps the mean
     /// small (the validation suite's band: <= 0.5 %).
     pub fn overlap_stats(&self) -> (f64, f64, usize) {
-        use std::collections::HashMap;
-        let m = &self.spec.material;
-        let shapes = m.shapes();
-        let d0 = m.grain_diameter_m;
-        let cell = m.grain_length(d0 * (1.0 + m.diameter_spread));
-        let key = |p: [f32; 3]| {
-            (
-                (p[0] as f64 / cell).floor() as i64,
-                (p[1] as f64 / cell).floor() as i64,
-                (p[2] as f64 / cell).floor() as i64,
-            )
-        };
-        let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
-        for (i, g) in self.grains.iter().enumerate() {
-            grid.entry(key(g.position)).or_default().push(i);
-        }
-        let balls: Vec<Vec<([f64; 3], f64)>> = self.grains.iter().map(|g| balls_of(&shapes, g).collect()).collect();
+        let grid = GrainGrid::new(self);
         let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
         for (i, g) in self.grains.iter().enumerate() {
-            let (a, b, c) = key(g.position);
-            for da in -1..=1 {
-                for db in -1..=1 {
-                    for dc in -1..=1 {
-                        let Some(ids) = grid.get(&(a + da, b + db, c + dc)) else { continue };
-                        for &j in ids.iter().filter(|&&j| j > i) {
-                            for (c1, r1) in &balls[i] {
-                                for (c2, r2) in &balls[j] {
-                                    let dist =
-                                        ((c1[0] - c2[0]).powi(2) + (c1[1] - c2[1]).powi(2) + (c1[2] - c2[2]).powi(2))
-                                            .sqrt();
-                                    let o = r1 + r2 - dist;
-                                    if o > 0.0 {
-                                        sum += o;
-                                        max = max.max(o);
-                                        n += 1;
-                                    }
-                                }
-                            }
+            for j in grid.near(g.position.map(|v| v as f64)).filter(|&j| j > i) {
+                for (c1, r1) in &grid.balls[i] {
+                    for (c2, r2) in &grid.balls[j] {
+                        let o = r1 + r2 - dist(c1, c2);
+                        if o > 0.0 {
+                            sum += o;
+                            max = max.max(o);
+                            n += 1;
                         }
                     }
                 }
@@ -222,7 +238,41 @@ impl SettledBed {
         if n == 0 {
             return (0.0, 0.0, 0);
         }
-        (sum / n as f64 / d0, max / d0, n)
+        (sum / n as f64 / self.spec.material.grain_diameter_m, max / self.spec.material.grain_diameter_m, n)
+    }
+
+    /// The solid fraction of the box `lo`–`hi` by Monte Carlo over `n_points` uniform points
+    /// (seeded): (the share of points inside some grain, the mean number of grains a point is
+    /// inside). The first is the volume the grains fill, each place once; the second counts a
+    /// place where two grains overlap twice, as a sum of the grains' volumes does. Their
+    /// difference is the share of the box where grains overlap (a soft contact's overlap). A
+    /// grain's own spheres overlap each other, and count once.
+    pub fn solid_fraction(
+        &self,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        n_points: usize,
+        seed: u64,
+    ) -> Result<(f64, f64), TestbedError> {
+        let ordered = (0..3).all(|k| lo[k].is_finite() && hi[k].is_finite() && lo[k] < hi[k]);
+        if !ordered || n_points == 0 {
+            return Err(TestbedError::InvalidOption {
+                what: format!(
+                    "solid_fraction needs a box with lo < hi on each axis and at least one point, got {lo:?}, \
+                     {hi:?}, {n_points} points"
+                ),
+            });
+        }
+        let grid = GrainGrid::new(self);
+        let mut rng = SplitMix64::new(seed, 11);
+        let (mut covered, mut grains) = (0usize, 0usize);
+        for _ in 0..n_points {
+            let p = [rng.range(lo[0], hi[0]), rng.range(lo[1], hi[1]), rng.range(lo[2], hi[2])];
+            let k = grid.near(p).filter(|&i| grid.balls[i].iter().any(|(c, r)| dist(c, &p) < *r)).count();
+            covered += usize::from(k > 0);
+            grains += k;
+        }
+        Ok((covered as f64 / n_points as f64, grains as f64 / n_points as f64))
     }
 }
 
@@ -402,6 +452,42 @@ mod tests {
         assert!(hist[1..19].iter().all(|&k| k > n / 40), "{hist:?}");
         assert!(grains.iter().any(|g| g.shape != grains[0].shape));
         assert!(grains.iter().any(|g| (g.diameter - grains[0].diameter).abs() > 1e-4));
+    }
+
+    #[test]
+    fn the_solid_fraction_counts_an_overlap_once_and_a_grains_own_spheres_once() {
+        use crate::material::GrainShape;
+        let grain = |x: f32, shape: u16| Grain {
+            position: [x, 0.02, 0.02],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            diameter: 0.006,
+            shape,
+        };
+        let mut spec = tiny(0);
+        spec.size_m = [0.1, 0.1, 0.05];
+        spec.material.shape = GrainShape::Sphere;
+        // Two spheres of radius 3 mm, 5 mm apart: a lens of π·1²·(25 + 60)/60 mm³ = 4.45 mm³.
+        let two = SettledBed::from_grains(&spec, vec![grain(0.02, 0), grain(0.025, 0)], 0, 0.0).unwrap();
+        let (lo, hi) = ([0.0155, 0.0155, 0.0155], [0.0315, 0.0245, 0.0245]); // 16 × 9 × 9 mm
+        let (net, counted) = two.solid_fraction(lo, hi, 400_000, 7).unwrap();
+        let ball = 4.0 / 3.0 * std::f64::consts::PI * 27.0;
+        let lens = std::f64::consts::PI * 85.0 / 60.0;
+        let box_mm3 = 16.0 * 9.0 * 9.0;
+        // standard errors: 0.0006 on each, 0.0001 on their difference (the overlap's share)
+        assert!((counted - 2.0 * ball / box_mm3).abs() < 0.003, "{counted}");
+        assert!((net - (2.0 * ball - lens) / box_mm3).abs() < 0.003, "{net}");
+        assert!(((counted - net) - lens / box_mm3).abs() < 0.0006, "{}", counted - net);
+        // A two-sphere clump alone: its own spheres overlap, and that is no overlap of grains.
+        spec.material.shape = GrainShape::Clump { aspect: 1.5 };
+        let clump = SettledBed::from_grains(&spec, vec![grain(0.0235, 0)], 0, 0.0).unwrap();
+        let (net, counted) = clump.solid_fraction(lo, hi, 400_000, 7).unwrap();
+        assert_eq!(net, counted);
+        let volume = spec.material.grain_volume(0.006) * 1e9;
+        assert!((net - volume / box_mm3).abs() < 0.003, "{net} vs {}", volume / box_mm3);
+        // A box that is not one, or no points: a typed error.
+        assert!(matches!(two.solid_fraction(hi, lo, 10, 0), Err(TestbedError::InvalidOption { .. })));
+        assert!(matches!(two.solid_fraction(lo, hi, 0, 0), Err(TestbedError::InvalidOption { .. })));
+        assert!(two.solid_fraction([f64::NAN, 0.0, 0.0], hi, 10, 0).is_err());
     }
 
     #[test]

@@ -196,7 +196,7 @@ def test_only_measures_those_checks_again_and_keeps_the_others(tmp_path, monkeyp
     assert len(asked) == 1 and len(json.loads((folder / "sand.json").read_text())["checks"]) == 3
 
 
-def test_two_runs_of_other_checks_of_one_material_keep_each_others_figures(tmp_path, monkeypatch):
+def test_two_runs_of_other_checks_of_one_material_keep_each_others_figures(tmp_path, monkeypatch, capsys):
     out = tmp_path / "testbed-validation.md"
     folder = tmp_path / "testbed-validation"
     folder.mkdir()
@@ -215,6 +215,23 @@ def test_two_runs_of_other_checks_of_one_material_keep_each_others_figures(tmp_p
     assert main([*args, "--only", "packing_fraction"]) == 0
     checks = json.loads((folder / "sand.json").read_text())["checks"]
     assert [c["name"] for c in checks] == ["repose_angle", "q6_median", "packing_fraction"]
+
+    # a part the other run left unreadable: said, and the checks read before are kept
+    def broken(m, profile, only=None, log=None):
+        (folder / "sand.json").write_text('{"checks": [')
+        return [V.Check("repose_angle", m, 32.0, V.BANDS["repose_angle"][m], "°", "angle of repose", "")]
+
+    monkeypatch.setattr(V, "run", broken)
+    assert main([*args, "--only", "repose_angle"]) == 0
+    assert "changed while measuring and cannot read it" in capsys.readouterr().out
+    checks = json.loads((folder / "sand.json").read_text())["checks"]
+    assert [(c["name"], c["value"]) for c in checks] == [
+        ("repose_angle", 32.0),
+        ("q6_median", 0.2),
+        ("packing_fraction", 0.61),
+    ]
+    assert not list(folder.glob(".*.tmp"))  # written whole, through a file of its own
+    monkeypatch.setattr(V, "run", run)
     # with --force only the checks named are kept, as before
     assert main([*args, "--only", "packing_fraction", "--force"]) == 0
     assert [c["name"] for c in json.loads((folder / "sand.json").read_text())["checks"]] == ["packing_fraction"]
@@ -239,14 +256,18 @@ def test_figures_over_packings_give_each_their_mean_and_a_t_interval():
 
 
 def test_a_convergence_over_packings_is_the_change_of_the_mean_drag_with_its_t_interval():
-    # two packings: 1.0 → 1.1 N (+9.52 %) and 2.0 → 2.0 N (0 %); means 1.5 → 1.55 N: 3.28 %;
-    # t(0.975, 1) = 12.706, sd of (9.52, 0) 6.734, half-width 12.706 * 6.734 / sqrt(2) = 60.5
+    # two packings: 1.0 → 1.1 N and 2.0 → 2.0 N; means 1.5 → 1.55 N, midpoint 1.525: 3.28 %, the
+    # mean of the changes over that midpoint (+6.56, 0 %); t(0.975, 1) = 12.706, their sd 4.637,
+    # half-width 12.706 * 4.637 / sqrt(2) = 41.7
     value, detail = V._convergence([1.0, 2.0], [1.1, 2.0], ("4000/s", "twice that"))
     assert value == pytest.approx(0.05 / 1.525)
     assert detail == (
         "F = 1.000, 1.100; 2.000, 2.000 N at 4000/s, twice that; mean 1.500 → 1.550 N; "
-        "2 packings' changes +9.5, +0.0 %, mean +4.8 % ± 60.5 (95 %)"
+        "changes over the mean, 2 packings: +6.6, +0.0 %; mean +3.3 % ± 41.7 (95 %)"
     )
+    # a fall reads as one: the value is the size of the change, the detail its sign
+    value, detail = V._convergence([1.1, 2.0], [1.0, 2.0], ("a", "b"))
+    assert value == pytest.approx(0.05 / 1.525) and "mean -3.3 % ± 41.7" in detail
     # opposite changes cancel: a noisy, converged drag does not read as unconverged
     assert V._convergence([1.0, 1.0], [1.1, 0.9], ("a", "b"))[0] == pytest.approx(0.0, abs=1e-12)
     assert V._convergence([1.0], [1.1], ("500 Hz", "1000 Hz")) == (
@@ -301,10 +322,13 @@ def test_the_convergence_checks_pair_each_packing_with_its_own_finer_and_stiffer
     assert "F = 1.000, 1.020; 2.000, 2.040; 3.000, 3.060 N at 4000/s, twice that" in substeps.detail
     # 2f against 2N: +10 % on packing 0 only, of a 6.12 N total: 0.102 / mean 2.057
     assert stiffness.value == pytest.approx(0.102 / 3 / (2.04 + 0.102 / 6))
-    assert "3 packings' changes +9.5, +0.0, +0.0 %" in stiffness.detail
+    assert "changes over the mean, 3 packings: +5.0, +0.0, +0.0 %; mean +1.7 %" in stiffness.detail
     assert "settled at 2f: another packing per seed" in stiffness.detail
     stiff_seeds = [seed for seed, sim in made if sim.get("contact_hz", base["contact_hz"]) > base["contact_hz"]]
     assert stiff_seeds == [0, 1, 2]  # each packing's stiff bed settled anew from its own seed
+    # the stiffness check alone (it is compared at 2N, so it makes the 2N drags itself)
+    (alone,) = V.run("sand", dataclasses.replace(V.FULL, checks=("convergence_stiffness",)))
+    assert alone == stiffness
 
 
 def test_a_drag_is_averaged_over_the_profiles_window_of_travel_and_its_trend_is_per_cm():
@@ -512,6 +536,11 @@ def test_the_net_solid_fraction_counts_the_soft_contacts_overlap_once(sand_bed):
     assert abs(other[0] - net) < 0.005  # standard error 0.0011 each
     with pytest.raises(grains.InvalidInputError):
         sand_bed._settled.solid_fraction((0.1, 0.0, 0.0), (0.0, 0.1, 0.1), 10, 0)
+    for bad in (0, 10**9 + 1, 2.5, True):
+        with pytest.raises(grains.InvalidInputError, match="n_points"):
+            V.solid_fraction(sand_bed, bad)
+    with pytest.raises(grains.InvalidInputError, match="seed"):
+        V.solid_fraction(sand_bed, 10, seed=-1)
 
 
 def test_angular_sand_stands_steeper_than_round_soybeans():

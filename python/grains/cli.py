@@ -326,22 +326,41 @@ def _cmd_results_page(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _part_checks(part: Path, profile: str) -> list[dict]:
-    """The checks of a validation part measured on this bed model with ``profile``, or none."""
+def _part_checks(part: Path, profile: str) -> tuple[list[dict] | None, str]:
+    """The checks of a validation part measured on this bed model with ``profile``, or None and
+    why not."""
     import json
 
     from grains.testbed import BED_MODEL
 
     try:
         doc = json.loads(part.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return []
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        return None, f"cannot read it: {e}"
     if not isinstance(doc, dict) or doc.get("bed_model") != BED_MODEL or doc.get("profile") != profile:
-        return []
+        return None, "it is now of another bed model or profile"
+    checks = _named_checks(doc)
+    if checks is None:
+        return None, "its checks are not a list of named checks"
+    return checks, ""
+
+
+def _named_checks(doc: dict) -> list[dict] | None:
+    """A validation part's checks, or None if they are not a list of named checks."""
     checks = doc.get("checks")
     if not isinstance(checks, list) or not all(isinstance(c, dict) and isinstance(c.get("name"), str) for c in checks):
-        return []
+        return None
     return checks
+
+
+def _write_replacing(path: Path, text: str) -> None:
+    """Writes ``text`` to ``path`` whole or not at all: a reader never sees half a file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _cmd_validate_bed(args: argparse.Namespace) -> int:
@@ -401,10 +420,8 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                             "measure all its checks again (without --only), "
                             "or add --force to keep only the checks named"
                         )
-                    checks_old = old.get("checks")
-                    if not isinstance(checks_old, list) or not all(
-                        isinstance(c, dict) and isinstance(c.get("name"), str) for c in checks_old
-                    ):
+                    checks_old = _named_checks(old)
+                    if checks_old is None:
                         raise grains.InvalidInputError(f"cannot read {part}: its checks are not a list of named checks")
                     kept = checks_old
                 else:
@@ -417,10 +434,14 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                     print(f"{m}: measured on {was}, not this one ({BED_MODEL}): measuring again")
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
             measured = V.as_dicts(V.run(m, profile, only=only, log=say))
-            if only is not None and not args.force:
+            if only is not None and not args.force and part.exists():
                 # A run of other checks of this material may have written the part while this one
-                # measured: its checks are kept too (read again now, as the first read was).
-                kept = _part_checks(part, profile.name) or kept
+                # measured: its checks are kept too (read again now).
+                now, why = _part_checks(part, profile.name)
+                if now is None:
+                    print(f"{m}: {part} changed while measuring and {why}; keeping the checks read before")
+                else:
+                    kept = now
             # Those measured again replace theirs in place; the part's other checks are kept as they were.
             new = {c["name"]: c for c in measured}
             merged = [new.pop(c["name"], c) for c in kept] + list(new.values())
@@ -431,7 +452,7 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                 "settings": V.engine_settings(),
                 "checks": merged,
             }
-            part.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+            _write_replacing(part, json.dumps(doc, indent=1) + "\n")
     parts = {}
     for m in MATERIALS:
         part = folder / f"{m}.json"

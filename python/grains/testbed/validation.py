@@ -141,8 +141,8 @@ class Profile:
     #: Packings (seeds 0, 1, ...) the speed independence and the depth exponent are measured
     #: on: one packing resolves about ±6 % (the page's note), and the figure is their mean.
     drag_packings: int = 1
-    #: Packings the two convergence checks are measured on: the drag at N and 2N substeps is
-    #: paired on each, and the stiff bed of each is settled anew from the same seed.
+    #: Packings the two convergence checks are measured on: the drags at N and 2N substeps are
+    #: of the same packing; the stiff bed is settled anew from each seed, another packing.
     convergence_packings: int = 1
     #: Packings of the slump column the angle of repose is measured on (its figure is their mean).
     seeds: tuple[int, ...] = (0,)
@@ -240,13 +240,21 @@ def packing_fraction(bed: GranularBed) -> float:
     return float(bed.grain_volumes_()[inside].sum() / np.prod(hi - lo))
 
 
-def solid_fraction(bed: GranularBed, n_points: int = 1_000_000, seed: int = 0) -> tuple[float, float]:
+#: Points of the packing check's Monte Carlo solid fraction: a standard error of 0.0005.
+SOLID_FRACTION_POINTS = 1_000_000
+
+
+def solid_fraction(bed: GranularBed, n_points: int = SOLID_FRACTION_POINTS, seed: int = 0) -> tuple[float, float]:
     """The solid fraction of the interior box of :func:`packing_fraction` by Monte Carlo over
     ``n_points`` random points: (net, counted). ``net`` is the share of the box inside some
     grain, each place once: the figure a bed of hard grains, which cannot overlap, is compared
     with. ``counted`` counts a place where two grains overlap twice, as a sum of the grains'
     volumes does; ``counted - net`` is the share of the box where soft contacts overlap. Each
     has a standard error of about sqrt(φ(1 − φ)/n_points), 0.0005 at the default."""
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 10**9:
+        raise InvalidInputError(f"n_points must be a whole number from 1 to 10**9, got {n_points!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**64:
+        raise InvalidInputError(f"seed must be a whole number from 0 to 2**64 - 1, got {seed!r}")
     _, (lo, hi) = _interior(bed)
     net, counted = bed._require_settled("solid_fraction").solid_fraction(
         tuple(map(float, lo)), tuple(map(float, hi)), n_points, seed
@@ -388,21 +396,22 @@ def _rel(a: float, b: float) -> float:
 
 def _convergence(a: Sequence[float], b: Sequence[float], at: tuple[str, str]) -> tuple[float, str]:
     """How far the mean drag moves from one setting (``a``, one force per packing) to another
-    (``b``, the same packings' seeds), and its detail: |mean b − mean a| over their midpoint,
-    beside each packing's signed change and the 95 % interval of their mean (Student's t over the
-    packings, the independent samples). A mean of signed changes is not inflated by noise as a
-    mean of absolute ones would be."""
+    (``b``, one per packing of the same seeds), and its detail: |mean b − mean a| over their
+    midpoint, beside each packing's change over that midpoint, whose mean it is (signed), and
+    the 95 % interval of that mean (Student's t over the packings, the independent samples).
+    Opposite changes cancel, as noise should; a mean of absolute changes would read noise as a
+    change."""
     if len(a) != len(b) or not a:
         raise ValueError("one force per packing at each setting")
     if len(a) == 1:
         return _rel(a[0], b[0]), f"F = {a[0]:.3f} N at {at[0]}, {b[0]:.3f} N at {at[1]}"
     ma, mb = float(np.mean(a)), float(np.mean(b))
-    signed = [100 * (y - x) / (0.5 * (x + y)) for x, y in zip(a, b, strict=True)]
+    mid = 0.5 * (ma + mb)
+    changes = [100 * (y - x) / mid for x, y in zip(a, b, strict=True)]
     forces = "; ".join(f"{x:.3f}, {y:.3f}" for x, y in zip(a, b, strict=True))
-    each = ", ".join(f"{v:+.1f}" for v in signed)
     return _rel(ma, mb), (
-        f"F = {forces} N at {at[0]}, {at[1]}; mean {ma:.3f} → {mb:.3f} N; {len(a)} packings' changes "
-        f"{each} %, mean {np.mean(signed):+.1f} % ± {_t_half(signed):.1f} (95 %)"
+        f"F = {forces} N at {at[0]}, {at[1]}; mean {ma:.3f} → {mb:.3f} N; changes over the mean, "
+        + _over_packings(changes, " %", 1, signed=True)
     )
 
 
@@ -458,9 +467,8 @@ def run(
         # The band is of hard grains, which cannot overlap: the figure is the volume the grains
         # fill, each place once. A sum of the grains' volumes (the bed's mass: ρ_bulk) counts the
         # soft contacts' overlap twice.
-        n_points = 1_000_000
-        net, counted = solid_fraction(bed, n_points)
-        se = math.sqrt(net * (1 - net) / n_points)
+        net, counted = solid_fraction(bed)
+        se = math.sqrt(net * (1 - net) / SOLID_FRACTION_POINTS)
         out.append(
             Check(
                 "packing_fraction",
@@ -469,7 +477,7 @@ def run(
                 BANDS["packing_fraction"][mat.name],
                 "",
                 "packing fraction, net of the grains' overlap",
-                f"{settled}; the share of {n_points:,} random points in the interior box inside a grain "
+                f"{settled}; the share of {SOLID_FRACTION_POINTS:,} random points in the interior box inside a grain "
                 f"(± {se:.4f}); the grains' volumes over the box {phi:.3f} (whole grains by their centres), "
                 f"{counted:.3f} (the same points, an overlap counted twice): the overlap fills "
                 f"{100 * (counted - net):.2f} % of the box",
@@ -501,7 +509,8 @@ def run(
             )
         )
     slow = None
-    if {"drag_coefficient", "force_fluctuation", "speed_independence", "convergence_substeps"} & set(names):
+    convergence = {"convergence_substeps", "convergence_stiffness"} & set(names)
+    if {"drag_coefficient", "force_fluctuation", "speed_independence", *convergence} & set(names):
         slow = drag(0, h, v_slow)
         say(f"{mat.name}: drag at MV 0.2: {slow.mean():.3f} N ({time.monotonic() - t0:.0f} s)")
     if "drag_coefficient" in names and slow is not None:
@@ -586,7 +595,8 @@ def run(
             )
         )
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
-    if "convergence_substeps" in names and slow is not None:
+    if convergence and slow is not None:
+        # The stiff beds are compared at 2N, so either check needs the 2N drags.
         packings = range(profile.convergence_packings)
         at_n = [drag(k, h, v_slow).mean() for k in packings]
         at_2n = []
@@ -598,17 +608,18 @@ def run(
             say(f"{mat.name}: convergence, packing {k}: {at_n[k]:.3f} N at N, {at_2n[k]:.3f} N at 2N")
         n_per_s = int(_C["substeps"] / _C["dt_s"])
         value, detail = _convergence(at_n, at_2n, (f"{n_per_s}/s", "twice that"))
-        out.append(
-            Check(
-                "convergence_substeps",
-                mat.name,
-                value,
-                BANDS["convergence_substeps"][mat.name],
-                "",
-                "convergence: N vs 2N substeps per second",
-                detail,
+        if "convergence_substeps" in names:
+            out.append(
+                Check(
+                    "convergence_substeps",
+                    mat.name,
+                    value,
+                    BANDS["convergence_substeps"][mat.name],
+                    "",
+                    "convergence: N vs 2N substeps per second",
+                    detail,
+                )
             )
-        )
         if "convergence_stiffness" in names:
             # Stiffer contacts change how deep the grains sink into each other under their
             # weight, so the stiff bed is settled anew (a packing of its own) with the
@@ -632,7 +643,7 @@ def run(
                     "",
                     "convergence: contact frequency f vs 2f (at 2N)",
                     f"{detail} (settled at 2f: another packing"
-                    + ("" if len(at_2f) == 1 else " per seed")
+                    + ("" if len(at_2f) == 1 else " per seed, so each change is of two packings")
                     + f"; {1e3 * float(_C['dt_s']) / 2:g} ms steps)",
                 )
             )
@@ -991,13 +1002,14 @@ def _t_half(v: Sequence[float]) -> float:
     return float(stats.t.ppf(0.975, len(v) - 1) * np.std(v, ddof=1) / math.sqrt(len(v)))
 
 
-def _over_packings(v: Sequence[float], unit: str, digits: int) -> str:
+def _over_packings(v: Sequence[float], unit: str, digits: int, signed: bool = False) -> str:
     """Per-packing values, their mean and its 95 % interval (Student's t over the packings,
-    which are the independent samples)."""
+    which are the independent samples); ``signed``: with their signs."""
     n = len(v)
     half = _t_half(v)
-    each = ", ".join(f"{x:.{digits}f}" for x in v)
-    return f"{n} packings: {each}{unit}; mean {np.mean(v):.{digits}f}{unit} ± {half:.{digits}f} (95 %)"
+    f = f"{'+' if signed else ''}.{digits}f"
+    each = ", ".join(f"{x:{f}}" for x in v)
+    return f"{n} packings: {each}{unit}; mean {np.mean(v):{f}}{unit} ± {half:.{digits}f} (95 %)"
 
 
 def _packings_text(v: Sequence[float], unit: str, digits: int) -> str:

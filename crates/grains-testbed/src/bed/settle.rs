@@ -170,9 +170,10 @@ pub(super) fn balls_of<'a>(shapes: &'a [ClumpShape], g: &'a Grain) -> impl Itera
     })
 }
 
-/// The settled grains' spheres in world coordinates, binned by grain centre in cells one
-/// grain long (the largest grain's length): the spheres of any grain that can touch a point or
-/// a grain in a cell are in that cell's 27 neighbours.
+/// The settled grains' spheres in world coordinates, binned by grain centre in cells as long as
+/// the longest grain: a grain's spheres lie within half its length of its centre, so a point
+/// inside a grain, or a grain touching it, is at most one cell away on each axis, and the 27
+/// cells around it hold every grain it can be in or touch.
 struct GrainGrid {
     cell: f64,
     cells: std::collections::HashMap<(i64, i64, i64), Vec<usize>>,
@@ -183,7 +184,10 @@ impl GrainGrid {
     fn new(bed: &SettledBed) -> Self {
         let m = &bed.spec.material;
         let shapes = m.shapes();
-        let cell = m.grain_length(m.grain_diameter_m * (1.0 + m.diameter_spread));
+        // The bed's own grains, not the material's nominal largest: a bed from cached grains
+        // may hold others.
+        let longest = bed.grains.iter().map(|g| m.grain_length(g.diameter as f64)).fold(0.0, f64::max);
+        let cell = longest.max(m.grain_length(m.grain_diameter_m));
         let mut grid = GrainGrid { cell, cells: Default::default(), balls: Vec::with_capacity(bed.grains.len()) };
         for (i, g) in bed.grains.iter().enumerate() {
             let k = grid.key(g.position.map(|v| v as f64));
@@ -212,6 +216,9 @@ impl GrainGrid {
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
+
+/// Most points [`SettledBed::solid_fraction`] takes (about a minute of a core in a large bed).
+pub const MAX_SOLID_FRACTION_POINTS: usize = 1_000_000_000;
 
 impl SettledBed {
     /// Overlap of the grains' spheres where they touch: (mean, largest) over the touching pairs
@@ -255,11 +262,11 @@ impl SettledBed {
         seed: u64,
     ) -> Result<(f64, f64), TestbedError> {
         let ordered = (0..3).all(|k| lo[k].is_finite() && hi[k].is_finite() && lo[k] < hi[k]);
-        if !ordered || n_points == 0 {
+        if !ordered || !(1..=MAX_SOLID_FRACTION_POINTS).contains(&n_points) {
             return Err(TestbedError::InvalidOption {
                 what: format!(
-                    "solid_fraction needs a box with lo < hi on each axis and at least one point, got {lo:?}, \
-                     {hi:?}, {n_points} points"
+                    "solid_fraction needs a box with lo < hi on each axis and 1 to {MAX_SOLID_FRACTION_POINTS} \
+                     points, got {lo:?}, {hi:?}, {n_points} points"
                 ),
             });
         }
@@ -487,7 +494,48 @@ mod tests {
         // A box that is not one, or no points: a typed error.
         assert!(matches!(two.solid_fraction(hi, lo, 10, 0), Err(TestbedError::InvalidOption { .. })));
         assert!(matches!(two.solid_fraction(lo, hi, 0, 0), Err(TestbedError::InvalidOption { .. })));
+        assert!(two.solid_fraction(lo, hi, MAX_SOLID_FRACTION_POINTS + 1, 0).is_err());
         assert!(two.solid_fraction([f64::NAN, 0.0, 0.0], hi, 10, 0).is_err());
+    }
+
+    #[test]
+    fn the_grid_finds_every_grain_a_point_is_in_even_the_longest_at_a_cells_face() {
+        use crate::material::GrainShape;
+        // Cassia seed's clumps (aspect 1.6), the largest of their spread and larger, long axes
+        // along x, centres either side of cell faces: a brute force over every grain agrees.
+        let mut spec = tiny(0);
+        spec.size_m = [0.1, 0.1, 0.05];
+        spec.material.shape = GrainShape::Clump { aspect: 1.6 };
+        let m = &spec.material;
+        let big = (m.grain_diameter_m * (1.0 + m.diameter_spread)) as f32;
+        let cell = m.grain_length(big as f64) as f32;
+        let at =
+            |x: f32, d: f32| Grain { position: [x, 0.02, 0.02], rotation: [0.0, 0.0, 0.0, 1.0], diameter: d, shape: 0 };
+        let grains = vec![
+            at(4.0 * cell - 0.001, big),
+            at(4.0 * cell + 0.45 * cell, big),
+            at(6.0 * cell - 0.0001, 2.5 * big), // reaching more than a nominal cell past its own
+            at(7.5 * cell, big),
+        ];
+        let bed = SettledBed::from_grains(&spec, grains, 0, 0.0).unwrap();
+        let grid = GrainGrid::new(&bed);
+        let mut rng = SplitMix64::new(3, 0);
+        let (mut inside, mut touching) = (0, 0);
+        for _ in 0..20_000 {
+            let p = [rng.range(3.0, 8.0) * cell as f64, rng.range(0.01, 0.03), rng.range(0.01, 0.03)];
+            let brute: Vec<usize> =
+                (0..grid.balls.len()).filter(|&i| grid.balls[i].iter().any(|(c, r)| dist(c, &p) < *r)).collect();
+            let mut found: Vec<usize> =
+                grid.near(p).filter(|&i| grid.balls[i].iter().any(|(c, r)| dist(c, &p) < *r)).collect();
+            found.sort_unstable();
+            assert_eq!(found, brute, "at {p:?}");
+            inside += usize::from(!brute.is_empty());
+            touching += usize::from(brute.len() > 1);
+        }
+        assert!(inside > 1000 && touching > 10, "{inside} {touching}"); // the test probes grains and overlaps
+                                                                        // Each grain finds its overlapping neighbour across the cell face.
+        let (_, _, pairs) = bed.overlap_stats();
+        assert!(pairs >= 2, "{pairs}");
     }
 
     #[test]

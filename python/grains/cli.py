@@ -326,18 +326,28 @@ def _cmd_results_page(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _part_checks(part: Path, profile: str) -> tuple[list[dict] | None, str]:
-    """The checks of a validation part measured on this bed model with ``profile``, or None and
-    why not."""
+def _load_part(part: Path) -> tuple[dict | None, str]:
+    """A validation part's document (one material's figures), or None and why it cannot be read."""
     import json
-
-    from grains.testbed import BED_MODEL
 
     try:
         doc = json.loads(part.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        return None, f"cannot read it: {e}"
-    if not isinstance(doc, dict) or doc.get("bed_model") != BED_MODEL or doc.get("profile") != profile:
+        return None, str(e)
+    if not isinstance(doc, dict):
+        return None, "it is not a JSON object"
+    return doc, ""
+
+
+def _part_checks(part: Path, profile: str) -> tuple[list[dict] | None, str]:
+    """The checks of a validation part measured on this bed model with ``profile``, or None and
+    why not."""
+    from grains.testbed import BED_MODEL
+
+    doc, why = _load_part(part)
+    if doc is None:
+        return None, f"cannot read it: {why}"
+    if doc.get("bed_model") != BED_MODEL or doc.get("profile") != profile:
         return None, "it is now of another bed model or profile"
     checks = _named_checks(doc)
     if checks is None:
@@ -405,11 +415,8 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
             part = folder / f"{m}.json"
             kept: list[dict] = []  # the part's other checks, when --only measures some of them again
             if part.exists() and not args.force:
-                try:
-                    old = json.loads(part.read_text(encoding="utf-8"))
-                    model = old.get("bed_model")
-                except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-                    old, model = {}, None
+                old = _load_part(part)[0] or {}  # unreadable: as if measured on an unknown model
+                model = old.get("bed_model")
                 if model == BED_MODEL and only is None:
                     print(f"{m}: measured already ({part}); --force measures it again, --only some of its checks")
                     continue
@@ -457,10 +464,10 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
     for m in MATERIALS:
         part = folder / f"{m}.json"
         if part.exists():
-            try:
-                parts[m] = json.loads(part.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-                raise grains.InvalidInputError(f"cannot read {part}: {e}") from None
+            doc, why = _load_part(part)
+            if doc is None:
+                raise grains.InvalidInputError(f"cannot read {part}: {why}")
+            parts[m] = doc
     try:
         sizes = json.loads(sizes_file.read_text(encoding="utf-8")) if sizes_file.exists() else []
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:

@@ -461,13 +461,13 @@ def run(
         return drags[key]
 
     bed = packing(0)
-    phi = packing_fraction(bed)
     settled = f"bed {profile.bed_size_m[0] * 100:g} × {profile.bed_size_m[1] * 100:g} cm, {bed.n_grains_} grains"
     if "packing_fraction" in names:
         # The band is of hard grains, which cannot overlap: the figure is the volume the grains
         # fill, each place once. A sum of the grains' volumes (the bed's mass: ρ_bulk) counts the
         # soft contacts' overlap twice.
         net, counted = solid_fraction(bed)
+        phi = packing_fraction(bed)
         se = math.sqrt(net * (1 - net) / SOLID_FRACTION_POINTS)
         out.append(
             Check(
@@ -541,11 +541,11 @@ def run(
             )
         )
     if "speed_independence" in names and slow is not None:
-        pair = []
+        speed_drags = []
         for k in range(profile.drag_packings):
-            pair.append((drag(k, h, v_slow), drag(k, h, v_fast)))
-            say(f"{mat.name}: speed, packing {k}: {pair[-1][0].mean():.3f}, {pair[-1][1].mean():.3f} N")
-        pairs = [(a.mean(), b.mean()) for a, b in pair]
+            speed_drags.append((drag(k, h, v_slow), drag(k, h, v_fast)))
+            say(f"{mat.name}: speed, packing {k}: {speed_drags[-1][0].mean():.3f}, {speed_drags[-1][1].mean():.3f} N")
+        pairs = [(a.mean(), b.mean()) for a, b in speed_drags]
         rels = [_rel(a, b) for a, b in pairs]
         per = "; ".join(f"{a:.3f}, {b:.3f}" for a, b in pairs)
         if len(pairs) == 1:
@@ -554,7 +554,7 @@ def run(
             detail = f"F = {per} N at MV 0.2, 0.7; {_over_packings([100 * r for r in rels], ' %', 1)}"
         # Whether the drags were steady over the window: a drag still rising there is measured
         # at one travel, not at a speed (the fast drag kept rising in the 16 cm bed).
-        trends = [(a.trend_per_cm(), b.trend_per_cm()) for a, b in pair]
+        trends = [(a.trend_per_cm(), b.trend_per_cm()) for a, b in speed_drags]
         slow_t, fast_t = (100 * float(np.mean(t)) for t in zip(*trends, strict=True))
         detail += (
             f"; over {profile.window_text}; the force's trend there {slow_t:+.1f} %/cm at MV 0.2, "

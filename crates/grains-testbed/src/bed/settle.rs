@@ -226,6 +226,7 @@ impl SettledBed {
     /// of touching pairs. Soft contacts carry load by overlapping; a converged bed keeps the mean
     /// small (the validation suite's band: <= 0.5 %).
     pub fn overlap_stats(&self) -> (f64, f64, usize) {
+        let d0 = self.spec.material.grain_diameter_m;
         let grid = GrainGrid::new(self);
         let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
         for (i, g) in self.grains.iter().enumerate() {
@@ -245,7 +246,7 @@ impl SettledBed {
         if n == 0 {
             return (0.0, 0.0, 0);
         }
-        (sum / n as f64 / self.spec.material.grain_diameter_m, max / self.spec.material.grain_diameter_m, n)
+        (sum / n as f64 / d0, max / d0, n)
     }
 
     /// The solid fraction of the box `lo`–`hi` by Monte Carlo over `n_points` uniform points
@@ -532,8 +533,9 @@ mod tests {
             inside += usize::from(!brute.is_empty());
             touching += usize::from(brute.len() > 1);
         }
-        assert!(inside > 1000 && touching > 10, "{inside} {touching}"); // the test probes grains and overlaps
-                                                                        // Each grain finds its overlapping neighbour across the cell face.
+        // The points probed grains and their overlaps.
+        assert!(inside > 1000 && touching > 10, "{inside} {touching}");
+        // Each grain finds its overlapping neighbour across the cell face.
         let (_, _, pairs) = bed.overlap_stats();
         assert!(pairs >= 2, "{pairs}");
     }

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import threading
 import types
 
 import numpy as np
@@ -215,6 +216,8 @@ def test_two_runs_of_other_checks_of_one_material_keep_each_others_figures(tmp_p
     assert main([*args, "--only", "packing_fraction"]) == 0
     checks = json.loads((folder / "sand.json").read_text())["checks"]
     assert [c["name"] for c in checks] == ["repose_angle", "q6_median", "packing_fraction"]
+    page = out.read_text()  # in the checks' own order, not the order the runs wrote them in
+    assert page.index("| angle of repose") < page.index("| packing fraction") < page.index("| q6 |")
 
     # a part the other run left unreadable: said, and the checks read before are kept
     def broken(m, profile, only=None, log=None):
@@ -235,6 +238,33 @@ def test_two_runs_of_other_checks_of_one_material_keep_each_others_figures(tmp_p
     # with --force only the checks named are kept, as before
     assert main([*args, "--only", "packing_fraction", "--force"]) == 0
     assert [c["name"] for c in json.loads((folder / "sand.json").read_text())["checks"]] == ["packing_fraction"]
+
+
+def test_a_run_waits_for_the_part_while_another_rereads_and_replaces_it(tmp_path, monkeypatch):
+    fcntl = pytest.importorskip("fcntl")
+    out = tmp_path / "testbed-validation.md"
+    folder = tmp_path / "testbed-validation"
+    folder.mkdir()
+    (folder / "sand.json").write_text(json.dumps(_part("sand", 31.0)))
+    band = V.BANDS["packing_fraction"]["sand"]
+    monkeypatch.setattr(
+        V, "run", lambda m, profile, only=None, log=None: [V.Check("packing_fraction", m, 0.61, band, "", "φ", "")]
+    )
+    args = ["validate-bed", "--quick", "--material", "sand", "--out", str(out), "--quiet", "--only", "packing_fraction"]
+    done: list[int] = []
+    with open(folder / ".sand.lock", "a") as held:  # another run, between its re-read and its replace
+        fcntl.flock(held, fcntl.LOCK_EX)
+        t = threading.Thread(target=lambda: done.append(main(args)))
+        t.start()
+        t.join(0.5)
+        assert t.is_alive() and "packing_fraction" not in (folder / "sand.json").read_text()
+        fcntl.flock(held, fcntl.LOCK_UN)
+    t.join(30)
+    assert done == [0]
+    assert [c["name"] for c in json.loads((folder / "sand.json").read_text())["checks"]] == [
+        "repose_angle",
+        "packing_fraction",
+    ]
 
 
 def test_the_grain_size_table_gives_the_mean_ratio_and_its_error_over_packings():
@@ -305,6 +335,11 @@ def test_the_convergence_checks_pair_each_packing_with_its_own_finer_and_stiffer
         def grain_volumes_(self):
             return np.array([1e-4])
 
+        def _require_settled(self, what):
+            stiff = self.sim.get("contact_hz", base["contact_hz"]) > base["contact_hz"]
+            phi = 0.57 if stiff and self.seed == 0 else 0.60  # packing 0 settles looser when stiff
+            return types.SimpleNamespace(solid_fraction=lambda lo, hi, n, seed: (phi, phi + 0.01))
+
         def run_probe(self, path, depth_m, progress):
             f = 1.0 + self.seed  # packings 0, 1, 2: 1, 2, 3 N
             rate = self.sim.get("substeps", base["substeps"]) / self.sim.get("dt_s", base["dt_s"])
@@ -315,8 +350,10 @@ def test_the_convergence_checks_pair_each_packing_with_its_own_finer_and_stiffer
             return types.SimpleNamespace(xy_m=path, force_magnitude_n=np.full(len(path), f))
 
     monkeypatch.setattr(V, "GranularBed", Bed)
-    profile = dataclasses.replace(V.FULL, checks=("convergence_substeps", "convergence_stiffness"))
-    substeps, stiffness = V.run("sand", profile)
+    profile = dataclasses.replace(
+        V.FULL, checks=("convergence_substeps", "convergence_stiffness", "convergence_packing")
+    )
+    substeps, stiffness, packing = V.run("sand", profile)
     # N against 2N on the same packings: +2 % on each, so the mean drag moves 2 %
     assert substeps.value == pytest.approx(0.02 / 1.01)
     assert "F = 1.000, 1.020; 2.000, 2.040; 3.000, 3.060 N at 4000/s, twice that" in substeps.detail
@@ -325,7 +362,12 @@ def test_the_convergence_checks_pair_each_packing_with_its_own_finer_and_stiffer
     assert "changes over the mean, 3 packings: +5.0, +0.0, +0.0 %; mean +1.7 %" in stiffness.detail
     assert "settled at 2f: another packing per seed" in stiffness.detail
     stiff_seeds = [seed for seed, sim in made if sim.get("contact_hz", base["contact_hz"]) > base["contact_hz"]]
-    assert stiff_seeds == [0, 1, 2]  # each packing's stiff bed settled anew from its own seed
+    # each packing's stiff bed settled anew from its own seed, once for both checks that use it
+    assert stiff_seeds == [0, 1, 2]
+    # the net packing fraction of each drag bed against its stiff bed's: 0.60 → 0.57 on packing 0
+    assert packing.value == pytest.approx(0.01 / 0.595)
+    assert packing.detail.startswith("φ = 0.600, 0.570; 0.600, 0.600; 0.600, 0.600 at 500 Hz, 1000 Hz;")
+    assert "changes over the mean, 3 packings: -5.0, +0.0, +0.0 %" in packing.detail
     # the stiffness check alone (it is compared at 2N, so it makes the 2N drags itself)
     (alone,) = V.run("sand", dataclasses.replace(V.FULL, checks=("convergence_stiffness",)))
     assert alone == stiffness

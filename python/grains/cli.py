@@ -378,6 +378,7 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
 
     from grains.testbed import BED_MODEL, MATERIALS
     from grains.testbed import validation as V
+    from grains.testbed._bed import _cache_lock
 
     profile = V.QUICK if args.quick else V.FULL
     out = Path(args.out or ("docs/testbed-validation.md" if args.quick else "docs/testbed-validation-full.md"))
@@ -441,25 +442,28 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
                     print(f"{m}: measured on {was}, not this one ({BED_MODEL}): measuring again")
             say = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
             measured = V.as_dicts(V.run(m, profile, only=only, log=say))
-            if only is not None and not args.force and part.exists():
-                # A run of other checks of this material may have written the part while this one
-                # measured: its checks are kept too (read again now).
-                now, why = _part_checks(part, profile.name)
-                if now is None:
-                    print(f"{m}: {part} changed while measuring and {why}; keeping the checks read before")
-                else:
-                    kept = now
-            # Those measured again replace theirs in place; the part's other checks are kept as they were.
-            new = {c["name"]: c for c in measured}
-            merged = [new.pop(c["name"], c) for c in kept] + list(new.values())
-            doc = {
-                "profile": profile.name,
-                "bed_model": BED_MODEL,
-                "material": m,
-                "settings": V.engine_settings(),
-                "checks": merged,
-            }
-            _write_replacing(part, json.dumps(doc, indent=1) + "\n")
+            # Held from the part's re-read to its replace, so that two runs finishing at once
+            # write one after the other, the second with the first's checks.
+            with _cache_lock(folder / f".{m}.json"):
+                if only is not None and not args.force and part.exists():
+                    # A run of other checks of this material may have written the part while
+                    # this one measured: its checks are kept too (read again now).
+                    now, why = _part_checks(part, profile.name)
+                    if now is None:
+                        print(f"{m}: {part} changed while measuring and {why}; keeping the checks read before")
+                    else:
+                        kept = now
+                # Those measured again replace theirs in place; the part's other checks are kept as they were.
+                new = {c["name"]: c for c in measured}
+                merged = [new.pop(c["name"], c) for c in kept] + list(new.values())
+                doc = {
+                    "profile": profile.name,
+                    "bed_model": BED_MODEL,
+                    "material": m,
+                    "settings": V.engine_settings(),
+                    "checks": merged,
+                }
+                _write_replacing(part, json.dumps(doc, indent=1) + "\n")
     parts = {}
     for m in MATERIALS:
         part = folder / f"{m}.json"

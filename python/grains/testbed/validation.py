@@ -87,6 +87,7 @@ BANDS: dict[str, dict[str, Band]] = {
     "speed_independence": {m: Band(None, 0.10, _SRC_ALBERT) for m in MATERIALS},
     "convergence_substeps": {m: Band(None, 0.05, _SRC_NUM) for m in MATERIALS},
     "convergence_stiffness": {m: Band(None, 0.05, _SRC_NUM) for m in MATERIALS},
+    "convergence_packing": {m: Band(None, 0.05, _SRC_NUM) for m in MATERIALS},
     "mean_overlap": {m: Band(None, 0.005, _SRC_NUM) for m in MATERIALS},
     "repose_angle": {
         "sand": Band(30, 35, _SRC_REPOSE),
@@ -394,23 +395,25 @@ def _rel(a: float, b: float) -> float:
     return abs(a - b) / (0.5 * (a + b))
 
 
-def _convergence(a: Sequence[float], b: Sequence[float], at: tuple[str, str]) -> tuple[float, str]:
-    """How far the mean drag moves from one setting (``a``, one force per packing) to another
-    (``b``, one per packing of the same seeds), and its detail: |mean b − mean a| over their
-    midpoint, beside each packing's change over that midpoint, whose mean it is (signed), and
-    the 95 % interval of that mean (Student's t over the packings, the independent samples).
-    Opposite changes cancel, as noise should; a mean of absolute changes would read noise as a
-    change."""
+def _convergence(
+    a: Sequence[float], b: Sequence[float], at: tuple[str, str], symbol: str = "F", unit: str = " N"
+) -> tuple[float, str]:
+    """How far the mean of a figure (by default the drag) moves from one setting (``a``, one
+    value per packing) to another (``b``, one per packing of the same seeds), and its detail:
+    |mean b − mean a| over their midpoint, beside each packing's change over that midpoint,
+    whose mean it is (signed), and the 95 % interval of that mean (Student's t over the
+    packings, the independent samples). Opposite changes cancel, as noise should; a mean of
+    absolute changes would read noise as a change."""
     if len(a) != len(b) or not a:
-        raise ValueError("one force per packing at each setting")
+        raise ValueError("one value per packing at each setting")
     if len(a) == 1:
-        return _rel(a[0], b[0]), f"F = {a[0]:.3f} N at {at[0]}, {b[0]:.3f} N at {at[1]}"
+        return _rel(a[0], b[0]), f"{symbol} = {a[0]:.3f}{unit} at {at[0]}, {b[0]:.3f}{unit} at {at[1]}"
     ma, mb = float(np.mean(a)), float(np.mean(b))
     mid = 0.5 * (ma + mb)
     changes = [100 * (y - x) / mid for x, y in zip(a, b, strict=True)]
-    forces = "; ".join(f"{x:.3f}, {y:.3f}" for x, y in zip(a, b, strict=True))
+    values = "; ".join(f"{x:.3f}, {y:.3f}" for x, y in zip(a, b, strict=True))
     return _rel(ma, mb), (
-        f"F = {forces} N at {at[0]}, {at[1]}; mean {ma:.3f} → {mb:.3f} N; changes over the mean, "
+        f"{symbol} = {values}{unit} at {at[0]}, {at[1]}; mean {ma:.3f} → {mb:.3f}{unit}; changes over the mean, "
         + _over_packings(changes, " %", 1, signed=True)
     )
 
@@ -450,6 +453,17 @@ def run(
 
     def drag_packing(seed: int) -> GranularBed:
         return settled_bed(True, seed)
+
+    stiff_beds: dict[int, GranularBed] = {}
+
+    def stiff_packing(seed: int) -> GranularBed:
+        """The drag bed of packing ``seed`` settled with contacts twice as stiff, once for every
+        check that uses it: stiffer contacts change how deep the grains sink into each other
+        under their weight, so the stiff bed is settled anew (a packing of its own) with the
+        substeps to keep ω·h as it is at 2N."""
+        if seed not in stiff_beds:
+            stiff_beds[seed] = profile.drag_bed(mat, seed=seed, sim=stiff_contacts(2)).settle()
+        return stiff_beds[seed]
 
     drags: dict[tuple[int, float, float], _Drag] = {}
 
@@ -621,17 +635,14 @@ def run(
                 )
             )
         if "convergence_stiffness" in names:
-            # Stiffer contacts change how deep the grains sink into each other under their
-            # weight, so the stiff bed is settled anew (a packing of its own) with the
-            # substeps to keep ω·h as it is at 2N. Its probing steps are halved with the
-            # contact period, so that collision detection comes as often per contact period
-            # (at 1000 Hz and 16 ms steps the contacts go stale between detections and the
-            # grains around the probe fluidize: SimSettings' table).
+            # The stiff bed's probing steps are halved with the contact period, so that
+            # collision detection comes as often per contact period (at 1000 Hz and 16 ms steps
+            # the contacts go stale between detections and the grains around the probe
+            # fluidize: SimSettings' table).
             f_hz = float(_C["contact_hz"])
             at_2f = []
             for k in packings:
-                stiff = profile.drag_bed(mat, seed=k, sim=stiff_contacts(2)).settle()
-                at_2f.append(_drag(profile, stiff, h, v_slow, y_drag).mean())
+                at_2f.append(_drag(profile, stiff_packing(k), h, v_slow, y_drag).mean())
                 say(f"{mat.name}: convergence, packing {k}: {at_2f[k]:.3f} N at 2f")
             value, detail = _convergence(at_2n, at_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"))
             out.append(
@@ -648,6 +659,28 @@ def run(
                 )
             )
         say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")
+    if "convergence_packing" in names:
+        # The drag scales with the bulk density, so a packing that moves with the contacts'
+        # stiffness moves the drag by as much (the same 5 % band as the drag's convergence).
+        f_hz = float(_C["contact_hz"])
+        packings = range(profile.convergence_packings)
+        at_f = [solid_fraction(drag_packing(k))[0] for k in packings]
+        at_2f = [solid_fraction(stiff_packing(k))[0] for k in packings]
+        value, detail = _convergence(at_f, at_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"), symbol="φ", unit="")
+        size = f"{profile.drag_bed_size[0] * 100:g} × {profile.drag_bed_size[1] * 100:g} cm"
+        out.append(
+            Check(
+                "convergence_packing",
+                mat.name,
+                value,
+                BANDS["convergence_packing"][mat.name],
+                "",
+                "convergence: packing fraction (net) settled at contact frequency f vs 2f",
+                f"{detail}; the drag beds ({size}), each settled at 2f from the same seed; "
+                f"{SOLID_FRACTION_POINTS:,} points each (± 0.0005)",
+            )
+        )
+        say(f"{mat.name}: packing convergence ({time.monotonic() - t0:.0f} s)")
     repose = None
     if "repose_angle" in names or "wedge_reach" in names:
         repose = check_repose(mat, profile)
@@ -1037,12 +1070,18 @@ def _model_cell(model: int | None) -> str:
 # -- the document ------------------------------------------------------------------------------
 
 
+_CHECK_ORDER = {name: i for i, name in enumerate(BANDS)}
+
+#: Checks whose figure is a relative change, shown in per cent.
+_PERCENT_CHECKS = ("speed_independence", "convergence_substeps", "convergence_stiffness", "convergence_packing")
+
+
 def _fmt(c: Check) -> str:
     if not math.isfinite(c.value):
         return "not found"
     if c.name in ("mean_overlap",):
         return f"{100 * c.value:.2f} % of d"
-    if c.name in ("speed_independence", "convergence_substeps", "convergence_stiffness"):
+    if c.name in _PERCENT_CHECKS:
         return f"{100 * c.value:.1f} %"
     if c.unit == "°":
         return f"{c.value:.1f}°"
@@ -1052,7 +1091,7 @@ def _fmt(c: Check) -> str:
 def _band_text(c: Check) -> str:
     if c.name == "mean_overlap":
         return f"≤ {100 * (c.band.hi or 0):g} % of d"
-    if c.name in ("speed_independence", "convergence_substeps", "convergence_stiffness"):
+    if c.name in _PERCENT_CHECKS:
         return f"< {100 * (c.band.hi or 0):g} %"
     return c.band.text("°" if c.unit == "°" else "")
 
@@ -1165,6 +1204,8 @@ def render_from_dicts(parts: dict[str, dict], grain_size: Sequence[dict] = ()) -
             )
             for c in doc["checks"]
         ]
+        # in the order of BANDS, whatever order the runs that measured them wrote them in
+        results[m].sort(key=lambda c: _CHECK_ORDER[c.name])
     models = {m: doc.get("bed_model") for m, doc in parts.items()}
     known = {p.name: p for p in (QUICK, FULL)}
     if len(profile_names) == 1 and profile_names[0] in known:

@@ -253,8 +253,8 @@ def test_shipped_calibrations_load_for_every_preset():
 
 
 #: Shipped calibrations still made on an earlier test-bed model, to be made again on this one
-#: (``grains calibrate --material NAME --jobs 2``, about 4.4 hours each on two cores).
-_NOT_YET_REMADE = {"sand", "cat_litter", "cassia_seed", "soybean"}
+#: (``grains calibrate --material NAME --jobs 2``; soybean's took 64 minutes of two cores).
+_NOT_YET_REMADE = {"sand", "cat_litter", "cassia_seed"}
 
 
 @pytest.mark.parametrize(

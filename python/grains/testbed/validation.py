@@ -668,6 +668,7 @@ def run(
         at_2f = [solid_fraction(stiff_packing(k))[0] for k in packings]
         value, detail = _convergence(at_f, at_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"), symbol="φ", unit="")
         size = f"{profile.drag_bed_size[0] * 100:g} × {profile.drag_bed_size[1] * 100:g} cm"
+        se = max(math.sqrt(p * (1 - p) / SOLID_FRACTION_POINTS) for p in (*at_f, *at_2f))
         out.append(
             Check(
                 "convergence_packing",
@@ -677,7 +678,7 @@ def run(
                 "",
                 "convergence: packing fraction (net) settled at contact frequency f vs 2f",
                 f"{detail}; the drag beds ({size}), each settled at 2f from the same seed; "
-                f"{SOLID_FRACTION_POINTS:,} points each (± 0.0005)",
+                f"{SOLID_FRACTION_POINTS:,} points each (± {se:.4f})",
             )
         )
         say(f"{mat.name}: packing convergence ({time.monotonic() - t0:.0f} s)")

@@ -247,22 +247,33 @@ def test_a_run_waits_for_the_part_while_another_rereads_and_replaces_it(tmp_path
     folder.mkdir()
     (folder / "sand.json").write_text(json.dumps(_part("sand", 31.0)))
     band = V.BANDS["packing_fraction"]["sand"]
-    monkeypatch.setattr(
-        V, "run", lambda m, profile, only=None, log=None: [V.Check("packing_fraction", m, 0.61, band, "", "φ", "")]
-    )
+    measured = threading.Event()
+
+    def run(m, profile, only=None, log=None):
+        measured.set()
+        return [V.Check("packing_fraction", m, 0.61, band, "", "φ", "")]
+
+    monkeypatch.setattr(V, "run", run)
     args = ["validate-bed", "--quick", "--material", "sand", "--out", str(out), "--quiet", "--only", "packing_fraction"]
     done: list[int] = []
+    t = threading.Thread(target=lambda: done.append(main(args)), daemon=True)
     with open(folder / ".sand.lock", "a") as held:  # another run, between its re-read and its replace
         fcntl.flock(held, fcntl.LOCK_EX)
-        t = threading.Thread(target=lambda: done.append(main(args)))
         t.start()
+        assert measured.wait(30)
         t.join(0.5)
-        assert t.is_alive() and "packing_fraction" not in (folder / "sand.json").read_text()
+        assert t.is_alive()  # waiting for the lock, not writing
+        # the other run replaces the part meanwhile, with a check of its own
+        other = _part("sand", 31.0)
+        other["checks"].append(V.as_dicts([V.Check("q6_median", "sand", 0.2, band, "", "q6", "other run")])[0])
+        (folder / "sand.json").write_text(json.dumps(other))
         fcntl.flock(held, fcntl.LOCK_UN)
     t.join(30)
     assert done == [0]
+    # this run read the part again once it held the lock: the other run's check is kept
     assert [c["name"] for c in json.loads((folder / "sand.json").read_text())["checks"]] == [
         "repose_angle",
+        "q6_median",
         "packing_fraction",
     ]
 
@@ -338,6 +349,8 @@ def test_the_convergence_checks_pair_each_packing_with_its_own_finer_and_stiffer
         def _require_settled(self, what):
             stiff = self.sim.get("contact_hz", base["contact_hz"]) > base["contact_hz"]
             phi = 0.57 if stiff and self.seed == 0 else 0.60  # packing 0 settles looser when stiff
+            if self.size_m != V.FULL.drag_bed_size:
+                phi = 0.5  # not a drag bed
             return types.SimpleNamespace(solid_fraction=lambda lo, hi, n, seed: (phi, phi + 0.01))
 
         def run_probe(self, path, depth_m, progress):

@@ -376,9 +376,9 @@ def _write_replacing(path: Path, text: str) -> None:
 def _cmd_validate_bed(args: argparse.Namespace) -> int:
     import json
 
+    from grains._lock import file_lock
     from grains.testbed import BED_MODEL, MATERIALS
     from grains.testbed import validation as V
-    from grains.testbed._bed import _cache_lock
 
     profile = V.QUICK if args.quick else V.FULL
     out = Path(args.out or ("docs/testbed-validation.md" if args.quick else "docs/testbed-validation-full.md"))
@@ -444,7 +444,7 @@ def _cmd_validate_bed(args: argparse.Namespace) -> int:
             measured = V.as_dicts(V.run(m, profile, only=only, log=say))
             # Held from the part's re-read to its replace, so that two runs finishing at once
             # write one after the other, the second with the first's checks.
-            with _cache_lock(folder / f".{m}.json"):
+            with file_lock(folder / f".{m}.lock"):
                 if only is not None and not args.force and part.exists():
                     # A run of other checks of this material may have written the part while
                     # this one measured: its checks are kept too (read again now).

@@ -10,7 +10,7 @@ import os
 import sys
 import time
 import zipfile
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -19,6 +19,7 @@ import numpy as np
 
 from grains import _grains
 from grains._errors import InvalidInputError, NotFittedError
+from grains._lock import file_lock
 from grains._version import TESTBED_MODEL
 from grains.probelog import ProbeLog
 from grains.testbed._objects import (
@@ -132,31 +133,11 @@ class _Detector(Protocol):
     def push(self, t_s: float, fx: float, fy: float) -> Any: ...
 
 
-@contextlib.contextmanager
-def _cache_lock(path: Path | None) -> Iterator[None]:
+def _cache_lock(path: Path | None) -> contextlib.AbstractContextManager[None]:
     """Holds an exclusive lock beside the cache file ``path`` (none for None), so that
-    processes wanting the same bed settle it once: the others wait and then load it."""
-    if path is None:
-        yield
-        return
-    try:
-        import fcntl
-
-        path.parent.mkdir(parents=True, exist_ok=True)
-        f = open(path.with_suffix(".lock"), "a")  # noqa: SIM115 (held for the block)
-    except (ImportError, OSError):
-        yield  # no locking here (not POSIX, or an unwritable cache): at worst settled twice
-        return
-    with f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX)
-        except OSError:
-            yield  # a file system without locks (some network mounts): unlocked
-            return
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+    processes wanting the same bed settle it once: the others wait and then load it (unlocked
+    where there is no locking: at worst settled twice)."""
+    return file_lock(None if path is None else path.with_suffix(".lock"))
 
 
 def _default_cache_dir() -> Path:

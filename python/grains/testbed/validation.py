@@ -245,6 +245,11 @@ def packing_fraction(bed: GranularBed) -> float:
 SOLID_FRACTION_POINTS = 1_000_000
 
 
+def solid_fraction_se(phi: float, n_points: int = SOLID_FRACTION_POINTS) -> float:
+    """The standard error of a Monte Carlo solid fraction ``phi`` over ``n_points`` points."""
+    return math.sqrt(phi * (1 - phi) / n_points)
+
+
 def solid_fraction(bed: GranularBed, n_points: int = SOLID_FRACTION_POINTS, seed: int = 0) -> tuple[float, float]:
     """The solid fraction of the interior box of :func:`packing_fraction` by Monte Carlo over
     ``n_points`` random points: (net, counted). ``net`` is the share of the box inside some
@@ -482,7 +487,7 @@ def run(
         # soft contacts' overlap twice.
         net, counted = solid_fraction(bed)
         phi = packing_fraction(bed)
-        se = math.sqrt(net * (1 - net) / SOLID_FRACTION_POINTS)
+        se = solid_fraction_se(net)
         out.append(
             Check(
                 "packing_fraction",
@@ -660,15 +665,15 @@ def run(
             )
         say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")
     if "convergence_packing" in names:
-        # The drag scales with the bulk density, so a packing that moves with the contacts'
-        # stiffness moves the drag by as much (the same 5 % band as the drag's convergence).
+        # The drag is over ρ_bulk in η, so a packing that moves with the contacts' stiffness
+        # moves the drag by about as much through the bed's weight alone: the drag's 5 % band.
         f_hz = float(_C["contact_hz"])
         packings = range(profile.convergence_packings)
-        at_f = [solid_fraction(drag_packing(k))[0] for k in packings]
-        at_2f = [solid_fraction(stiff_packing(k))[0] for k in packings]
-        value, detail = _convergence(at_f, at_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"), symbol="φ", unit="")
+        phi_f = [solid_fraction(drag_packing(k))[0] for k in packings]
+        phi_2f = [solid_fraction(stiff_packing(k))[0] for k in packings]
+        value, detail = _convergence(phi_f, phi_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"), symbol="φ", unit="")
         size = f"{profile.drag_bed_size[0] * 100:g} × {profile.drag_bed_size[1] * 100:g} cm"
-        se = max(math.sqrt(p * (1 - p) / SOLID_FRACTION_POINTS) for p in (*at_f, *at_2f))
+        se = max(solid_fraction_se(p) for p in (*phi_f, *phi_2f))
         out.append(
             Check(
                 "convergence_packing",
@@ -677,7 +682,7 @@ def run(
                 BANDS["convergence_packing"][mat.name],
                 "",
                 "convergence: packing fraction (net) settled at contact frequency f vs 2f",
-                f"{detail}; the drag beds ({size}), each settled at 2f from the same seed; "
+                f"{detail}; each drag bed ({size}) against one settled at 2f from its own seed; "
                 f"{SOLID_FRACTION_POINTS:,} points each (± {se:.4f})",
             )
         )
@@ -1119,6 +1124,9 @@ def render_markdown(
     """The validation document: per material the bed model it was measured on and a table of
     check, value, band, pass/fail, and what was measured; the engine settings; the sources of
     the bands."""
+    # in the order of BANDS, whatever order the runs that measured them wrote them in
+    order = lambda c: _CHECK_ORDER.get(c.name, len(_CHECK_ORDER))  # noqa: E731
+    results = {name: sorted(checks, key=order) for name, checks in results.items()}
     lines = [
         "# Test-bed validation",
         "",
@@ -1205,8 +1213,6 @@ def render_from_dicts(parts: dict[str, dict], grain_size: Sequence[dict] = ()) -
             )
             for c in doc["checks"]
         ]
-        # in the order of BANDS, whatever order the runs that measured them wrote them in
-        results[m].sort(key=lambda c: _CHECK_ORDER[c.name])
     models = {m: doc.get("bed_model") for m, doc in parts.items()}
     known = {p.name: p for p in (QUICK, FULL)}
     if len(profile_names) == 1 and profile_names[0] in known:

@@ -15,7 +15,7 @@ PACKAGE = Path(grains.__file__).parent
 
 #: Bottom to top. A module may import its own layer's and lower layers' modules.
 LAYERS = [
-    {"grains._grains", "grains._errors", "grains._version", "grains._threads"},
+    {"grains._grains", "grains._errors", "grains._version", "grains._threads", "grains._lock"},
     {"grains.gp", "grains.preprocess", "grains.probelog", "grains.stats", "grains.threshold"},
     {"grains.calibration"},
     {"grains.replay"},

@@ -48,8 +48,9 @@ def _fractions(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
-def _progress(args: argparse.Namespace) -> bool | None:
-    return False if getattr(args, "quiet", False) else None
+def _progress(args: argparse.Namespace) -> bool:
+    """Progress on stderr unless ``--quiet``: a bar on a terminal, a line a minute in a log."""
+    return not getattr(args, "quiet", False)
 
 
 # -- commands ---------------------------------------------------------------------------------

@@ -149,14 +149,16 @@ def _default_cache_dir() -> Path:
 
 
 class _Progress:
-    """tqdm if it is installed, else a plain line on stderr every 2 s."""
+    """On a terminal, tqdm if it is installed, else a line redrawn every 2 s; elsewhere (a log
+    file, a pipe) a plain line every minute, so a long run leaves a readable trace."""
 
     def __init__(self, total: int, enabled: bool, desc: str) -> None:
         self.total, self.enabled, self.desc = total, enabled, desc
         self.t0 = time.monotonic()
-        self.last = 0.0
+        self.last = self.t0
         self.bar = None
-        if enabled:
+        self.tty = enabled and sys.stderr.isatty()
+        if self.tty:
             try:
                 from tqdm import tqdm
 
@@ -171,21 +173,22 @@ class _Progress:
             self.bar.update(1)
             return
         now = time.monotonic()
-        if now - self.last < 2.0 and k < self.total:
+        if now - self.last < (2.0 if self.tty else 60.0) and k < self.total:
             return
         self.last = now
         el = now - self.t0
         eta = el / max(k, 1) * (self.total - k)
-        sys.stderr.write(
-            f"\r{self.desc}: {k}/{self.total} samples ({100 * k / self.total:.0f} %), "
-            f"{el:.0f} s elapsed, ETA {eta:.0f} s {extra}   "
+        line = (
+            f"{self.desc}: {k}/{self.total} samples ({100 * k / self.total:.0f} %), "
+            f"{el:.0f} s elapsed, ETA {eta:.0f} s {extra}"
         )
+        sys.stderr.write(f"\r{line}   " if self.tty else f"{line.rstrip()}\n")
         sys.stderr.flush()
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-        elif self.enabled:
+        elif self.enabled and self.tty:
             sys.stderr.write("\n")
 
 

@@ -439,6 +439,9 @@ def run(
     y_drag = profile.drag_bed_size[1] / 2  # the drag bed's middle
     h = 0.04
     v_slow, v_fast = 0.2 * V_MAX_M_S, 0.7 * V_MAX_M_S
+    # The convergence checks' packings, and the contact frequency f they double.
+    packings = range(profile.convergence_packings)
+    f_labels = (f"{float(_C['contact_hz']):g} Hz", f"{2 * float(_C['contact_hz']):g} Hz")
     t0 = time.monotonic()
     beds: dict[tuple[tuple[float, float, float], int], GranularBed] = {}
 
@@ -616,7 +619,6 @@ def run(
         say(f"{mat.name}: depth exponent {alpha:.2f} ({time.monotonic() - t0:.0f} s)")
     if convergence and slow is not None:
         # The stiff beds are compared at 2N, so either check needs the 2N drags.
-        packings = range(profile.convergence_packings)
         at_n = [drag(k, h, v_slow).mean() for k in packings]
         at_2n = []
         for k in packings:
@@ -644,12 +646,11 @@ def run(
             # collision detection comes as often per contact period (at 1000 Hz and 16 ms steps
             # the contacts go stale between detections and the grains around the probe
             # fluidize: SimSettings' table).
-            f_hz = float(_C["contact_hz"])
             at_2f = []
             for k in packings:
                 at_2f.append(_drag(profile, stiff_packing(k), h, v_slow, y_drag).mean())
                 say(f"{mat.name}: convergence, packing {k}: {at_2f[k]:.3f} N at 2f")
-            value, detail = _convergence(at_2n, at_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"))
+            value, detail = _convergence(at_2n, at_2f, f_labels)
             out.append(
                 Check(
                     "convergence_stiffness",
@@ -667,11 +668,9 @@ def run(
     if "convergence_packing" in names:
         # The drag is over ρ_bulk in η, so a packing that moves with the contacts' stiffness
         # moves the drag by about as much through the bed's weight alone: the drag's 5 % band.
-        f_hz = float(_C["contact_hz"])
-        packings = range(profile.convergence_packings)
         phi_f = [solid_fraction(drag_packing(k))[0] for k in packings]
         phi_2f = [solid_fraction(stiff_packing(k))[0] for k in packings]
-        value, detail = _convergence(phi_f, phi_2f, (f"{f_hz:g} Hz", f"{2 * f_hz:g} Hz"), symbol="φ", unit="")
+        value, detail = _convergence(phi_f, phi_2f, f_labels, symbol="φ", unit="")
         size = f"{profile.drag_bed_size[0] * 100:g} × {profile.drag_bed_size[1] * 100:g} cm"
         se = max(solid_fraction_se(p) for p in (*phi_f, *phi_2f))
         out.append(

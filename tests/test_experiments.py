@@ -59,8 +59,8 @@ def _toy_bed() -> testbed.GranularBed:
 
 @pytest.fixture(scope="module")
 def cal() -> grains.Calibration:
-    """A calibration made on the small bed itself (:data:`TOY_CAL`; a toy: its z̄, 3.73 on bed
-    model 5, is the largest z of 250 samples, so the detector stops at the first high z after it
+    """A calibration made on the small bed itself (:data:`TOY_CAL`; a toy: its z̄, 4.00 on bed
+    model 6, is the largest z of 250 samples, so the detector stops at the first high z after it
     arms, and a longer run exceeds it about half the time). One-loop patterns are no shorter
     way: a GP fitted on one loop of this smooth drag predicts the next with a tiny noise level,
     and z̄ comes out at 50. Stored with the test beds (``./dev test-beds``; 500 samples of
@@ -95,13 +95,13 @@ def object_trial(tmp_path_factory, cal):
 def test_trial_with_a_cylinder_stops_before_contact_and_logs_replay_identically(object_trial, cal):
     r, out, saved_figures = object_trial
     # Seeded and deterministic: this packing's run stops before contact. GRAINS arms at sample
-    # 264 (the window of 251 after a lead-in of 13) and alarms at 298, 9 samples before the
-    # probe reaches the cylinder (sample 307), with ζ = 1.28 cm (bed model 5, the probe 2 cm
-    # deep; 3 cm deep it alarmed at 295 with ζ = 1.58 cm); the band is ±2 mm, two samples of the
+    # 264 (the window of 251 after a lead-in of 13) and alarms at 302, 5 samples before the
+    # probe reaches the cylinder (sample 307), with ζ = 0.89 cm (bed model 6, the probe 2 cm
+    # deep; on model 5 it alarmed at 298 with ζ = 1.28 cm); the band is ±2 mm, two samples of the
     # probe's travel at MV 0.7.
     assert r.stop_index is not None and not r.collided
     assert r.stop_index < r.contact_index
-    assert r.sensing_range_m == pytest.approx(0.0128, abs=0.002)
+    assert r.sensing_range_m == pytest.approx(0.0089, abs=0.002)
     assert r.sensing_range_m == pytest.approx(r.gap_at_stop_m + testbed.PROBE_RADIUS_M)
     # What is returned is what is stored, and reads back equal.
     assert TrialResult.from_json(json.loads(json.dumps(r.to_json()))) == r
@@ -191,14 +191,13 @@ def test_study_writes_each_result_and_resumes(object_trial, cal):
         assert stored["trial"] == t.name()
     empty = next(r for r in res if r.empty)
     # The control has nothing to touch: the probe runs the whole planned path (352 samples)
-    # through the sham-buried packing, and on past its alarm: a false alarm at sample 280, 16
-    # after arming, its largest z 4.12 above the toy z̄ of 3.73 (bed model 5, 2 cm deep; on the
-    # object trial's longer path, 442 samples, it alarmed at 281 and its largest z was 5.06;
-    # 3 cm deep it raised none): the paper's rule, z̄ the largest z of one calibration run, is
-    # exceeded by a run as long about half the time.
+    # through the sham-buried packing, and on past its alarm: a false alarm at sample 288, 24
+    # after arming, its largest z 4.40 above the toy z̄ of 4.00 (bed model 6, 2 cm deep; on
+    # model 5 at 280, z 4.12 above 3.73): the paper's rule, z̄ the largest z of one calibration
+    # run, is exceeded by a run as long about half the time.
     assert empty.spec.sham and not empty.collided and empty.contact_index is None
     assert empty.samples == empty.planned_samples == 352
-    assert empty.false_alarm and empty.stop_index == 280 and empty.sensing_range_m is None
+    assert empty.false_alarm and empty.stop_index == 288 and empty.sensing_range_m is None
     assert empty.max_z > empty.threshold
     # its crossings of each z level (for the operating curve): one or more at every level up to
     # its largest z, none above it (left out)

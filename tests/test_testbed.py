@@ -107,8 +107,8 @@ def test_rolling_friction_lets_a_slumped_column_rest_and_run_out_less_far():
     def run_out(mu_r: float) -> float:
         m = dataclasses.replace(MATERIALS["sand"], rolling_friction=mu_r)
         bed = GranularBed(material=m, size_m=(0.06, 0.05, 0.05), fill_height_m=0.03, seed=2)
-        s = bed.slump_report(0.06, 1500)
-        assert s.rested and s.steps < 1500 and s.final_speed_m_s < 0.002, (mu_r, s.steps, s.final_speed_m_s)
+        s = bed.slump_report(0.06, 6000)  # 6 s of 1 ms steps
+        assert s.rested and s.steps < 6000 and s.final_speed_m_s < 0.002, (mu_r, s.steps, s.final_speed_m_s)
         return float(np.percentile(s.positions[:, 0], 95))
 
     free, held = run_out(0.0), run_out(0.3)

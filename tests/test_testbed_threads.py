@@ -27,7 +27,7 @@ def restore_threads():
 
 
 def _settle_and_probe():
-    small = {"size_m": (0.07, 0.05, 0.045), "fill_height_m": 0.022, "sim": {"max_settle_steps": 250}}
+    small = {"size_m": (0.07, 0.05, 0.045), "fill_height_m": 0.022, "sim": {"max_settle_steps": 1000}}
     bed = GranularBed(seed=3, cache=False, **small)
     bed.settle()
     x = np.linspace(0.02, 0.035, 25)

@@ -5,4 +5,4 @@ __version__ = "0.1.0"
 #: The test bed's physics version (``grains.testbed.BED_MODEL``): bumped when the grain model,
 #: the settling, the contact settings or the probing change. Kept here, below every layer, so that a
 #: calibration can name and compare it without importing the test bed.
-TESTBED_MODEL = 5
+TESTBED_MODEL = 6

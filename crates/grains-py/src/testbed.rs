@@ -159,6 +159,7 @@ fn testbed_constants<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("settle_dt_s", s.settle_dt_s)?;
     d.set_item("settle_substeps", s.settle_substeps)?;
     d.set_item("prediction_distance", s.prediction_distance)?;
+    d.set_item("settle_prediction_distance", s.settle_prediction_distance)?;
     d.set_item("quench_every", s.quench_every)?;
     d.set_item("contact_hz", s.contact_hz)?;
     d.set_item("static_contact_hz", s.static_contact_hz)?;
@@ -212,6 +213,7 @@ fn sim_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<tb::SimSettings> {
             "settle_dt_s" => s.settle_dt_s = get(d, &k)?,
             "settle_substeps" => s.settle_substeps = get(d, &k)?,
             "prediction_distance" => s.prediction_distance = get(d, &k)?,
+            "settle_prediction_distance" => s.settle_prediction_distance = get(d, &k)?,
             "contact_hz" => s.contact_hz = get(d, &k)?,
             "static_contact_hz" => s.static_contact_hz = get(d, &k)?,
             "contact_damping_ratio" => s.contact_damping_ratio = get(d, &k)?,

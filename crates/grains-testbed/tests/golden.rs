@@ -1,7 +1,7 @@
 //! Determinism golden: a tiny bed poured and settled with a fixed seed around a fixed cylinder,
 //! a heavy box buried in it, and a short probe run past the box with sensor noise. The hashes
 //! of every grain, every force sample and the run's counters were recorded on the bed of angular
-//! grains with soft contacts at 500 Hz (bed model 5); any change to the physics, or to the order
+//! grains with soft contacts at 500 Hz, settled in 1 ms steps (bed model 6); any change to the physics, or to the order
 //! of its floating-point operations, changes them.
 //!
 //! The same hashes on one and two threads ([`grains_testbed::set_threads`]): the number
@@ -96,10 +96,10 @@ fn hash_run(run: &ProbeRun) -> u64 {
 
 /// The recorded hashes: (name, value).
 const GOLDEN: [(&str, u64); 4] = [
-    ("settled bed", 0x8003_3145_bcc6_9cd1),
-    ("buried bed", 0x40eb_731a_bef1_06bc),
-    ("probe samples", 0x1d6f_415c_1f56_0f5a),
-    ("probe run state", 0x7351_eec0_8cab_9635),
+    ("settled bed", 0x8766_c119_af68_95d7),
+    ("buried bed", 0xfe73_dcdb_7b30_7941),
+    ("probe samples", 0x3f9c_9c95_3ce6_9b6e),
+    ("probe run state", 0x4001_5b06_6142_92b4),
 ];
 
 #[test]
@@ -133,7 +133,7 @@ fn settle_bury_and_probe() -> [u64; 4] {
         fill_height_m: 0.025,
         seed: 7,
         objects: vec![cylinder],
-        sim: SimSettings { max_settle_steps: 300, ..SimSettings::default() },
+        sim: SimSettings { max_settle_steps: 1200, ..SimSettings::default() },
     };
     let bed = SettledBed::settle(&spec).unwrap();
     let heavy_box = ObjectSpec {

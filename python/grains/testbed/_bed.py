@@ -47,6 +47,8 @@ PROBE_RADIUS_M: float = _C["probe_diameter_m"] / 2
 DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 #: Default fill height, m: the probe's 4 cm plus 2.5 cm of grains below the tip.
 DEFAULT_FILL_HEIGHT_M = 0.065
+#: Longest a slump test flows by default, s.
+SLUMP_MAX_S = 10.0
 
 #: The test bed's physics version: bumped (in ``grains._version``) when the grain model, the
 #: settling, the contact settings or the probing (the simulated region) change. A calibration
@@ -56,7 +58,9 @@ DEFAULT_FILL_HEIGHT_M = 0.065
 #: clumps, soft-regime contacts, random sequential insertion; model 4: the same beds, probed
 #: with a dynamic region of 2.5 depths ahead (1.5 depths + 2 grains before); model 5: stiffer
 #: contacts, 500 Hz instead of 125 (0.25 ms substeps: ω·h stays 0.79), which settle new beds,
-#: and two 8 ms probing steps a sample.
+#: and two 8 ms probing steps a sample; model 6: settled (and slumped) in 1 ms steps instead of
+#: 4 ms, so that grains landing from the pour no longer sink into each other between two
+#: collision detections (the same 0.25 ms substeps and contacts; new beds).
 BED_MODEL = TESTBED_MODEL
 #: Version of the settled beds (the cache and the shipped files): bumped when the grain model or
 #: the settling change, not the probing (a bed's key holds its settling settings too, so model
@@ -66,6 +70,7 @@ _CACHE_VERSION = 3
 _SETTLE_KEYS = (
     "settle_dt_s",
     "settle_substeps",
+    "settle_prediction_distance",
     "contact_hz",
     "static_contact_hz",
     "contact_damping_ratio",
@@ -500,18 +505,23 @@ class GranularBed:
         new.buried_ = self.buried_
         return new
 
-    def slump(self, run_out_m: float = 0.15, max_steps: int = 2500) -> np.ndarray:
+    def slump(self, run_out_m: float = 0.15, max_steps: int | None = None) -> np.ndarray:
         """The slump test (dam break): the settled bed's +x wall is taken away and the grains
         flow out over a rough floor ``run_out_m`` long, between the side walls, until they rest
-        (or ``max_steps`` settling steps). Returns their centres (N, 3), m; the final slope is
-        the angle of repose (:func:`grains.testbed.validation.repose_angle_deg`). Whether they
-        came to rest: :meth:`slump_report`."""
+        (or ``max_steps`` settling steps, by default 10 s of them). Returns their centres (N, 3),
+        m; the final slope is the angle of repose
+        (:func:`grains.testbed.validation.repose_angle_deg`). Whether they came to rest:
+        :meth:`slump_report`."""
         return self.slump_report(run_out_m, max_steps).positions
 
-    def slump_report(self, run_out_m: float = 0.15, max_steps: int = 2500) -> SlumpReport:
+    def slump_report(self, run_out_m: float = 0.15, max_steps: int | None = None) -> SlumpReport:
         """:meth:`slump`, with whether the grains came to rest: a slope left by grains still
         moving at the step limit is no angle of repose."""
         settled = self.settle()._settled
+        if max_steps is None:
+            max_steps = math.ceil(SLUMP_MAX_S / float(self.sim.get("settle_dt_s", _C["settle_dt_s"])))
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer):
+            raise InvalidInputError(f"max_steps must be a whole number of steps, got {max_steps!r}")
         limit = int(max_steps)
         p, steps, vmax = settled.slump(float(run_out_m), limit)
         return SlumpReport(positions=p, steps=int(steps), final_speed_m_s=float(vmax), rested=int(steps) < limit)

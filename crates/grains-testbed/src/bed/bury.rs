@@ -2,14 +2,16 @@
 
 use rapier3d::prelude::*;
 
-use super::settle::{settle_loop, surface_height, SETTLE_PREDICTION_DISTANCE};
+use super::settle::{settle_loop, surface_height};
 use super::world::{grain_of, World};
 use super::{Grain, SettledBed};
 use crate::object::{ObjectSpec, PlacedObject};
 use crate::TestbedError;
 
-/// Most steps a burial's resettling may take (4 s at the settling step of 4 ms).
-const BURY_MAX_STEPS: usize = 1000;
+/// Longest a burial's resettling may take, s of settling steps.
+const BURY_MAX_S: f64 = 4.0;
+/// Shortest a burial's resettling takes before it may stop, s.
+const BURY_MIN_S: f64 = 0.2;
 /// Grains within this many grain diameters (horizontally) of a buried object resettle.
 const BURY_REACH_DIAMETERS: f64 = 4.0;
 
@@ -74,7 +76,8 @@ impl SettledBed {
             refill(&spec, placed, &mut kept, &out)?;
         }
         let reach = BURY_REACH_DIAMETERS * m.grain_diameter_m;
-        let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
+        let mut world =
+            World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, spec.sim.settle_prediction_distance);
         world.add_box(&spec, spec.size_m[2]);
         // The objects hold still while the grains settle around them (a heavy object would
         // sink into the gap under it, and the bed records objects at their placed poses).
@@ -103,7 +106,8 @@ impl SettledBed {
         let (steps, vmax) = if moving.is_empty() {
             (0, 0.0)
         } else {
-            settle_loop(&mut world, &moving, &spec, 50, BURY_MAX_STEPS, &mut keep_going)?
+            let steps_of = |s: f64| (s / spec.sim.settle_dt_s).ceil() as usize;
+            settle_loop(&mut world, &moving, &spec, steps_of(BURY_MIN_S), steps_of(BURY_MAX_S), &mut keep_going)?
         };
         let grains: Vec<Grain> = handles
             .iter()

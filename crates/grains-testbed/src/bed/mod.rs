@@ -64,16 +64,30 @@ pub struct SimSettings {
     pub dt_s: f64,
     /// Solver substeps per probing step (32: 0.25 ms substeps).
     pub substeps: usize,
-    /// Physics step while settling, s.
+    /// Physics step while settling (the pour, a burial's re-settle, the slump test), s: 1 ms.
+    /// Collision detection runs once a step and contacts are predicted only
+    /// `settle_prediction_distance` ahead, so a grain landing at about 1 m/s from the pour sank
+    /// most of a 4 ms step's 4 mm into the grain below before the solver saw the contact, and
+    /// clumps caught in each other stayed so (bed model 5: the slump column's grains overlapped
+    /// by 2.2–5.2 % of a diameter on average, up to 92 %, and the pour packed denser for it).
+    /// Against the step, with the same 0.25 ms substep (`benchmarks/settle_step.py`, 2
+    /// packings): sand's mean overlap 2.25, 0.67, 0.50, 0.50 % of d at 4, 2, 1, 0.5 ms and its
+    /// net packing 0.612, 0.589, 0.586, 0.587; cat litter's 5.2, 2.1, 1.4, 1.4 % and 0.620,
+    /// 0.566, 0.552, 0.552 (0.5 ms: one packing): converged at 1 ms, at no more CPU time than
+    /// 4 ms (the grains no longer have deep overlaps to work out). Predicting contacts 0.25
+    /// diameters ahead at 4 ms gives cat litter's bed too (1.53 %, 0.543) at twice the time.
     pub settle_dt_s: f64,
-    /// Solver substeps per settling step.
+    /// Solver substeps per settling step (4: 0.25 ms substeps, as while probing).
     pub settle_substeps: usize,
     /// Distance at which contacts are predicted before the surfaces touch while probing, in
     /// grain diameters (Rapier's `normalized_prediction_distance`, default 0.02; settling
-    /// always uses 0.02). A grain moving at 3 cm/s travels 0.1 diameters in a 16 ms step, but
+    /// has its own, `settle_prediction_distance`). A grain moving at 3 cm/s travels 0.1 diameters in a 16 ms step, but
     /// predicting contacts 0.1 diameters ahead changed the mean drag in sand by 2 % (within
     /// its noise) and cost 20 % more time, so the default stays.
     pub prediction_distance: f64,
+    /// Distance at which contacts are predicted while settling (the pour, a burial's re-settle,
+    /// the slump test), in grain diameters.
+    pub settle_prediction_distance: f64,
     /// Natural frequency of grain–grain and grain–probe contacts, Hz. With the damping ratio
     /// of 1 it keeps ω·h = 2π f h at 0.79 for 0.25 ms substeps, inside the soft-contact regime
     /// where the solver converges (ω·h <= 0.8: at least 8 substeps per contact period);
@@ -91,13 +105,13 @@ pub struct SimSettings {
     /// 0.1 m/s), and stiffer contacts (250 Hz) fluidized the grains around the probe (soybean:
     /// 0.11 N of drag against 0.81 N at 0.1 m/s).
     pub max_corrective_velocity_m_s: f64,
-    /// Most settling steps; settling stops earlier once 99.5 % of the grains are slower than
+    /// Most settling steps (2400: 2.4 s); settling stops earlier once 99.5 % of the grains are slower than
     /// `settle_speed_m_s`.
     pub max_settle_steps: usize,
     /// Speed below which the bed counts as settled, m/s.
     pub settle_speed_m_s: f64,
     /// After the grains have landed, zero every grain's velocity each this many steps
-    /// while settling (0: never).
+    /// while settling (0: never; 100: every 0.1 s).
     pub quench_every: usize,
 }
 
@@ -106,16 +120,17 @@ impl Default for SimSettings {
         SimSettings {
             dt_s: 0.008,
             substeps: 32,
-            settle_dt_s: 0.004,
-            settle_substeps: 16,
+            settle_dt_s: 0.001,
+            settle_substeps: 4,
             prediction_distance: 0.02,
+            settle_prediction_distance: 0.02,
             contact_hz: 500.0,
             static_contact_hz: 500.0,
             contact_damping_ratio: 1.0,
             max_corrective_velocity_m_s: 0.1,
-            max_settle_steps: 600,
+            max_settle_steps: 2400,
             settle_speed_m_s: 0.002,
-            quench_every: 25,
+            quench_every: 100,
         }
     }
 }
@@ -194,10 +209,12 @@ impl BedSpec {
             && s.settle_substeps >= 1
             && s.prediction_distance >= 0.0
             && s.prediction_distance <= 1.0
+            && s.settle_prediction_distance >= 0.0
+            && s.settle_prediction_distance <= 1.0
             && s.contact_hz > 0.0
             && s.static_contact_hz > 0.0)
         {
-            return bad("sim settings must be positive (dt_s and settle_dt_s <= 0.02, prediction_distance <= 1)".into());
+            return bad("sim settings must be positive (dt_s and settle_dt_s <= 0.02, prediction_distance and settle_prediction_distance <= 1)".into());
         }
         if !(s.contact_damping_ratio.is_finite()
             && s.contact_damping_ratio > 0.0
@@ -308,18 +325,19 @@ mod tests {
         assert!(ok.sim.omega_h() <= MAX_OMEGA_H);
         // Bed model 3's 500 Hz at 1 ms substeps: ω·h = 3.1.
         let stiff =
-            BedSpec { sim: SimSettings { substeps: 16, settle_substeps: 4, ..SimSettings::default() }, ..tiny(0) };
+            BedSpec { sim: SimSettings { substeps: 16, settle_substeps: 1, ..SimSettings::default() }, ..tiny(0) };
         assert!(matches!(stiff.validate(), Err(TestbedError::InvalidBed { what }) if what.contains("too stiff")));
         // Twice the substeps make room for twice the frequency, probing and settling alike.
+        let d = SimSettings::default();
         let sim = SimSettings {
-            contact_hz: 1000.0,
-            static_contact_hz: 1000.0,
-            substeps: 128,
-            settle_substeps: 32,
+            contact_hz: 2.0 * d.contact_hz,
+            static_contact_hz: 2.0 * d.static_contact_hz,
+            substeps: 2 * d.substeps,
+            settle_substeps: 2 * d.settle_substeps,
             ..SimSettings::default()
         };
         assert!(BedSpec { sim: sim.clone(), ..tiny(0) }.validate().is_ok());
-        let only_probe = SimSettings { settle_substeps: 16, ..sim };
+        let only_probe = SimSettings { settle_substeps: d.settle_substeps, ..sim };
         assert!(BedSpec { sim: only_probe, ..tiny(0) }.validate().is_err());
     }
 }

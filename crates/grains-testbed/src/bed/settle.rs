@@ -16,8 +16,6 @@ pub(super) const PACKING_FRACTION: f64 = 0.58;
 /// whole box, walls included), so the settled grains stand above the fill height and the
 /// strike-off levels them at it.
 pub(super) const POUR_PACKING_FRACTION: f64 = 0.76;
-/// Contact prediction distance while settling, in grain diameters (Rapier's default).
-pub(super) const SETTLE_PREDICTION_DISTANCE: f64 = 0.02;
 
 /// Median over columns of the highest grain top, away from the walls.
 pub(super) fn surface_height(grains: &[Grain], size: [f64; 3], d: f64) -> f64 {
@@ -124,7 +122,8 @@ impl SettledBed {
         // higher than the settled fill).
         let pour_top = grains.iter().map(|g| g.position[2] as f64).fold(0.0, f64::max)
             + m.grain_length(d0 * (1.0 + m.diameter_spread));
-        let mut world = World::new(spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
+        let mut world =
+            World::new(spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, spec.sim.settle_prediction_distance);
         world.add_box(spec, lz.max(pour_top));
         world.add_objects(&provisional);
         let handles: Vec<RigidBodyHandle> = grains.iter().map(|g| world.add_grain(m, g, true)).collect();

@@ -4,7 +4,7 @@
 
 use rapier3d::prelude::*;
 
-use super::settle::{settle_loop, SETTLE_PREDICTION_DISTANCE};
+use super::settle::settle_loop;
 use super::world::{grain_of, v3, World};
 use super::{Grain, SettledBed};
 use crate::rng::SplitMix64;
@@ -54,7 +54,8 @@ impl SettledBed {
         spec.sim.quench_every = 0;
         let [lx, ly, _] = spec.size_m;
         let top = self.grains.iter().map(|g| g.position[2] as f64).fold(0.0, f64::max) + d;
-        let mut world = World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, SETTLE_PREDICTION_DISTANCE);
+        let mut world =
+            World::new(&spec, spec.sim.settle_dt_s, spec.sim.settle_substeps, spec.sim.settle_prediction_distance);
         let t = 0.01;
         let fr: Real = 0.5;
         let len = lx + run_out_m;

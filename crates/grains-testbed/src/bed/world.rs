@@ -409,7 +409,7 @@ mod tests {
         let g = Grain { position: [p.x, p.y, p.z], rotation: [0.0, 0.0, 0.0, 1.0], diameter: 0.006, shape: 0 };
         let h = world.add_grain(&spec.material, &g, true);
         let x0 = world.w.bodies[h].translation();
-        for _ in 0..150 {
+        for _ in 0..(0.6 / spec.sim.settle_dt_s).round() as usize {
             world.step();
         }
         ((world.w.bodies[h].translation() - x0).length(), world.rolling_tally())

@@ -11,7 +11,7 @@ the grain it lands on before the solver sees the contact; a clump's spheres can 
 between the spheres of another clump and stay there. This settles the slump column of
 `grains validate-bed` (6 × 8 × 6 cm) from the same pour with the step shortened and the substeps
 cut with it (the same 0.25 ms substep, so the same contact stiffness and ω·h; the same settling
-time and quench period in seconds), and prints for each packing: the grains kept, the mean and
+time, quench period and slump time in seconds), and prints for each packing: the grains kept, the mean and
 largest overlap of touching grains (in grain diameters), the solid fraction of the interior box
 net of overlaps and counting them twice, and the angle of repose the slump leaves, with the CPU
 time of the settle and of the slump. ``--predictions`` also varies how far ahead contacts are
@@ -22,10 +22,11 @@ enough, a contact stops a falling grain before it sinks in, at any step.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 from grains.testbed import MATERIALS, GranularBed
-from grains.testbed._bed import _C
+from grains.testbed._bed import _C, SLUMP_MAX_S
 from grains.testbed.validation import FULL, repose_angle_deg, solid_fraction
 
 SUBSTEP_S = float(_C["settle_dt_s"]) / int(_C["settle_substeps"])
@@ -69,7 +70,7 @@ def main() -> None:
                 c1 = time.process_time()
                 mean, worst, pairs = col._settled.overlap_stats()
                 net, counted = solid_fraction(col)
-                rep = col.slump_report(run_out_m=0.15, max_steps=round(2500 * scale))
+                rep = col.slump_report(run_out_m=0.15, max_steps=math.ceil(SLUMP_MAX_S / dt))
                 c2 = time.process_time()
                 angle = repose_angle_deg(rep.positions, mat.grain_diameter_m, ly)
                 print(

@@ -472,3 +472,20 @@ def test_a_speed_fraction_too_large_for_a_float_is_a_typed_error():
 
     with pytest.raises(InvalidInputError, match="speed_fractions"):
         _check_fractions([10**400])
+
+
+def test_the_worker_runner_beats_while_workers_run_and_reports_each_done(tmp_path):
+    import sys
+
+    from grains.calibration import _run_workers
+
+    cmd = [sys.executable, "-c", "import sys, time; time.sleep(0.6 if sys.argv[1].endswith('slow.json') else 0.0)"]
+    jobs = [(name, tmp_path / f"{name}.json") for name in ("slow", "fast")]
+    done, beats = [], []
+    _run_workers(cmd, jobs, 2, done.append, heartbeat=lambda names, s: beats.append((names, s)), heartbeat_s=0.2)
+    assert sorted(done) == ["fast", "slow"]
+    # a beat every 0.2 s or more while any ran, naming those running, the slow one to the last
+    assert beats and beats[-1][0] == ["slow"]
+    assert all(names and set(names) <= {"fast", "slow"} for names, _ in beats)
+    times = [s for _, s in beats]
+    assert times[0] >= 0.2 and all(b - a >= 0.2 for a, b in zip(times, times[1:], strict=False))

@@ -151,23 +151,6 @@ def test_cli_calibrate_from_recorded_logs(tmp_path, capsys):
     assert f"z̄ = {cal.threshold:.2f} by gumbel_block_maxima" in err and "\r" not in err
 
 
-def test_the_progress_of_a_probe_is_a_plain_line_a_minute_when_stderr_is_no_terminal(capsys, monkeypatch):
-    from grains.testbed import _bed
-
-    clock = iter([0.0, 30.0, 61.0, 90.0, 125.0])
-    monkeypatch.setattr(_bed.time, "monotonic", lambda: next(clock))
-    bar = _bed._Progress(1000, True, "grains.testbed sand")
-    for k in (100, 200, 300, 1000):  # at 30 s nothing, at 61 s a line, at 90 s nothing, the last always
-        bar.update(k)
-    bar.close()
-    err = capsys.readouterr().err
-    assert err.splitlines() == [
-        "grains.testbed sand: 200/1000 samples (20 %), 61 s elapsed, ETA 244 s",
-        "grains.testbed sand: 1000/1000 samples (100 %), 125 s elapsed, ETA 0 s",
-    ]
-    assert "\r" not in err
-
-
 def test_cli_info(capsys):
     assert main(["info"]) == EXIT_OK
     assert grains.__version__ in capsys.readouterr().out

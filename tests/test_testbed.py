@@ -115,6 +115,42 @@ def test_rolling_friction_lets_a_slumped_column_rest_and_run_out_less_far():
     assert held < free - 0.003, (free, held)
 
 
+def test_the_progress_of_a_probe_in_a_log_is_a_plain_line_a_minute_and_one_at_the_end(capsys):
+    from grains.testbed._bed import _Progress
+
+    # stderr is captured, no terminal: a line at 61 s, none at 30 or 90 s, the last always
+    clock = iter([0.0, 30.0, 61.0, 90.0, 125.0])
+    bar = _Progress(1000, True, "grains.testbed sand", clock=lambda: next(clock))
+    for k in (100, 200, 300, 1000):
+        bar.update(k)
+    bar.close()
+    # a run stopped early (an alarm) says where it stopped when it closes
+    clock = iter([0.0, 30.0, 40.0])
+    bar = _Progress(1000, True, "grains.testbed sand", clock=lambda: next(clock))
+    bar.update(100)
+    bar.close()
+    err = capsys.readouterr().err
+    assert err.splitlines() == [
+        "grains.testbed sand: 200/1000 samples (20 %), 61 s elapsed, ETA 244 s",
+        "grains.testbed sand: 1000/1000 samples (100 %), 125 s elapsed, ETA 0 s",
+        "grains.testbed sand: 100/1000 samples (10 %), 40 s elapsed, ETA 360 s",
+    ]
+    assert "\r" not in err
+    # disabled: nothing at all
+    quiet = _Progress(10, False, "x", clock=lambda: 0.0)
+    quiet.update(10)
+    quiet.close()
+    assert capsys.readouterr().err == ""
+
+
+def test_a_slump_refuses_a_bad_step_limit_before_it_settles():
+    bed = GranularBed(material="sand", size_m=(0.06, 0.05, 0.05), fill_height_m=0.03, seed=2, cache=False)
+    for bad in (0, -1, 1_000_001, 2.5, True, "10"):
+        with pytest.raises(InvalidInputError, match="max_steps"):
+            bed.slump_report(0.06, bad)
+    assert bed._settled is None  # refused before settling
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

@@ -1142,11 +1142,19 @@ def _kept_stream(f: Path, key: str, n: int) -> np.ndarray | None:
     return None
 
 
-def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, on_done: Callable[[str], None]) -> None:
+def _run_workers(
+    cmd: list[str],
+    jobs: list[tuple[str, Path]],
+    n_parallel: int,
+    on_done: Callable[[str], None],
+    heartbeat: Callable[[list[str], float], None] | None = None,
+    heartbeat_s: float = 60.0,
+) -> None:
     """Runs ``cmd JOB_FILE`` for the worker jobs (run name, job file), ``n_parallel`` at
     once, each in a fresh interpreter (a user's script is never re-imported, unlike
-    multiprocessing's spawn); calls ``on_done(mv)`` as each finishes. A failed worker stops the
-    rest and raises."""
+    multiprocessing's spawn); calls ``on_done(mv)`` as each finishes, and
+    ``heartbeat(running names, s elapsed)`` every ``heartbeat_s`` while any runs. A failed
+    worker stops the rest and raises."""
     import subprocess
 
     from grains._threads import THREADS_ENV, share_of_cores
@@ -1155,6 +1163,7 @@ def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, 
     env = {**os.environ, THREADS_ENV: str(share_of_cores(n_parallel))}
     pending = list(jobs)
     running: dict[str, tuple[subprocess.Popen[bytes], Any]] = {}
+    t0 = last = time.monotonic()
     try:
         while pending or running:
             while pending and len(running) < n_parallel:
@@ -1174,6 +1183,10 @@ def _run_workers(cmd: list[str], jobs: list[tuple[str, Path]], n_parallel: int, 
                 if proc.returncode != 0:
                     raise CalibrationError(f"the test-bed worker for {name} failed (exit {proc.returncode}): {tail}")
                 on_done(name)
+            now = time.monotonic()
+            if heartbeat is not None and running and now - last >= heartbeat_s:
+                last = now
+                heartbeat(sorted(running), now - t0)
             time.sleep(0.2)
     finally:
         for proc, err in running.values():
@@ -1249,8 +1262,13 @@ def _probe_bed_runs(
                 if progress:
                     print(f"      {name}: probed", file=sys.stderr)
 
+            def beat(names: list[str], elapsed_s: float) -> None:
+                print(
+                    f"      probing {', '.join(names)} ({elapsed_s / 60:.0f} min so far)", file=sys.stderr, flush=True
+                )
+
             assert command is not None
-            _run_workers(command, jobs_list, jobs, done)
+            _run_workers(command, jobs_list, jobs, done, heartbeat=beat if progress else None)
     else:
         for name in todo:
             bed, path = runs[name]

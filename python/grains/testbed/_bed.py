@@ -10,7 +10,7 @@ import os
 import sys
 import time
 import zipfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -47,8 +47,9 @@ PROBE_RADIUS_M: float = _C["probe_diameter_m"] / 2
 DEFAULT_SIZE_M = (0.30, 0.14, 0.09)
 #: Default fill height, m: the probe's 4 cm plus 2.5 cm of grains below the tip.
 DEFAULT_FILL_HEIGHT_M = 0.065
-#: Longest a slump test flows by default, s.
+#: Longest a slump test flows by default, s, and in settling steps at most.
 SLUMP_MAX_S = 10.0
+SLUMP_MAX_STEPS = 1_000_000
 
 #: The test bed's physics version: bumped (in ``grains._version``) when the grain model, the
 #: settling, the contact settings or the probing (the simulated region) change. A calibration
@@ -154,47 +155,56 @@ def _default_cache_dir() -> Path:
 
 
 class _Progress:
-    """On a terminal, tqdm if it is installed, else a line redrawn every 2 s; elsewhere (a log
-    file, a pipe) a plain line every minute, so a long run leaves a readable trace."""
+    """On a terminal or in a notebook, tqdm if it is installed, else a line redrawn every 2 s;
+    elsewhere (a log file, a pipe) a plain line every minute and one at the end, so that a long
+    run leaves a readable trace. ``clock`` is for tests."""
 
-    def __init__(self, total: int, enabled: bool, desc: str) -> None:
-        self.total, self.enabled, self.desc = total, enabled, desc
-        self.t0 = time.monotonic()
-        self.last = self.t0
+    def __init__(self, total: int, enabled: bool, desc: str, clock: Callable[[], float] = time.monotonic) -> None:
+        self.total, self.enabled, self.desc, self.clock = total, enabled, desc, clock
+        self.t0 = clock()
+        self.k = self.written = 0
         self.bar = None
-        self.tty = enabled and sys.stderr.isatty()
-        if self.tty:
+        self.live = enabled and (sys.stderr.isatty() or "ipykernel" in sys.modules)
+        self.last = self.t0 - 2.0 if self.live else self.t0  # a live line at once, a log's after a minute
+        if self.live:
             try:
-                from tqdm import tqdm
+                from tqdm.auto import tqdm
 
                 self.bar = tqdm(total=total, desc=desc, unit="sample", file=sys.stderr)
             except ImportError:
                 pass
 
+    def _line(self, now: float, extra: str) -> str:
+        el = now - self.t0
+        eta = el / max(self.k, 1) * (self.total - self.k)
+        return (
+            f"{self.desc}: {self.k}/{self.total} samples ({100 * self.k / self.total:.0f} %), "
+            f"{el:.0f} s elapsed, ETA {eta:.0f} s {extra}"
+        ).rstrip()
+
     def update(self, k: int, extra: str = "") -> None:
         if not self.enabled:
             return
+        self.k = k
         if self.bar is not None:
             self.bar.update(1)
             return
-        now = time.monotonic()
-        if now - self.last < (2.0 if self.tty else 60.0) and k < self.total:
+        now = self.clock()
+        if now - self.last < (2.0 if self.live else 60.0) and not (self.live and k >= self.total):
             return
-        self.last = now
-        el = now - self.t0
-        eta = el / max(k, 1) * (self.total - k)
-        line = (
-            f"{self.desc}: {k}/{self.total} samples ({100 * k / self.total:.0f} %), "
-            f"{el:.0f} s elapsed, ETA {eta:.0f} s {extra}"
-        )
-        sys.stderr.write(f"\r{line}   " if self.tty else f"{line.rstrip()}\n")
+        self.last, self.written = now, k
+        line = self._line(now, extra)
+        sys.stderr.write(f"\r{line}   " if self.live else f"{line}\n")
         sys.stderr.flush()
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-        elif self.enabled and self.tty:
+        elif self.enabled and self.live:
             sys.stderr.write("\n")
+        elif self.enabled and self.written != self.k:
+            sys.stderr.write(f"{self._line(self.clock(), '')}\n")
+            sys.stderr.flush()
 
 
 @dataclass(frozen=True)
@@ -508,7 +518,8 @@ class GranularBed:
     def slump(self, run_out_m: float = 0.15, max_steps: int | None = None) -> np.ndarray:
         """The slump test (dam break): the settled bed's +x wall is taken away and the grains
         flow out over a rough floor ``run_out_m`` long, between the side walls, until they rest
-        (or ``max_steps`` settling steps, by default 10 s of them). Returns their centres (N, 3),
+        (or ``max_steps`` steps of the bed's ``settle_dt_s``, 1 ms by default, a whole number:
+        by default 10 s of them; before bed model 6 a step was 4 ms). Returns their centres (N, 3),
         m; the final slope is the angle of repose
         (:func:`grains.testbed.validation.repose_angle_deg`). Whether they came to rest:
         :meth:`slump_report`."""
@@ -517,11 +528,18 @@ class GranularBed:
     def slump_report(self, run_out_m: float = 0.15, max_steps: int | None = None) -> SlumpReport:
         """:meth:`slump`, with whether the grains came to rest: a slope left by grains still
         moving at the step limit is no angle of repose."""
-        settled = self.settle()._settled
         if max_steps is None:
-            max_steps = math.ceil(SLUMP_MAX_S / float(self.sim.get("settle_dt_s", _C["settle_dt_s"])))
-        if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer):
-            raise InvalidInputError(f"max_steps must be a whole number of steps, got {max_steps!r}")
+            steps = math.ceil(SLUMP_MAX_S / float(self.sim.get("settle_dt_s", _C["settle_dt_s"])))
+            max_steps = min(steps, SLUMP_MAX_STEPS)
+        if (
+            isinstance(max_steps, bool)
+            or not isinstance(max_steps, int | np.integer)
+            or not 1 <= max_steps <= SLUMP_MAX_STEPS
+        ):
+            raise InvalidInputError(
+                f"max_steps must be a whole number of settling steps from 1 to {SLUMP_MAX_STEPS}, got {max_steps!r}"
+            )
+        settled = self.settle()._settled
         limit = int(max_steps)
         p, steps, vmax = settled.slump(float(run_out_m), limit)
         return SlumpReport(positions=p, steps=int(steps), final_speed_m_s=float(vmax), rested=int(steps) < limit)

@@ -661,7 +661,7 @@ def run(
                     "convergence: contact frequency f vs 2f (at 2N)",
                     f"{detail} (settled at 2f: another packing"
                     + ("" if len(at_2f) == 1 else " per seed, so each change is of two packings")
-                    + f"; {1e3 * float(_C['dt_s']) / 2:g} ms steps)",
+                    + f"; probed in {1e3 * float(_C['dt_s']) / 2:g} ms steps)",
                 )
             )
         say(f"{mat.name}: convergence ({time.monotonic() - t0:.0f} s)")
@@ -756,8 +756,10 @@ def cylinder_ratio(bed: GranularBed, y: float, radius_m: float = 0.015) -> float
 
 def stiff_contacts(scale: float) -> dict[str, float]:
     """Engine settings with the contact frequency ``scale`` times the bed's: the probing step and
-    the settling substep shrink by that factor, so that ω·h stays as it is and collision detection
-    comes as often per contact period (the convergence check's stiff bed, at 2)."""
+    the settling substep shrink by that factor, so that ω·h stays as it is, and collision
+    detection while probing comes as often per contact period (the convergence check's stiff
+    bed, at 2). The settling step stays (1 ms), fine enough that the pour is converged in it
+    (``benchmarks/settle_step.py``)."""
     f_hz = float(_C["contact_hz"]) * scale
     return {
         "dt_s": float(_C["dt_s"]) / scale,

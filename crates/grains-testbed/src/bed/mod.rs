@@ -29,7 +29,8 @@ pub const PROBE_LENGTH_M: f64 = 0.14;
 /// mean drag in sand is the same within 1 % at 4 ms x 4, 8 ms x 8 and 16 ms x 16 substeps
 /// (1000 solver substeps per second, bed model 3), and 16 ms x 16 costs 0.42 of 4 ms x 4 in
 /// wall time, because collision detection then runs once per 62.5 Hz sample. While settling,
-/// grains fall at up to 1 m/s, so settling keeps 4 ms steps.
+/// grains fall at up to 1 m/s, so settling keeps short steps (1 ms since bed model 6:
+/// [`SimSettings::settle_dt_s`]).
 ///
 /// Bed model 5 raised the contact frequency from 125 to 500 Hz (and the substeps with it, so
 /// ω·h stays 0.79) and halved the probing step to 8 ms. Measured in sand on the validation's
@@ -68,8 +69,9 @@ pub struct SimSettings {
     /// Collision detection runs once a step and contacts are predicted only
     /// `settle_prediction_distance` ahead, so a grain landing at about 1 m/s from the pour sank
     /// most of a 4 ms step's 4 mm into the grain below before the solver saw the contact, and
-    /// clumps caught in each other stayed so (bed model 5: the slump column's grains overlapped
-    /// by 2.2–5.2 % of a diameter on average, up to 92 %, and the pour packed denser for it).
+    /// clumps caught in each other stayed so (bed model 5: the slump column's angular grains
+    /// overlapped by 2.2–5.2 % of a diameter on average, up to 92 %, and the pour packed denser
+    /// for it; soybean's near-spheres 0.29 %).
     /// Against the step, with the same 0.25 ms substep (`benchmarks/settle_step.py`, 2
     /// packings): sand's mean overlap 2.25, 0.67, 0.50, 0.50 % of d at 4, 2, 1, 0.5 ms and its
     /// net packing 0.612, 0.589, 0.586, 0.587; cat litter's 5.2, 2.1, 1.4, 1.4 % and 0.620,
@@ -105,13 +107,16 @@ pub struct SimSettings {
     /// 0.1 m/s), and stiffer contacts (250 Hz) fluidized the grains around the probe (soybean:
     /// 0.11 N of drag against 0.81 N at 0.1 m/s).
     pub max_corrective_velocity_m_s: f64,
-    /// Most settling steps (2400: 2.4 s); settling stops earlier once 99.5 % of the grains are slower than
+    /// Most settling steps (2400: 2.4 s; a count of `settle_dt_s` steps, so a longer step
+    /// settles longer); settling stops earlier once 99.5 % of the grains are slower than
     /// `settle_speed_m_s`.
     pub max_settle_steps: usize,
     /// Speed below which the bed counts as settled, m/s.
     pub settle_speed_m_s: f64,
     /// After the grains have landed, zero every grain's velocity each this many steps
-    /// while settling (0: never; 100: every 0.1 s).
+    /// while settling (0: never; 100: every 0.1 s, a count of `settle_dt_s` steps). The
+    /// settled test (`settle_speed_m_s`) runs every 25 steps, so since bed model 6 it comes 24,
+    /// 49, 74 and 99 ms after a quench (model 5: 96 ms after each).
     pub quench_every: usize,
 }
 

@@ -399,7 +399,7 @@ pub(super) fn settle_loop(
         }
         if spec.sim.quench_every > 0 && steps >= min_steps && steps % spec.sim.quench_every == 0 {
             // Kinetic-energy quench: drain the rattling of the pile so it reaches a
-            // resting packing in hundreds of steps instead of thousands.
+            // resting packing in a second or two of settling instead of many.
             for h in handles {
                 let rb = &mut world.w.bodies[*h];
                 rb.set_linvel(Vector::ZERO, false);

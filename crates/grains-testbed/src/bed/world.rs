@@ -430,9 +430,10 @@ mod tests {
 
     #[test]
     fn the_tally_counts_a_rolling_ball_at_its_cap_and_a_held_one_below_it() {
-        // The ball's contact with the slope is one joint, counted at each of 149 steps after
-        // the first (measured: held 148 joint-steps, 0 slipping, 1 at the cap, as the ball
-        // lands; rolling 148, all slipping and at the cap).
+        // The ball's contact with the slope is one joint, counted at each step after the first
+        // of 0.6 s of settling steps (measured at 4 ms steps, bed model 5: held 148 of 149
+        // joint-steps, 0 slipping, 1 at the cap, as the ball lands; rolling 148, all slipping
+        // and at the cap).
         let (_, held) = roll_on_incline(10.0, 0.3, None);
         let (_, rolls) = roll_on_incline(10.0, 0.1, None);
         assert!(held.joint_steps > 100 && rolls.joint_steps > 100, "{held:?} {rolls:?}");

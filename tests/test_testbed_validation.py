@@ -568,10 +568,12 @@ def test_the_settled_bed_is_a_random_packing_not_a_crystal(sand_bed):
     assert q6 < 0.45  # the old soybean bed: 0.52
     # The band is 0.58–0.64. Bed model 4's soft contacts let the grains sink 4–5 % of a diameter
     # into each other and packed this bed to 0.76; model 5's stiffer ones pack it to 0.594, the
-    # grains 0.9 % of a diameter into each other. Required here: a random packing, neither loose
-    # nor sunk into itself.
+    # grains 0.9 % of a diameter into each other, most of it from grains that sank into each
+    # other as they landed between two 4 ms settling steps; model 6 settles in 1 ms steps: 0.584,
+    # 0.35 %. Required here: a random packing, neither loose nor sunk into itself, and no
+    # more overlap than soft contacts under a few grains' weight make (model 5's 0.9 % fails).
     assert 0.55 <= phi <= 0.66
-    assert mean < 0.02
+    assert mean < 0.006
     # The surface is levelled at the fill height (strike-off).
     assert abs(sand_bed.surface_height_m_ - 0.05) < sand_bed.material.grain_diameter_m
 
@@ -585,9 +587,9 @@ def test_the_net_solid_fraction_counts_the_soft_contacts_overlap_once(sand_bed):
     # The same points counting an overlap twice estimate what the grains' volumes give
     # (whole grains by their centres: the box's cut grains differ, by a few thousandths).
     assert counted == pytest.approx(V.packing_fraction(sand_bed), abs=0.01)
-    # The grains touch, so they overlap somewhere, and by little: the mean overlap is about 1 %
-    # of a diameter.
-    assert 0 < counted - net < 0.02
+    # The grains touch, so they overlap somewhere, and by little: a mean overlap of 0.35 % of a
+    # diameter fills 0.01 % of the box (on model 5, sand's validation bed: 0.64 %).
+    assert 0 < counted - net < 0.002
     assert abs(other[0] - net) < 0.005  # standard error 0.0011 each
     with pytest.raises(grains.InvalidInputError):
         sand_bed._settled.solid_fraction((0.1, 0.0, 0.0), (0.0, 0.1, 0.1), 10, 0)
@@ -605,5 +607,6 @@ def test_angular_sand_stands_steeper_than_round_soybeans():
     print(f"\nrepose: sand {sand.value:.1f}°, soybean {soy.value:.1f}°")
     assert sand.value > soy.value + 1.0
     # Spheres slumped to 18–20°. Angular sand: 25.7° with bed model 4's soft contacts, 23.5° with
-    # model 5's stiffer ones (the band is 30–35°: docs/testbed-validation.md).
-    assert sand.value > 22.0
+    # model 5's stiffer ones, 26.2° settled and slumped in model 6's 1 ms steps (soybean 23.4°;
+    # the band is 30–35°: docs/testbed-validation.md).
+    assert sand.value > 24.0

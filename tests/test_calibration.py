@@ -254,8 +254,8 @@ def test_shipped_calibrations_load_for_every_preset():
 
 #: Shipped calibrations still made on an earlier test-bed model, to be made again on this one
 #: (``grains calibrate --material NAME --jobs 2``; soybean's took 64 minutes of two cores on
-#: model 5). All four since model 6 settled new beds.
-_NOT_YET_REMADE = {"sand", "cat_litter", "cassia_seed", "soybean"}
+#: model 6).
+_NOT_YET_REMADE = {"sand", "cat_litter", "cassia_seed"}
 
 
 @pytest.mark.parametrize(

@@ -22,11 +22,10 @@ enough, a contact stops a falling grain before it sinks in, at any step.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 from grains.testbed import MATERIALS, GranularBed
-from grains.testbed._bed import _C, SLUMP_MAX_S
+from grains.testbed._bed import _C
 from grains.testbed.validation import FULL, repose_angle_deg, solid_fraction
 
 SUBSTEP_S = float(_C["settle_dt_s"]) / int(_C["settle_substeps"])
@@ -70,7 +69,7 @@ def main() -> None:
                 c1 = time.process_time()
                 mean, worst, pairs = col._settled.overlap_stats()
                 net, counted = solid_fraction(col)
-                rep = col.slump_report(run_out_m=0.15, max_steps=math.ceil(SLUMP_MAX_S / dt))
+                rep = col.slump_report(run_out_m=0.15)  # 10 s of this bed's steps
                 c2 = time.process_time()
                 angle = repose_angle_deg(rep.positions, mat.grain_diameter_m, ly)
                 print(

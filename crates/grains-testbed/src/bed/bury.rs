@@ -106,8 +106,8 @@ impl SettledBed {
         let (steps, vmax) = if moving.is_empty() {
             (0, 0.0)
         } else {
-            let steps_of = |s: f64| (s / spec.sim.settle_dt_s).ceil() as usize;
-            settle_loop(&mut world, &moving, &spec, steps_of(BURY_MIN_S), steps_of(BURY_MAX_S), &mut keep_going)?
+            let (min_steps, max_steps) = (spec.sim.settle_steps(BURY_MIN_S), spec.sim.settle_steps(BURY_MAX_S));
+            settle_loop(&mut world, &moving, &spec, min_steps, max_steps, &mut keep_going)?
         };
         let grains: Vec<Grain> = handles
             .iter()

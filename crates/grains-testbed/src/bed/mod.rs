@@ -148,6 +148,11 @@ impl Default for SimSettings {
 pub const MAX_OMEGA_H: f64 = 0.8;
 
 impl SimSettings {
+    /// The settling steps (of `settle_dt_s`) that cover `seconds`, rounded up.
+    pub fn settle_steps(&self, seconds: f64) -> usize {
+        (seconds / self.settle_dt_s).ceil() as usize
+    }
+
     /// The largest ω·h = 2π f h over the contact frequencies and the probing and settling
     /// substeps.
     pub fn omega_h(&self) -> f64 {

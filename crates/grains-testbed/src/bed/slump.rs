@@ -82,7 +82,7 @@ impl SettledBed {
         }
         let handles: Vec<RigidBodyHandle> =
             self.grains.iter().map(|g| world.add_grain(&spec.material, g, true)).collect();
-        let min_steps = (0.3 / spec.sim.settle_dt_s).ceil() as usize;
+        let min_steps = spec.sim.settle_steps(0.3);
         let (steps, vmax) = settle_loop(&mut world, &handles, &spec, min_steps, max_steps, &mut keep_going)?;
         let grains = handles.iter().zip(&self.grains).map(|(h, g)| grain_of(&world.w.bodies[*h], g)).collect();
         Ok(Slump { grains, steps, final_max_speed_m_s: vmax })
